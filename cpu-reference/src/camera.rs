@@ -1,0 +1,213 @@
+//! Cameras: view, projection and viewport; world → pixel, pixel → ray.
+//!
+//! Conventions (DESIGN §2): right-handed, Y up, Vulkan clip depth 0..1,
+//! pixels with the origin top-left and y down.
+
+use crate::kernels::project::project_point;
+use crate::layout::{CameraGpu, ScreenPoint};
+use glam::{Mat4, Vec2, Vec3, Vec4, Vec4Swizzles};
+use serde::{Deserialize, Serialize};
+
+/// How a camera maps view space to clip space.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Projection {
+    /// Pinhole camera.
+    Perspective {
+        /// Vertical field of view (radians).
+        fov_y: f32,
+        /// Near plane distance (metres, > 0).
+        near: f32,
+        /// Far plane distance (metres, > near).
+        far: f32,
+    },
+    /// Parallel projection.
+    Orthographic {
+        /// Height of the view volume (metres).
+        height: f32,
+        /// Near plane distance.
+        near: f32,
+        /// Far plane distance.
+        far: f32,
+    },
+}
+
+/// A camera at one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    /// World → view transform.
+    pub view: Mat4,
+    /// View → clip.
+    pub projection: Projection,
+    /// Viewport size in pixels.
+    pub viewport: Vec2,
+}
+
+/// A ray in world space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Start point (on the near plane).
+    pub origin: Vec3,
+    /// Unit direction.
+    pub dir: Vec3,
+}
+
+/// A plane `{p : normal · p = offset}`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plane {
+    /// Unit normal.
+    pub normal: Vec3,
+    /// Signed distance from the origin along `normal`.
+    pub offset: f32,
+}
+
+impl Plane {
+    /// The plane through `point` with the given normal (normalised here).
+    pub fn through(point: Vec3, normal: Vec3) -> Self {
+        let normal = normal.normalize_or_zero();
+        Self { normal, offset: normal.dot(point) }
+    }
+}
+
+/// |n · d| below which a ray counts as parallel to a plane.
+pub const PARALLEL_EPS: f32 = 1e-6;
+
+impl Ray {
+    /// Where the ray meets the plane, with its ray parameter; `None` when
+    /// the ray is parallel to the plane.
+    pub fn intersect(&self, plane: &Plane) -> Option<(Vec3, f32)> {
+        let denom = plane.normal.dot(self.dir);
+        if denom.abs() < PARALLEL_EPS {
+            return None;
+        }
+        let t = (plane.offset - plane.normal.dot(self.origin)) / denom;
+        Some((self.origin + self.dir * t, t))
+    }
+}
+
+impl Camera {
+    /// A perspective camera at `eye` looking at `target`, Y up.
+    pub fn look_at(eye: Vec3, target: Vec3, fov_y: f32, viewport: Vec2) -> Self {
+        Self {
+            view: Mat4::look_at_rh(eye, target, Vec3::Y),
+            projection: Projection::Perspective { fov_y, near: 0.01, far: 1000.0 },
+            viewport,
+        }
+    }
+
+    /// The projection matrix (Vulkan depth 0..1, NDC y up; the viewport
+    /// transform flips y).
+    pub fn projection_matrix(&self) -> Mat4 {
+        let aspect = self.viewport.x / self.viewport.y;
+        match self.projection {
+            Projection::Perspective { fov_y, near, far } => {
+                Mat4::perspective_rh(fov_y, aspect, near, far)
+            }
+            Projection::Orthographic { height, near, far } => {
+                let (hw, hh) = (0.5 * height * aspect, 0.5 * height);
+                Mat4::orthographic_rh(-hw, hw, -hh, hh, near, far)
+            }
+        }
+    }
+
+    /// The camera as the kernels read it.
+    pub fn to_gpu(&self) -> CameraGpu {
+        let view_proj = self.projection_matrix() * self.view;
+        let inv_view = self.view.inverse();
+        let forward = -inv_view.z_axis.xyz().normalize_or_zero();
+        let eye = match self.projection {
+            Projection::Perspective { .. } => inv_view.w_axis.xyz().extend(1.0),
+            Projection::Orthographic { .. } => Vec4::ZERO,
+        };
+        CameraGpu {
+            view_proj,
+            inv_view_proj: view_proj.inverse(),
+            eye,
+            forward: forward.extend(0.0),
+            viewport: Vec4::new(self.viewport.x, self.viewport.y, 0.0, 0.0),
+        }
+    }
+
+    /// Projects a world point to pixels.
+    pub fn world_to_screen(&self, p: Vec3) -> ScreenPoint {
+        project_point(&self.to_gpu(), p)
+    }
+
+    /// The world ray through a pixel.
+    pub fn screen_ray(&self, pixel: Vec2) -> Ray {
+        screen_ray(&self.to_gpu(), pixel)
+    }
+}
+
+/// The world ray through a pixel of a kernel camera.
+pub fn screen_ray(cam: &CameraGpu, pixel: Vec2) -> Ray {
+    let ndc = Vec2::new(
+        2.0 * pixel.x / cam.viewport.x - 1.0,
+        1.0 - 2.0 * pixel.y / cam.viewport.y,
+    );
+    let near = cam.inv_view_proj * Vec4::new(ndc.x, ndc.y, 0.0, 1.0);
+    let far = cam.inv_view_proj * Vec4::new(ndc.x, ndc.y, 1.0, 1.0);
+    let (near, far) = (near.xyz() / near.w, far.xyz() / far.w);
+    Ray { origin: near, dir: (far - near).normalize_or_zero() }
+}
+
+/// A camera per frame; frames outside the track hold the nearest end.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraTrack {
+    /// First frame the track covers.
+    pub first_frame: i32,
+    /// One camera per frame from `first_frame` on (never empty).
+    pub cameras: Vec<Camera>,
+}
+
+impl CameraTrack {
+    /// A camera that never moves.
+    pub fn fixed(camera: Camera) -> Self {
+        Self { first_frame: 0, cameras: vec![camera] }
+    }
+
+    /// The camera at `frame` (clamped to the track).
+    pub fn at(&self, frame: i32) -> &Camera {
+        let last = self.cameras.len().saturating_sub(1);
+        let i = (frame - self.first_frame).clamp(0, last as i32) as usize;
+        &self.cameras[i]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cam() -> Camera {
+        Camera::look_at(Vec3::new(0.0, 1.0, 5.0), Vec3::new(0.0, 1.0, 0.0), 0.8, Vec2::new(800.0, 600.0))
+    }
+
+    #[test]
+    fn target_projects_to_viewport_centre() {
+        let s = cam().world_to_screen(Vec3::new(0.0, 1.0, 0.0));
+        assert!((s.pixel[0] - 400.0).abs() < 1e-3 && (s.pixel[1] - 300.0).abs() < 1e-3, "{s:?}");
+    }
+
+    #[test]
+    fn up_is_smaller_pixel_y() {
+        let s = cam().world_to_screen(Vec3::new(0.0, 2.0, 0.0));
+        assert!(s.pixel[1] < 300.0, "y must grow downwards: {s:?}");
+    }
+
+    #[test]
+    fn screen_ray_passes_through_projected_point() {
+        let c = cam();
+        let p = Vec3::new(0.3, 1.4, -0.5);
+        let s = c.world_to_screen(p);
+        let ray = c.screen_ray(Vec2::from(s.pixel));
+        let plane = Plane::through(p, c.to_gpu().forward.xyz());
+        let (hit, _) = ray.intersect(&plane).expect("ray is not parallel");
+        assert!(hit.distance(p) < 1e-4, "hit {hit} vs {p}");
+    }
+
+    #[test]
+    fn behind_camera_is_flagged() {
+        let s = cam().world_to_screen(Vec3::new(0.0, 1.0, 10.0));
+        assert_eq!(s.flags, crate::layout::SCREEN_BEHIND, "point behind the eye");
+    }
+}

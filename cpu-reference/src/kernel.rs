@@ -1,0 +1,137 @@
+//! The seam every data-parallel kernel goes through.
+//!
+//! A kernel is a pure function from one *work item* (a fixed number of input
+//! rows) to a fixed number of output rows, with read access to a resident
+//! *table* (cameras, rest chains…) and batch-wide parameters. The same
+//! `#[repr(C)]` Pod types feed the CPU drivers below and the compute shader
+//! `shaders/<NAME>.comp`, so a host can keep the table resident on a device
+//! and send only the items that changed.
+
+use crate::layout::FieldLayout;
+use bytemuck::Pod;
+use rayon::prelude::*;
+
+/// One data-parallel kernel: its Pod batch layout and its per-item function.
+pub trait Kernel: 'static {
+    /// Shader stem: the GPU twin lives in `shaders/<NAME>.comp`.
+    const NAME: &'static str;
+    /// Batch-wide parameters (push constants on the GPU).
+    type Params: Pod + Sync + FieldLayout;
+    /// Resident rows shared by every item (binding 0 on the GPU).
+    type Table: Pod + Sync + Send + FieldLayout;
+    /// Input rows (binding 1 on the GPU).
+    type Item: Pod + Sync + FieldLayout;
+    /// Output rows (binding 2 on the GPU).
+    type Out: Pod + Send + FieldLayout;
+
+    /// Input rows consumed by one work item (one GPU invocation).
+    fn inputs_per_work(_params: &Self::Params) -> usize {
+        1
+    }
+
+    /// Output rows produced by one work item.
+    fn outputs_per_work(_params: &Self::Params) -> usize {
+        1
+    }
+
+    /// Largest absolute difference per output scalar that CPU and GPU may
+    /// show on the same batch (used by `croquis kernel --compare`).
+    fn tolerance() -> f32;
+
+    /// The per-item function: reads `input` (one work item's rows) and writes
+    /// `out` (its output rows).
+    fn eval(params: &Self::Params, table: &[Self::Table], input: &[Self::Item], out: &mut [Self::Out]);
+}
+
+/// Why a batch cannot run.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum BatchError {
+    /// The item count is not a whole number of work items.
+    #[error("kernel {kernel}: {items} input rows is not a multiple of {per_work} rows per work item")]
+    RaggedInput {
+        /// Kernel name.
+        kernel: &'static str,
+        /// Input rows given.
+        items: usize,
+        /// Rows one work item needs.
+        per_work: usize,
+    },
+    /// The output slice does not match the work count.
+    #[error("kernel {kernel}: output holds {got} rows, the batch writes {expected}")]
+    OutputSize {
+        /// Kernel name.
+        kernel: &'static str,
+        /// Rows expected.
+        expected: usize,
+        /// Rows given.
+        got: usize,
+    },
+    /// A per-work row count of zero cannot describe a batch.
+    #[error("kernel {kernel}: parameters give zero rows per work item")]
+    EmptyWork {
+        /// Kernel name.
+        kernel: &'static str,
+    },
+}
+
+/// Number of work items in `input`, checking `out` has room for all of them.
+pub fn work_count<K: Kernel>(
+    params: &K::Params,
+    input: &[K::Item],
+    out_len: usize,
+) -> Result<usize, BatchError> {
+    let per_in = K::inputs_per_work(params);
+    let per_out = K::outputs_per_work(params);
+    if per_in == 0 || per_out == 0 {
+        return Err(BatchError::EmptyWork { kernel: K::NAME });
+    }
+    if input.len() % per_in != 0 {
+        return Err(BatchError::RaggedInput {
+            kernel: K::NAME,
+            items: input.len(),
+            per_work: per_in,
+        });
+    }
+    let works = input.len() / per_in;
+    if out_len != works * per_out {
+        return Err(BatchError::OutputSize {
+            kernel: K::NAME,
+            expected: works * per_out,
+            got: out_len,
+        });
+    }
+    Ok(works)
+}
+
+/// Runs a kernel on one thread: the reference order.
+pub fn run_seq<K: Kernel>(
+    params: &K::Params,
+    table: &[K::Table],
+    input: &[K::Item],
+    out: &mut [K::Out],
+) -> Result<(), BatchError> {
+    work_count::<K>(params, input, out.len())?;
+    let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
+    for (i, o) in input.chunks_exact(per_in).zip(out.chunks_exact_mut(per_out)) {
+        K::eval(params, table, i, o);
+    }
+    Ok(())
+}
+
+/// Runs a kernel with rayon over the same per-item function.
+pub fn run_par<K: Kernel>(
+    params: &K::Params,
+    table: &[K::Table],
+    input: &[K::Item],
+    out: &mut [K::Out],
+) -> Result<(), BatchError> {
+    work_count::<K>(params, input, out.len())?;
+    let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
+    input
+        .par_chunks_exact(per_in)
+        .zip(out.par_chunks_exact_mut(per_out))
+        .with_min_len(256)
+        .for_each(|(i, o)| K::eval(params, table, i, o));
+    Ok(())
+}

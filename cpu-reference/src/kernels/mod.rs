@@ -1,0 +1,3 @@
+//! The reference twins of `shaders/*.comp`, one module per shader.
+
+pub mod project;

@@ -1,0 +1,17 @@
+//! Croquis CPU reference: the data model, every algorithm, and the reference
+//! implementation of each data-parallel kernel.
+//!
+//! The kernels' semantics are defined here; the Vulkan backend in
+//! `croquis-engine` must agree with them within each kernel's stated
+//! tolerance.
+
+pub mod camera;
+pub mod kernel;
+pub mod kernels;
+pub mod layout;
+pub mod error;
+pub mod rig;
+pub mod transform;
+pub mod curve;
+pub mod pose;
+pub mod clip;

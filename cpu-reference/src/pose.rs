@@ -1,0 +1,88 @@
+//! A pose: one local transform per controller, and forward kinematics.
+
+use crate::rig::Rig;
+use crate::transform::Transform;
+use glam::{Mat4, Vec3};
+
+/// Local transforms of a rig's controllers at one instant, by controller
+/// index (relative to each parent, as animation curves are).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pose {
+    /// Local transform per controller.
+    pub local: Vec<Transform>,
+}
+
+impl Pose {
+    /// The rig's rest pose.
+    pub fn rest(rig: &Rig) -> Self {
+        Self { local: rig.rest_transforms().to_vec() }
+    }
+
+    /// Number of controllers in the pose.
+    pub fn len(&self) -> usize {
+        self.local.len()
+    }
+
+    /// Whether the pose is empty.
+    pub fn is_empty(&self) -> bool {
+        self.local.is_empty()
+    }
+
+    /// The local transform used for controller `i`: separators are always
+    /// the identity (they have no transform of their own), and controllers
+    /// the pose does not cover fall back to the rig's rest transform.
+    pub fn local_of(&self, rig: &Rig, i: usize) -> Transform {
+        if rig.is_separator(i) {
+            Transform::IDENTITY
+        } else {
+            self.local.get(i).copied().unwrap_or(*rig.rest(i))
+        }
+    }
+
+    /// World matrix of every controller (including [`Rig::root_parent`]),
+    /// by controller index. One parents-first pass.
+    pub fn world_matrices(&self, rig: &Rig) -> Vec<Mat4> {
+        let mut world: Vec<Mat4> = Vec::with_capacity(rig.len());
+        for i in rig.topological_order() {
+            let parent = match rig.parent(i) {
+                Some(p) => world[p],
+                None => rig.root_parent(),
+            };
+            world.push(parent * self.local_of(rig, i).to_mat4());
+        }
+        world
+    }
+
+    /// World position of every controller.
+    pub fn world_positions(&self, rig: &Rig) -> Vec<Vec3> {
+        self.world_matrices(rig).iter().map(|m| m.w_axis.truncate()).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::ControllerSpec;
+    use glam::Quat;
+    use std::collections::BTreeMap;
+
+    #[test]
+    fn chain_fk() {
+        let specs = vec![
+            ControllerSpec::bone("a", None, Transform::from_translation(Vec3::X)),
+            ControllerSpec::bone("b", Some(0), Transform::from_translation(Vec3::X)),
+            ControllerSpec { separator: true, ..ControllerSpec::bone("s", Some(1), Transform::IDENTITY) },
+            ControllerSpec::bone("c", Some(2), Transform::from_translation(Vec3::X)),
+        ];
+        let rig = Rig::from_controllers(specs, BTreeMap::new()).expect("valid");
+        let mut pose = Pose::rest(&rig);
+        pose.local[1].rotation = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
+        // A separator's transform is ignored even if a pose sets one.
+        pose.local[2].translation = Vec3::splat(100.0);
+        let p = pose.world_positions(&rig);
+        let expect = [Vec3::X, 2.0 * Vec3::X, 2.0 * Vec3::X, Vec3::new(2.0, 1.0, 0.0)];
+        for (got, want) in p.iter().zip(expect) {
+            assert!(got.abs_diff_eq(want, 1e-6), "{got} != {want}");
+        }
+    }
+}

@@ -1,0 +1,101 @@
+//! Compute pipelines built from the reflected shader table.
+
+use crate::error::{vk_call, EngineError};
+use crate::vulkan::device::Device;
+use ash::vk;
+use croquis_shaders::Shader;
+use std::sync::Arc;
+
+/// A compute pipeline and the layouts its descriptor sets and push
+/// constants need, all derived from naga's reflection of the shader.
+pub struct Pipeline {
+    device: Arc<Device>,
+    pub(crate) shader: &'static Shader,
+    pub(crate) set_layout: vk::DescriptorSetLayout,
+    pub(crate) layout: vk::PipelineLayout,
+    pub(crate) raw: vk::Pipeline,
+}
+
+impl Pipeline {
+    /// Builds the pipeline for one reflected shader.
+    pub fn new(device: &Arc<Device>, shader: &'static Shader) -> Result<Self, EngineError> {
+        if shader.push_constant_size > device.info.max_push_constants {
+            return Err(EngineError::TooLarge {
+                kernel: shader.name,
+                what: "push-constant block",
+                bytes: u64::from(shader.push_constant_size),
+                limit: u64::from(device.info.max_push_constants),
+            });
+        }
+        let bindings: Vec<_> = shader
+            .bindings
+            .iter()
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b.binding)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let raw_device = &device.raw;
+        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // SAFETY: valid create info on a live device.
+        let set_layout = vk_call("vkCreateDescriptorSetLayout", unsafe {
+            raw_device.create_descriptor_set_layout(&info, None)
+        })?;
+        let mut pipeline = Self {
+            device: device.clone(),
+            shader,
+            set_layout,
+            layout: vk::PipelineLayout::null(),
+            raw: vk::Pipeline::null(),
+        };
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            .size(shader.push_constant_size)];
+        let layouts = [set_layout];
+        let info = vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts).push_constant_ranges(&ranges);
+        // SAFETY: as above.
+        pipeline.layout =
+            vk_call("vkCreatePipelineLayout", unsafe { raw_device.create_pipeline_layout(&info, None) })?;
+        let info = vk::ShaderModuleCreateInfo::default().code(shader.spirv);
+        // SAFETY: the SPIR-V was validated by naga at build time.
+        let module = vk_call("vkCreateShaderModule", unsafe { raw_device.create_shader_module(&info, None) })?;
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main");
+        let info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(pipeline.layout)];
+        // SAFETY: as above; the module may be destroyed once the pipeline exists.
+        let created = unsafe {
+            let r = raw_device.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            raw_device.destroy_shader_module(module, None);
+            r
+        };
+        pipeline.raw = match created {
+            Ok(p) => p.first().copied().unwrap_or_default(),
+            Err((_, result)) => return Err(EngineError::Vulkan { call: "vkCreateComputePipelines", result }),
+        };
+        device.name(pipeline.raw, shader.name);
+        device.name(pipeline.layout, shader.name);
+        Ok(pipeline)
+    }
+
+    /// Threads per workgroup along x.
+    pub fn workgroup_size(&self) -> u32 {
+        self.shader.workgroup_size[0].max(1)
+    }
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        // SAFETY: sessions using this pipeline hold an Arc to it and wait for
+        // their fence before dropping; null handles are ignored by Vulkan.
+        unsafe {
+            self.device.raw.destroy_pipeline(self.raw, None);
+            self.device.raw.destroy_pipeline_layout(self.layout, None);
+            self.device.raw.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! Compiles `shaders/*.comp` with shaderc, validates and reflects them with
+//! naga, and writes `OUT_DIR/shaders.rs` (a deterministic table, sorted by
+//! name). Any compile or validation error fails the build with the shader's
+//! own message.
+
+extern crate croquis_glslang_link;
+
+use naga::{AddressSpace, Module, TypeInner};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("{e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), String> {
+    let dir = PathBuf::from(env("CARGO_MANIFEST_DIR")?);
+    println!("cargo:rerun-if-changed={}", dir.join("common").display());
+    let mut comps: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map_err(|e| format!("reading {}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "comp"))
+        .collect();
+    comps.sort();
+    let compiler = shaderc::Compiler::new().map_err(|e| format!("shaderc: {e}"))?;
+    let mut table = String::from("/// Every compiled shader, sorted by name.\npub static SHADERS: &[Shader] = &[\n");
+    for path in &comps {
+        println!("cargo:rerun-if-changed={}", path.display());
+        let words = compile(&compiler, path, &dir.join("common"))?;
+        let name = path.file_stem().and_then(|s| s.to_str()).ok_or("bad shader name")?;
+        let module = validate(&words, name)?;
+        write_entry(&mut table, name, &words, &module)?;
+    }
+    table.push_str("];\n");
+    let out = PathBuf::from(env("OUT_DIR")?).join("shaders.rs");
+    std::fs::write(&out, table).map_err(|e| format!("writing {}: {e}", out.display()))
+}
+
+fn env(key: &str) -> Result<String, String> {
+    std::env::var(key).map_err(|_| format!("{key} is not set"))
+}
+
+fn compile(compiler: &shaderc::Compiler, path: &Path, include_dir: &Path) -> Result<Vec<u32>, String> {
+    let source = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut options = shaderc::CompileOptions::new().map_err(|e| format!("shaderc options: {e}"))?;
+    // SPIR-V 1.3: glslang emits OpCopyLogical for 1.4+, which naga cannot read.
+    options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_1 as u32);
+    options.set_optimization_level(shaderc::OptimizationLevel::Zero);
+    let include_dir = include_dir.to_path_buf();
+    options.set_include_callback(move |name, _, _, _| {
+        let p = include_dir.join(name);
+        println!("cargo:rerun-if-changed={}", p.display());
+        let content = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        Ok(shaderc::ResolvedInclude { resolved_name: p.display().to_string(), content })
+    });
+    let file = path.display().to_string();
+    let artifact = compiler
+        .compile_into_spirv(&source, shaderc::ShaderKind::Compute, &file, "main", Some(&options))
+        .map_err(|e| format!("shader compile failed:\n{e}"))?;
+    Ok(artifact.as_binary().to_vec())
+}
+
+fn validate(words: &[u32], name: &str) -> Result<Module, String> {
+    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+    let module = naga::front::spv::parse_u8_slice(&bytes, &naga::front::spv::Options::default())
+        .map_err(|e| format!("{name}.comp: naga could not read the SPIR-V: {e}"))?;
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .map_err(|e| format!("{name}.comp: naga validation failed: {e:?}"))?;
+    Ok(module)
+}
+
+/// The layout of a struct type as Rust source for a `StructLayout`.
+fn struct_layout(module: &Module, ty: naga::Handle<naga::Type>, size: u32) -> Result<String, String> {
+    let t = &module.types[ty];
+    let TypeInner::Struct { members, .. } = &t.inner else {
+        return Err(format!("expected a struct, found {:?}", t.inner));
+    };
+    let mut s = format!(
+        "StructLayout {{ type_name: {:?}, size: {size}, members: &[",
+        t.name.as_deref().unwrap_or("")
+    );
+    for m in members {
+        let _ = write!(s, "Member {{ name: {:?}, offset: {} }}, ", m.name.as_deref().unwrap_or(""), m.offset);
+    }
+    s.push_str("] }");
+    Ok(s)
+}
+
+fn write_entry(out: &mut String, name: &str, words: &[u32], module: &Module) -> Result<(), String> {
+    let entry = module.entry_points.first().ok_or(format!("{name}.comp has no entry point"))?;
+    let mut bindings = Vec::new();
+    let mut push = None;
+    for (_, var) in module.global_variables.iter() {
+        match var.space {
+            AddressSpace::Storage { .. } => {
+                let binding = var.binding.as_ref().ok_or(format!("{name}: storage buffer without binding"))?;
+                let row = buffer_row(module, var.ty).map_err(|e| format!("{name}: binding {}: {e}", binding.binding))?;
+                bindings.push((binding.binding, row));
+            }
+            AddressSpace::Immediate => push = Some(var.ty),
+            _ => {}
+        }
+    }
+    bindings.sort_by_key(|b| b.0);
+    let push_ty = push.ok_or(format!("{name}.comp has no push-constant block"))?;
+    let (push_size, params) = push_params(module, push_ty).map_err(|e| format!("{name}: push constants: {e}"))?;
+    let _ = writeln!(out, "    Shader {{\n        name: {name:?},");
+    let _ = write!(out, "        spirv: &[");
+    for (i, w) in words.iter().enumerate() {
+        if i % 8 == 0 {
+            out.push_str("\n            ");
+        }
+        let _ = write!(out, "{w:#010x}, ");
+    }
+    let _ = writeln!(out, "\n        ],\n        workgroup_size: {:?},", entry.workgroup_size);
+    out.push_str("        bindings: &[\n");
+    for (binding, row) in bindings {
+        let _ = writeln!(out, "            Binding {{ binding: {binding}, row: {row} }},");
+    }
+    let _ = writeln!(out, "        ],\n        push_constant_size: {push_size},\n        params: {params},\n    }},");
+    Ok(())
+}
+
+/// A storage block `{ Row rows[]; }`: the layout of `Row`.
+fn buffer_row(module: &Module, block: naga::Handle<naga::Type>) -> Result<String, String> {
+    let TypeInner::Struct { members, .. } = &module.types[block].inner else {
+        return Err("storage buffer is not a block".into());
+    };
+    let [member] = members.as_slice() else {
+        return Err("storage block must hold exactly one runtime array".into());
+    };
+    match module.types[member.ty].inner {
+        TypeInner::Array { base, stride, .. } => struct_layout(module, base, stride),
+        ref other => Err(format!("storage block member is {other:?}, not an array")),
+    }
+}
+
+/// The push-constant block `{ uvec4 dispatch; Params params; }`.
+fn push_params(module: &Module, block: naga::Handle<naga::Type>) -> Result<(u32, String), String> {
+    let TypeInner::Struct { members, span } = &module.types[block].inner else {
+        return Err("not a block".into());
+    };
+    let params = members
+        .iter()
+        .find(|m| m.name.as_deref() == Some("params"))
+        .ok_or("no member named `params`")?;
+    if params.offset != 16 {
+        return Err(format!("`params` must follow a uvec4 header at offset 16, found {}", params.offset));
+    }
+    let size = module.types[params.ty].inner.size(module.to_ctx());
+    Ok((*span, struct_layout(module, params.ty, size)?))
+}

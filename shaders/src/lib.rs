@@ -1,0 +1,59 @@
+//! The compiled compute shaders and what naga reflected from them.
+//!
+//! `build.rs` compiles every `shaders/*.comp` to SPIR-V with shaderc,
+//! validates the module with naga and records its bindings, workgroup size
+//! and struct layouts, so descriptor layouts and the layout test come from
+//! the shader itself rather than from hand-written tables.
+
+/// One member of a reflected struct.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Member {
+    /// GLSL member name.
+    pub name: &'static str,
+    /// Byte offset in the struct.
+    pub offset: u32,
+}
+
+/// The row type of a storage buffer or the push-constant params struct.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StructLayout {
+    /// GLSL type name.
+    pub type_name: &'static str,
+    /// Row size in bytes (the array stride for buffers).
+    pub size: u32,
+    /// Members in declaration order.
+    pub members: &'static [Member],
+}
+
+/// A storage-buffer binding in descriptor set 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Binding {
+    /// Binding number.
+    pub binding: u32,
+    /// The row type of the buffer's runtime array.
+    pub row: StructLayout,
+}
+
+/// A compiled, validated compute shader.
+#[derive(Clone, Copy, Debug)]
+pub struct Shader {
+    /// File stem (`shaders/<name>.comp`).
+    pub name: &'static str,
+    /// SPIR-V words.
+    pub spirv: &'static [u32],
+    /// `local_size_x/y/z`.
+    pub workgroup_size: [u32; 3],
+    /// Storage buffers, by binding number.
+    pub bindings: &'static [Binding],
+    /// Push-constant block size in bytes.
+    pub push_constant_size: u32,
+    /// Layout of the push-constant member named `params`.
+    pub params: StructLayout,
+}
+
+include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+
+/// The shader with this name, if the crate has one.
+pub fn shader(name: &str) -> Option<&'static Shader> {
+    SHADERS.iter().find(|s| s.name == name)
+}
