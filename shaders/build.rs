@@ -26,11 +26,16 @@ fn run() -> Result<(), String> {
         .collect();
     comps.sort();
     let compiler = shaderc::Compiler::new().map_err(|e| format!("shaderc: {e}"))?;
-    let mut table = String::from("/// Every compiled shader, sorted by name.\npub static SHADERS: &[Shader] = &[\n");
+    let mut table = String::from(
+        "/// Every compiled shader, sorted by name.\npub static SHADERS: &[Shader] = &[\n",
+    );
     for path in &comps {
         println!("cargo:rerun-if-changed={}", path.display());
         let words = compile(&compiler, path, &dir.join("common"))?;
-        let name = path.file_stem().and_then(|s| s.to_str()).ok_or("bad shader name")?;
+        let name = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .ok_or("bad shader name")?;
         let module = validate(&words, name)?;
         write_entry(&mut table, name, &words, &module)?;
     }
@@ -43,22 +48,39 @@ fn env(key: &str) -> Result<String, String> {
     std::env::var(key).map_err(|_| format!("{key} is not set"))
 }
 
-fn compile(compiler: &shaderc::Compiler, path: &Path, include_dir: &Path) -> Result<Vec<u32>, String> {
+fn compile(
+    compiler: &shaderc::Compiler,
+    path: &Path,
+    include_dir: &Path,
+) -> Result<Vec<u32>, String> {
     let source = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut options = shaderc::CompileOptions::new().map_err(|e| format!("shaderc options: {e}"))?;
+    let mut options =
+        shaderc::CompileOptions::new().map_err(|e| format!("shaderc options: {e}"))?;
     // SPIR-V 1.3: glslang emits OpCopyLogical for 1.4+, which naga cannot read.
-    options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_1 as u32);
+    options.set_target_env(
+        shaderc::TargetEnv::Vulkan,
+        shaderc::EnvVersion::Vulkan1_1 as u32,
+    );
     options.set_optimization_level(shaderc::OptimizationLevel::Zero);
     let include_dir = include_dir.to_path_buf();
     options.set_include_callback(move |name, _, _, _| {
         let p = include_dir.join(name);
         println!("cargo:rerun-if-changed={}", p.display());
         let content = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
-        Ok(shaderc::ResolvedInclude { resolved_name: p.display().to_string(), content })
+        Ok(shaderc::ResolvedInclude {
+            resolved_name: p.display().to_string(),
+            content,
+        })
     });
     let file = path.display().to_string();
     let artifact = compiler
-        .compile_into_spirv(&source, shaderc::ShaderKind::Compute, &file, "main", Some(&options))
+        .compile_into_spirv(
+            &source,
+            shaderc::ShaderKind::Compute,
+            &file,
+            "main",
+            Some(&options),
+        )
         .map_err(|e| format!("shader compile failed:\n{e}"))?;
     Ok(artifact.as_binary().to_vec())
 }
@@ -67,14 +89,21 @@ fn validate(words: &[u32], name: &str) -> Result<Module, String> {
     let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
     let module = naga::front::spv::parse_u8_slice(&bytes, &naga::front::spv::Options::default())
         .map_err(|e| format!("{name}.comp: naga could not read the SPIR-V: {e}"))?;
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-        .validate(&module)
-        .map_err(|e| format!("{name}.comp: naga validation failed: {e:?}"))?;
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .map_err(|e| format!("{name}.comp: naga validation failed: {e:?}"))?;
     Ok(module)
 }
 
 /// The layout of a struct type as Rust source for a `StructLayout`.
-fn struct_layout(module: &Module, ty: naga::Handle<naga::Type>, size: u32) -> Result<String, String> {
+fn struct_layout(
+    module: &Module,
+    ty: naga::Handle<naga::Type>,
+    size: u32,
+) -> Result<String, String> {
     let t = &module.types[ty];
     let TypeInner::Struct { members, .. } = &t.inner else {
         return Err(format!("expected a struct, found {:?}", t.inner));
@@ -84,21 +113,33 @@ fn struct_layout(module: &Module, ty: naga::Handle<naga::Type>, size: u32) -> Re
         t.name.as_deref().unwrap_or("")
     );
     for m in members {
-        let _ = write!(s, "Member {{ name: {:?}, offset: {} }}, ", m.name.as_deref().unwrap_or(""), m.offset);
+        let _ = write!(
+            s,
+            "Member {{ name: {:?}, offset: {} }}, ",
+            m.name.as_deref().unwrap_or(""),
+            m.offset
+        );
     }
     s.push_str("] }");
     Ok(s)
 }
 
 fn write_entry(out: &mut String, name: &str, words: &[u32], module: &Module) -> Result<(), String> {
-    let entry = module.entry_points.first().ok_or(format!("{name}.comp has no entry point"))?;
+    let entry = module
+        .entry_points
+        .first()
+        .ok_or(format!("{name}.comp has no entry point"))?;
     let mut bindings = Vec::new();
     let mut push = None;
     for (_, var) in module.global_variables.iter() {
         match var.space {
             AddressSpace::Storage { .. } => {
-                let binding = var.binding.as_ref().ok_or(format!("{name}: storage buffer without binding"))?;
-                let row = buffer_row(module, var.ty).map_err(|e| format!("{name}: binding {}: {e}", binding.binding))?;
+                let binding = var
+                    .binding
+                    .as_ref()
+                    .ok_or(format!("{name}: storage buffer without binding"))?;
+                let row = buffer_row(module, var.ty)
+                    .map_err(|e| format!("{name}: binding {}: {e}", binding.binding))?;
                 bindings.push((binding.binding, row));
             }
             AddressSpace::Immediate => push = Some(var.ty),
@@ -107,7 +148,8 @@ fn write_entry(out: &mut String, name: &str, words: &[u32], module: &Module) -> 
     }
     bindings.sort_by_key(|b| b.0);
     let push_ty = push.ok_or(format!("{name}.comp has no push-constant block"))?;
-    let (push_size, params) = push_params(module, push_ty).map_err(|e| format!("{name}: push constants: {e}"))?;
+    let (push_size, params) =
+        push_params(module, push_ty).map_err(|e| format!("{name}: push constants: {e}"))?;
     let _ = writeln!(out, "    Shader {{\n        name: {name:?},");
     let _ = write!(out, "        spirv: &[");
     for (i, w) in words.iter().enumerate() {
@@ -116,12 +158,22 @@ fn write_entry(out: &mut String, name: &str, words: &[u32], module: &Module) -> 
         }
         let _ = write!(out, "{w:#010x}, ");
     }
-    let _ = writeln!(out, "\n        ],\n        workgroup_size: {:?},", entry.workgroup_size);
+    let _ = writeln!(
+        out,
+        "\n        ],\n        workgroup_size: {:?},",
+        entry.workgroup_size
+    );
     out.push_str("        bindings: &[\n");
     for (binding, row) in bindings {
-        let _ = writeln!(out, "            Binding {{ binding: {binding}, row: {row} }},");
+        let _ = writeln!(
+            out,
+            "            Binding {{ binding: {binding}, row: {row} }},"
+        );
     }
-    let _ = writeln!(out, "        ],\n        push_constant_size: {push_size},\n        params: {params},\n    }},");
+    let _ = writeln!(
+        out,
+        "        ],\n        push_constant_size: {push_size},\n        params: {params},\n    }},"
+    );
     Ok(())
 }
 
@@ -149,7 +201,10 @@ fn push_params(module: &Module, block: naga::Handle<naga::Type>) -> Result<(u32,
         .find(|m| m.name.as_deref() == Some("params"))
         .ok_or("no member named `params`")?;
     if params.offset != 16 {
-        return Err(format!("`params` must follow a uvec4 header at offset 16, found {}", params.offset));
+        return Err(format!(
+            "`params` must follow a uvec4 header at offset 16, found {}",
+            params.offset
+        ));
     }
     let size = module.types[params.ty].inner.size(module.to_ctx());
     Ok((*span, struct_layout(module, params.ty, size)?))

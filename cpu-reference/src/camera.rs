@@ -65,7 +65,10 @@ impl Plane {
     /// The plane through `point` with the given normal (normalised here).
     pub fn through(point: Vec3, normal: Vec3) -> Self {
         let normal = normal.normalize_or_zero();
-        Self { normal, offset: normal.dot(point) }
+        Self {
+            normal,
+            offset: normal.dot(point),
+        }
     }
 }
 
@@ -90,7 +93,11 @@ impl Camera {
     pub fn look_at(eye: Vec3, target: Vec3, fov_y: f32, viewport: Vec2) -> Self {
         Self {
             view: Mat4::look_at_rh(eye, target, Vec3::Y),
-            projection: Projection::Perspective { fov_y, near: 0.01, far: 1000.0 },
+            projection: Projection::Perspective {
+                fov_y,
+                near: 0.01,
+                far: 1000.0,
+            },
             viewport,
         }
     }
@@ -148,7 +155,10 @@ pub fn screen_ray(cam: &CameraGpu, pixel: Vec2) -> Ray {
     let near = cam.inv_view_proj * Vec4::new(ndc.x, ndc.y, 0.0, 1.0);
     let far = cam.inv_view_proj * Vec4::new(ndc.x, ndc.y, 1.0, 1.0);
     let (near, far) = (near.xyz() / near.w, far.xyz() / far.w);
-    Ray { origin: near, dir: (far - near).normalize_or_zero() }
+    Ray {
+        origin: near,
+        dir: (far - near).normalize_or_zero(),
+    }
 }
 
 /// A camera per frame; frames outside the track hold the nearest end.
@@ -163,7 +173,10 @@ pub struct CameraTrack {
 impl CameraTrack {
     /// A camera that never moves.
     pub fn fixed(camera: Camera) -> Self {
-        Self { first_frame: 0, cameras: vec![camera] }
+        Self {
+            first_frame: 0,
+            cameras: vec![camera],
+        }
     }
 
     /// The camera at `frame` (clamped to the track).
@@ -179,13 +192,21 @@ mod tests {
     use super::*;
 
     fn cam() -> Camera {
-        Camera::look_at(Vec3::new(0.0, 1.0, 5.0), Vec3::new(0.0, 1.0, 0.0), 0.8, Vec2::new(800.0, 600.0))
+        Camera::look_at(
+            Vec3::new(0.0, 1.0, 5.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            0.8,
+            Vec2::new(800.0, 600.0),
+        )
     }
 
     #[test]
     fn target_projects_to_viewport_centre() {
         let s = cam().world_to_screen(Vec3::new(0.0, 1.0, 0.0));
-        assert!((s.pixel[0] - 400.0).abs() < 1e-3 && (s.pixel[1] - 300.0).abs() < 1e-3, "{s:?}");
+        assert!(
+            (s.pixel[0] - 400.0).abs() < 1e-3 && (s.pixel[1] - 300.0).abs() < 1e-3,
+            "{s:?}"
+        );
     }
 
     #[test]
@@ -208,6 +229,10 @@ mod tests {
     #[test]
     fn behind_camera_is_flagged() {
         let s = cam().world_to_screen(Vec3::new(0.0, 1.0, 10.0));
-        assert_eq!(s.flags, crate::layout::SCREEN_BEHIND, "point behind the eye");
+        assert_eq!(
+            s.flags,
+            crate::layout::SCREEN_BEHIND,
+            "point behind the eye"
+        );
     }
 }

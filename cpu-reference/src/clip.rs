@@ -53,9 +53,14 @@ impl From<RotationTrack> for Vec<RotationKey> {
 fn checked_rotation(key: RotationKey) -> Result<RotationKey, ModelError> {
     let len = key.value.length();
     if !key.frame.is_finite() || !key.value.is_finite() || len < 1e-6 {
-        return Err(ModelError::NonFinite { what: format!("rotation key at frame {}", key.frame) });
+        return Err(ModelError::NonFinite {
+            what: format!("rotation key at frame {}", key.frame),
+        });
     }
-    Ok(RotationKey { frame: key.frame, value: key.value / len })
+    Ok(RotationKey {
+        frame: key.frame,
+        value: key.value / len,
+    })
 }
 
 impl RotationTrack {
@@ -63,12 +68,22 @@ impl RotationTrack {
     /// (normalised here), strictly increasing frames.
     pub fn new(keys: Vec<RotationKey>) -> Result<Self, ModelError> {
         if keys.is_empty() {
-            return Err(ModelError::InvalidKeys { reason: "a rotation track needs a key".into() });
+            return Err(ModelError::InvalidKeys {
+                reason: "a rotation track needs a key".into(),
+            });
         }
-        let keys = keys.into_iter().map(checked_rotation).collect::<Result<Vec<_>, _>>()?;
+        let keys = keys
+            .into_iter()
+            .map(checked_rotation)
+            .collect::<Result<Vec<_>, _>>()?;
         if let Some(i) = keys.windows(2).position(|w| w[1].frame <= w[0].frame) {
             return Err(ModelError::InvalidKeys {
-                reason: format!("rotation key {} at frame {} does not follow frame {}", i + 1, keys[i + 1].frame, keys[i].frame),
+                reason: format!(
+                    "rotation key {} at frame {} does not follow frame {}",
+                    i + 1,
+                    keys[i + 1].frame,
+                    keys[i].frame
+                ),
             });
         }
         Ok(Self { keys })
@@ -89,7 +104,10 @@ impl RotationTrack {
     /// Inserts a key, replacing any key at the same frame.
     pub fn set_key(&mut self, key: RotationKey) -> Result<(), ModelError> {
         let key = checked_rotation(key)?;
-        match self.keys.binary_search_by(|k| k.frame.total_cmp(&key.frame)) {
+        match self
+            .keys
+            .binary_search_by(|k| k.frame.total_cmp(&key.frame))
+        {
             Ok(i) => self.keys[i] = key,
             Err(i) => self.keys.insert(i, key),
         }
@@ -135,9 +153,16 @@ impl ControllerTrack {
 
     /// First and last key frames over all curves.
     pub fn frame_range(&self) -> Option<(f32, f32)> {
-        let curves = self.translation.iter().chain(&self.scale).flatten().map(Curve::frame_range);
+        let curves = self
+            .translation
+            .iter()
+            .chain(&self.scale)
+            .flatten()
+            .map(Curve::frame_range);
         let rot = self.rotation.iter().map(RotationTrack::frame_range);
-        curves.chain(rot).reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+        curves
+            .chain(rot)
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
     }
 
     /// `base` with the animated channels replaced by their values at `frame`.
@@ -182,7 +207,9 @@ fn check_frame_rate(frame_rate: f32) -> Result<(), ModelError> {
     if frame_rate.is_finite() && frame_rate > 0.0 {
         Ok(())
     } else {
-        Err(ModelError::InvalidKeys { reason: format!("frame rate {frame_rate} is not positive") })
+        Err(ModelError::InvalidKeys {
+            reason: format!("frame rate {frame_rate} is not positive"),
+        })
     }
 }
 
@@ -206,9 +233,17 @@ pub struct Clip {
 impl Clip {
     /// An empty clip for a rig of `controllers` controllers; `frame_rate`
     /// (frames per second) must be positive.
-    pub fn new(name: impl Into<String>, frame_rate: f32, controllers: usize) -> Result<Self, ModelError> {
+    pub fn new(
+        name: impl Into<String>,
+        frame_rate: f32,
+        controllers: usize,
+    ) -> Result<Self, ModelError> {
         check_frame_rate(frame_rate)?;
-        Ok(Self { name: name.into(), frame_rate, tracks: vec![ControllerTrack::default(); controllers] })
+        Ok(Self {
+            name: name.into(),
+            frame_rate,
+            tracks: vec![ControllerTrack::default(); controllers],
+        })
     }
 
     /// Frames per second.
@@ -237,7 +272,8 @@ impl Clip {
 
     /// Length of the keyed range in seconds.
     pub fn duration(&self) -> f32 {
-        self.frame_range().map_or(0.0, |(a, b)| (b - a) / self.frame_rate)
+        self.frame_range()
+            .map_or(0.0, |(a, b)| (b - a) / self.frame_rate)
     }
 
     /// The pose at `frame`: controllers without curves keep their rest
@@ -276,7 +312,10 @@ pub struct Layer {
 impl Layer {
     /// An empty layer.
     pub fn new(name: impl Into<String>) -> Self {
-        Self { name: name.into(), tracks: Vec::new() }
+        Self {
+            name: name.into(),
+            tracks: Vec::new(),
+        }
     }
 
     /// The offset track of controller `i`, created empty if needed.
@@ -292,7 +331,8 @@ impl Layer {
     }
 }
 
-/// A constant-translation helper for tests and generated clips.
+/// Three smooth translation curves through sampled `(frame, position)`
+/// points, for clips generated in code (e.g. the demo walk).
 pub fn translation_curves(points: &[(f32, Vec3)]) -> Result<[Option<Curve>; 3], ModelError> {
     let axis = |a: usize| -> Result<Option<Curve>, ModelError> {
         let pts: Vec<(f32, f32)> = points.iter().map(|(f, v)| (*f, v[a])).collect();
@@ -321,18 +361,33 @@ mod tests {
     fn sample_and_rest_fallback() {
         let rig = two_bones();
         let mut clip = Clip::new("c", 24.0, 1).expect("rate");
-        clip.track_mut(0).translation[0] = Some(Curve::linear(&[(0.0, 0.0), (10.0, 1.0)]).expect("ok"));
+        clip.track_mut(0).translation[0] =
+            Some(Curve::linear(&[(0.0, 0.0), (10.0, 1.0)]).expect("ok"));
         clip.track_mut(0).rotation = Some(
             RotationTrack::new(vec![
-                RotationKey { frame: 0.0, value: Quat::IDENTITY },
-                RotationKey { frame: 10.0, value: Quat::from_rotation_z(FRAC_PI_2) },
+                RotationKey {
+                    frame: 0.0,
+                    value: Quat::IDENTITY,
+                },
+                RotationKey {
+                    frame: 10.0,
+                    value: Quat::from_rotation_z(FRAC_PI_2),
+                },
             ])
             .expect("ok"),
         );
         let pose = clip.sample(&rig, 5.0);
-        assert!(pose.local[0].translation.abs_diff_eq(Vec3::new(0.5, 1.0, 0.0), 1e-6), "x animated, y rest");
+        assert!(
+            pose.local[0]
+                .translation
+                .abs_diff_eq(Vec3::new(0.5, 1.0, 0.0), 1e-6),
+            "x animated, y rest"
+        );
         let want = Quat::from_rotation_z(FRAC_PI_2 / 2.0);
-        assert!(pose.local[0].rotation.abs_diff_eq(want, 1e-6), "slerp halfway");
+        assert!(
+            pose.local[0].rotation.abs_diff_eq(want, 1e-6),
+            "slerp halfway"
+        );
         assert_eq!(pose.local[1], *rig.rest(1), "uncovered controller at rest");
         assert_eq!(clip.frame_range(), Some((0.0, 10.0)), "range");
         assert!((clip.duration() - 10.0 / 24.0).abs() < 1e-6, "duration");
@@ -346,18 +401,35 @@ mod tests {
         let mut layer = Layer::new("edit");
         layer.track_mut(1).translation[1] = Some(Curve::constant(0.25));
         layer.track_mut(1).rotation = Some(
-            RotationTrack::new(vec![RotationKey { frame: 0.0, value: Quat::from_rotation_y(0.3) }]).expect("ok"),
+            RotationTrack::new(vec![RotationKey {
+                frame: 0.0,
+                value: Quat::from_rotation_y(0.3),
+            }])
+            .expect("ok"),
         );
         let pose = clip.sample_layered(&rig, &[layer], 3.0);
-        assert!(pose.local[1].translation.abs_diff_eq(Vec3::new(1.0, 0.25, 0.0), 1e-6), "delta added");
-        assert!(pose.local[1].rotation.abs_diff_eq(Quat::from_rotation_y(0.3), 1e-6), "delta multiplied");
+        assert!(
+            pose.local[1]
+                .translation
+                .abs_diff_eq(Vec3::new(1.0, 0.25, 0.0), 1e-6),
+            "delta added"
+        );
+        assert!(
+            pose.local[1]
+                .rotation
+                .abs_diff_eq(Quat::from_rotation_y(0.3), 1e-6),
+            "delta multiplied"
+        );
         assert_eq!(clip, before, "base unchanged");
     }
 
     #[test]
     fn rotation_track_validation() {
         assert!(RotationTrack::new(vec![]).is_err(), "empty");
-        let zero = RotationKey { frame: 0.0, value: Quat::from_xyzw(0.0, 0.0, 0.0, 0.0) };
+        let zero = RotationKey {
+            frame: 0.0,
+            value: Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+        };
         assert!(RotationTrack::new(vec![zero]).is_err(), "zero quaternion");
         assert!(Clip::new("c", 0.0, 1).is_err(), "zero frame rate");
     }

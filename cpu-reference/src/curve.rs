@@ -26,7 +26,12 @@ pub struct Key {
 impl Key {
     /// A key with zero (flat) tangents.
     pub fn flat(frame: f32, value: f32) -> Self {
-        Self { frame, value, in_tangent: 0.0, out_tangent: 0.0 }
+        Self {
+            frame,
+            value,
+            in_tangent: 0.0,
+            out_tangent: 0.0,
+        }
     }
 }
 
@@ -55,7 +60,9 @@ impl Curve {
     /// increasing in frame.
     pub fn new(keys: Vec<Key>) -> Result<Self, ModelError> {
         if keys.is_empty() {
-            return Err(ModelError::InvalidKeys { reason: "a curve needs at least one key".into() });
+            return Err(ModelError::InvalidKeys {
+                reason: "a curve needs at least one key".into(),
+            });
         }
         for (i, k) in keys.iter().enumerate() {
             let finite = k.frame.is_finite()
@@ -63,12 +70,19 @@ impl Curve {
                 && k.in_tangent.is_finite()
                 && k.out_tangent.is_finite();
             if !finite {
-                return Err(ModelError::NonFinite { what: format!("curve key {i}") });
+                return Err(ModelError::NonFinite {
+                    what: format!("curve key {i}"),
+                });
             }
         }
         if let Some(i) = keys.windows(2).position(|w| w[1].frame <= w[0].frame) {
             return Err(ModelError::InvalidKeys {
-                reason: format!("key {} at frame {} does not follow frame {}", i + 1, keys[i + 1].frame, keys[i].frame),
+                reason: format!(
+                    "key {} at frame {} does not follow frame {}",
+                    i + 1,
+                    keys[i + 1].frame,
+                    keys[i].frame
+                ),
             });
         }
         Ok(Self { keys })
@@ -76,7 +90,9 @@ impl Curve {
 
     /// A curve holding one value everywhere.
     pub fn constant(value: f32) -> Self {
-        Self { keys: vec![Key::flat(0.0, value)] }
+        Self {
+            keys: vec![Key::flat(0.0, value)],
+        }
     }
 
     /// Keys whose tangents make the curve piecewise linear through the
@@ -92,7 +108,12 @@ impl Curve {
                 let out = if i + 1 < n { slope(i) } else { 0.0 };
                 let inn = if i > 0 { slope(i - 1) } else { out };
                 let out = if i + 1 < n { out } else { inn };
-                Key { frame: points[i].0, value: points[i].1, in_tangent: inn, out_tangent: out }
+                Key {
+                    frame: points[i].0,
+                    value: points[i].1,
+                    in_tangent: inn,
+                    out_tangent: out,
+                }
             })
             .collect::<Vec<_>>();
         Self::new_sanitised(keys)
@@ -110,7 +131,12 @@ impl Curve {
                 } else {
                     (points[b].1 - points[a].1) / (points[b].0 - points[a].0)
                 };
-                Key { frame: points[i].0, value: points[i].1, in_tangent: slope, out_tangent: slope }
+                Key {
+                    frame: points[i].0,
+                    value: points[i].1,
+                    in_tangent: slope,
+                    out_tangent: slope,
+                }
             })
             .collect::<Vec<_>>();
         Self::new_sanitised(keys)
@@ -119,12 +145,22 @@ impl Curve {
     /// `new`, but first reports unsorted frames as such rather than as the
     /// non-finite slopes they produce.
     fn new_sanitised(keys: Vec<Key>) -> Result<Self, ModelError> {
-        if keys.iter().any(|k| !k.frame.is_finite() || !k.value.is_finite()) {
-            return Err(ModelError::NonFinite { what: "curve points".into() });
+        if keys
+            .iter()
+            .any(|k| !k.frame.is_finite() || !k.value.is_finite())
+        {
+            return Err(ModelError::NonFinite {
+                what: "curve points".into(),
+            });
         }
         if let Some(i) = keys.windows(2).position(|w| w[1].frame <= w[0].frame) {
             return Err(ModelError::InvalidKeys {
-                reason: format!("point {} at frame {} does not follow frame {}", i + 1, keys[i + 1].frame, keys[i].frame),
+                reason: format!(
+                    "point {} at frame {} does not follow frame {}",
+                    i + 1,
+                    keys[i + 1].frame,
+                    keys[i].frame
+                ),
             });
         }
         Self::new(keys)
@@ -150,9 +186,14 @@ impl Curve {
             && key.in_tangent.is_finite()
             && key.out_tangent.is_finite();
         if !finite {
-            return Err(ModelError::NonFinite { what: "curve key".into() });
+            return Err(ModelError::NonFinite {
+                what: "curve key".into(),
+            });
         }
-        match self.keys.binary_search_by(|k| k.frame.total_cmp(&key.frame)) {
+        match self
+            .keys
+            .binary_search_by(|k| k.frame.total_cmp(&key.frame))
+        {
             Ok(i) => self.keys[i] = key,
             Err(i) => self.keys.insert(i, key),
         }
@@ -197,15 +238,32 @@ mod tests {
     #[test]
     fn linear_is_exact_and_clamped() {
         let c = Curve::linear(&[(0.0, 1.0), (10.0, 3.0), (20.0, -1.0)]).expect("valid");
-        for (f, v) in [(-5.0, 1.0), (0.0, 1.0), (5.0, 2.0), (10.0, 3.0), (15.0, 1.0), (25.0, -1.0)] {
+        for (f, v) in [
+            (-5.0, 1.0),
+            (0.0, 1.0),
+            (5.0, 2.0),
+            (10.0, 3.0),
+            (15.0, 1.0),
+            (25.0, -1.0),
+        ] {
             assert!((c.eval(f) - v).abs() < 1e-6, "at {f}: {} != {v}", c.eval(f));
         }
     }
 
     #[test]
     fn bezier_form_matches_hermite() {
-        let k0 = Key { frame: 2.0, value: 1.0, in_tangent: 0.0, out_tangent: 0.5 };
-        let k1 = Key { frame: 8.0, value: 4.0, in_tangent: -1.0, out_tangent: 0.0 };
+        let k0 = Key {
+            frame: 2.0,
+            value: 1.0,
+            in_tangent: 0.0,
+            out_tangent: 0.5,
+        };
+        let k1 = Key {
+            frame: 8.0,
+            value: 4.0,
+            in_tangent: -1.0,
+            out_tangent: 0.0,
+        };
         let c = Curve::new(vec![k0, k1]).expect("valid");
         let (p0, p1, p2, p3) = (1.0, 1.0 + 6.0 * 0.5 / 3.0, 4.0 + 6.0 / 3.0, 4.0);
         for i in 0..=10 {
@@ -219,13 +277,18 @@ mod tests {
 
     #[test]
     fn samples_and_validation() {
-        let pts: Vec<(f32, f32)> = (0..20).map(|i| (i as f32, (i as f32 * 0.3).sin())).collect();
+        let pts: Vec<(f32, f32)> = (0..20)
+            .map(|i| (i as f32, (i as f32 * 0.3).sin()))
+            .collect();
         let c = Curve::from_samples(&pts).expect("valid");
         for &(f, v) in &pts {
             assert!((c.eval(f) - v).abs() < 1e-6, "interpolates samples");
         }
         assert!(Curve::new(vec![]).is_err(), "empty");
-        assert!(Curve::linear(&[(1.0, 0.0), (1.0, 2.0)]).is_err(), "repeated frame");
+        assert!(
+            Curve::linear(&[(1.0, 0.0), (1.0, 2.0)]).is_err(),
+            "repeated frame"
+        );
         assert!(Curve::new(vec![Key::flat(f32::NAN, 0.0)]).is_err(), "nan");
         let mut c = Curve::constant(1.0);
         c.set_key(Key::flat(5.0, 2.0)).expect("finite");

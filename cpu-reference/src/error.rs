@@ -139,6 +139,10 @@ impl ModelError {
             Some(pos) => full[..pos].to_owned(),
             None => full,
         };
-        Self::Json { line: err.line(), column: err.column(), message }
+        Self::Json {
+            line: err.line(),
+            column: err.column(),
+            message,
+        }
     }
 }

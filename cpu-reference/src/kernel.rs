@@ -10,19 +10,25 @@
 use crate::layout::FieldLayout;
 use bytemuck::Pod;
 use rayon::prelude::*;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+/// What every Pod batch row needs: GPU layout, thread safety, JSON batches.
+pub trait Row: Pod + Send + Sync + FieldLayout + Serialize + DeserializeOwned {}
+impl<T: Pod + Send + Sync + FieldLayout + Serialize + DeserializeOwned> Row for T {}
 
 /// One data-parallel kernel: its Pod batch layout and its per-item function.
 pub trait Kernel: 'static {
     /// Shader stem: the GPU twin lives in `shaders/<NAME>.comp`.
     const NAME: &'static str;
     /// Batch-wide parameters (push constants on the GPU).
-    type Params: Pod + Sync + FieldLayout;
+    type Params: Row;
     /// Resident rows shared by every item (binding 0 on the GPU).
-    type Table: Pod + Sync + Send + FieldLayout;
+    type Table: Row;
     /// Input rows (binding 1 on the GPU).
-    type Item: Pod + Sync + FieldLayout;
+    type Item: Row;
     /// Output rows (binding 2 on the GPU).
-    type Out: Pod + Send + FieldLayout;
+    type Out: Row;
 
     /// Input rows consumed by one work item (one GPU invocation).
     fn inputs_per_work(_params: &Self::Params) -> usize {
@@ -38,9 +44,18 @@ pub trait Kernel: 'static {
     /// show on the same batch (used by `croquis kernel --compare`).
     fn tolerance() -> f32;
 
+    /// Largest absolute difference between two outputs' scalars; infinite
+    /// when a discrete field (flag, index) differs.
+    fn difference(a: &Self::Out, b: &Self::Out) -> f32;
+
     /// The per-item function: reads `input` (one work item's rows) and writes
     /// `out` (its output rows).
-    fn eval(params: &Self::Params, table: &[Self::Table], input: &[Self::Item], out: &mut [Self::Out]);
+    fn eval(
+        params: &Self::Params,
+        table: &[Self::Table],
+        input: &[Self::Item],
+        out: &mut [Self::Out],
+    );
 }
 
 /// Why a batch cannot run.
@@ -48,7 +63,9 @@ pub trait Kernel: 'static {
 #[non_exhaustive]
 pub enum BatchError {
     /// The item count is not a whole number of work items.
-    #[error("kernel {kernel}: {items} input rows is not a multiple of {per_work} rows per work item")]
+    #[error(
+        "kernel {kernel}: {items} input rows is not a multiple of {per_work} rows per work item"
+    )]
     RaggedInput {
         /// Kernel name.
         kernel: &'static str,
@@ -113,7 +130,10 @@ pub fn run_seq<K: Kernel>(
 ) -> Result<(), BatchError> {
     work_count::<K>(params, input, out.len())?;
     let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
-    for (i, o) in input.chunks_exact(per_in).zip(out.chunks_exact_mut(per_out)) {
+    for (i, o) in input
+        .chunks_exact(per_in)
+        .zip(out.chunks_exact_mut(per_out))
+    {
         K::eval(params, table, i, o);
     }
     Ok(())

@@ -6,12 +6,14 @@
 //! tolerance.
 
 pub mod camera;
+pub mod clip;
+pub mod curve;
+pub mod error;
+pub mod import;
 pub mod kernel;
 pub mod kernels;
 pub mod layout;
-pub mod error;
-pub mod rig;
-pub mod transform;
-pub mod curve;
 pub mod pose;
-pub mod clip;
+pub mod rig;
+pub mod stroke;
+pub mod transform;

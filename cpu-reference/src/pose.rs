@@ -15,7 +15,9 @@ pub struct Pose {
 impl Pose {
     /// The rig's rest pose.
     pub fn rest(rig: &Rig) -> Self {
-        Self { local: rig.rest_transforms().to_vec() }
+        Self {
+            local: rig.rest_transforms().to_vec(),
+        }
     }
 
     /// Number of controllers in the pose.
@@ -55,7 +57,10 @@ impl Pose {
 
     /// World position of every controller.
     pub fn world_positions(&self, rig: &Rig) -> Vec<Vec3> {
-        self.world_matrices(rig).iter().map(|m| m.w_axis.truncate()).collect()
+        self.world_matrices(rig)
+            .iter()
+            .map(|m| m.w_axis.truncate())
+            .collect()
     }
 }
 
@@ -71,7 +76,10 @@ mod tests {
         let specs = vec![
             ControllerSpec::bone("a", None, Transform::from_translation(Vec3::X)),
             ControllerSpec::bone("b", Some(0), Transform::from_translation(Vec3::X)),
-            ControllerSpec { separator: true, ..ControllerSpec::bone("s", Some(1), Transform::IDENTITY) },
+            ControllerSpec {
+                separator: true,
+                ..ControllerSpec::bone("s", Some(1), Transform::IDENTITY)
+            },
             ControllerSpec::bone("c", Some(2), Transform::from_translation(Vec3::X)),
         ];
         let rig = Rig::from_controllers(specs, BTreeMap::new()).expect("valid");
@@ -80,7 +88,12 @@ mod tests {
         // A separator's transform is ignored even if a pose sets one.
         pose.local[2].translation = Vec3::splat(100.0);
         let p = pose.world_positions(&rig);
-        let expect = [Vec3::X, 2.0 * Vec3::X, 2.0 * Vec3::X, Vec3::new(2.0, 1.0, 0.0)];
+        let expect = [
+            Vec3::X,
+            2.0 * Vec3::X,
+            2.0 * Vec3::X,
+            Vec3::new(2.0, 1.0, 0.0),
+        ];
         for (got, want) in p.iter().zip(expect) {
             assert!(got.abs_diff_eq(want, 1e-6), "{got} != {want}");
         }

@@ -47,7 +47,12 @@ pub struct ControllerFlags {
 
 impl Default for ControllerFlags {
     fn default() -> Self {
-        Self { twist: true, stretch: false, fabrik_fix_to_child: false, maximal_bodylines: true }
+        Self {
+            twist: true,
+            stretch: false,
+            fabrik_fix_to_child: false,
+            maximal_bodylines: true,
+        }
     }
 }
 
@@ -181,8 +186,7 @@ impl RestJson {
 impl Rig {
     /// Parses either JSON form (see the module docs).
     pub fn from_json(text: &str) -> Result<Self, ModelError> {
-        let file: RigFile =
-            serde_json::from_str(text).map_err(|e| ModelError::from_json(&e))?;
+        let file: RigFile = serde_json::from_str(text).map_err(|e| ModelError::from_json(&e))?;
         let specs = match (file.root, file.controllers) {
             (Some(root), None) => specs_from_tree(root),
             (None, Some(flat)) => specs_from_flat(flat)?,
@@ -192,7 +196,9 @@ impl Rig {
         if let Some(m) = file.root_parent {
             let m = Mat4::from_cols_array(&m);
             if !m.is_finite() {
-                return Err(ModelError::NonFinite { what: "root_parent".into() });
+                return Err(ModelError::NonFinite {
+                    what: "root_parent".into(),
+                });
             }
             rig.root_parent = m;
         }
@@ -201,8 +207,10 @@ impl Rig {
 
     /// Reads and parses a rig file.
     pub fn from_json_file(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ModelError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_json(&text)
     }
 
@@ -224,9 +232,16 @@ impl Rig {
         rest: &[Transform],
     ) -> Result<Self, ModelError> {
         let n = names.len();
-        for (what, found) in [("skeleton parents", parents.len()), ("skeleton rest", rest.len())] {
+        for (what, found) in [
+            ("skeleton parents", parents.len()),
+            ("skeleton rest", rest.len()),
+        ] {
             if found != n {
-                return Err(ModelError::LengthMismatch { what, expected: n, found });
+                return Err(ModelError::LengthMismatch {
+                    what,
+                    expected: n,
+                    found,
+                });
             }
         }
         let specs = names
@@ -250,7 +265,9 @@ impl Rig {
         let mut by_name = HashMap::with_capacity(n);
         for (i, s) in specs.iter().enumerate() {
             if by_name.insert(s.name.clone(), i).is_some() {
-                return Err(ModelError::DuplicateController { name: s.name.clone() });
+                return Err(ModelError::DuplicateController {
+                    name: s.name.clone(),
+                });
             }
         }
         for s in &specs {
@@ -263,10 +280,14 @@ impl Rig {
                 }
             }
             if !s.rest.is_finite() {
-                return Err(ModelError::NonFinite { what: format!("rest transform of `{}`", s.name) });
+                return Err(ModelError::NonFinite {
+                    what: format!("rest transform of `{}`", s.name),
+                });
             }
             if s.separator && !s.rest.is_identity(SEPARATOR_EPS) {
-                return Err(ModelError::SeparatorWithTransform { name: s.name.clone() });
+                return Err(ModelError::SeparatorWithTransform {
+                    name: s.name.clone(),
+                });
             }
         }
         find_cycle(&specs)?;
@@ -318,7 +339,11 @@ impl Rig {
             rig.limbs.push(s.limb);
             rig.separators.push(s.separator);
             rig.flags.push(s.flags);
-            let mut rest = if s.separator { Transform::IDENTITY } else { s.rest };
+            let mut rest = if s.separator {
+                Transform::IDENTITY
+            } else {
+                s.rest
+            };
             rest.rotation = rest.rotation.normalize();
             if !rest.rotation.is_finite() {
                 rest.rotation = Quat::IDENTITY;
@@ -344,8 +369,10 @@ impl Rig {
         // Children have larger indices: build bottom-up without recursion.
         for i in (0..self.len()).rev() {
             let mut node = self.node_fields(i);
-            let kids: Vec<Value> =
-                self.children[i].iter().filter_map(|&c| built[c].take()).collect();
+            let kids: Vec<Value> = self.children[i]
+                .iter()
+                .filter_map(|&c| built[c].take())
+                .collect();
             node.insert("children".into(), Value::Array(kids));
             built[i] = Some(Value::Object(node));
         }
@@ -372,7 +399,10 @@ impl Rig {
             .collect::<Map<_, _>>();
         top.insert("fabrik_effectors".into(), Value::Object(effectors));
         if self.root_parent != Mat4::IDENTITY {
-            top.insert("root_parent".into(), json!(self.root_parent.to_cols_array()));
+            top.insert(
+                "root_parent".into(),
+                json!(self.root_parent.to_cols_array()),
+            );
         }
         format!("{:#}", Value::Object(top))
     }
@@ -430,7 +460,8 @@ impl Rig {
 
     /// Index of the controller with this name, or a typed error naming it.
     pub fn require(&self, name: &str) -> Result<usize, ModelError> {
-        self.index_of(name).ok_or_else(|| ModelError::UnknownController { name: name.into() })
+        self.index_of(name)
+            .ok_or_else(|| ModelError::UnknownController { name: name.into() })
     }
 
     /// Parent indices, by index (always smaller than the child's).
@@ -477,10 +508,14 @@ impl Rig {
     /// accept the identity, and non-finite transforms are refused.
     pub fn set_rest(&mut self, i: usize, rest: Transform) -> Result<(), ModelError> {
         if !rest.is_finite() {
-            return Err(ModelError::NonFinite { what: format!("rest transform of `{}`", self.names[i]) });
+            return Err(ModelError::NonFinite {
+                what: format!("rest transform of `{}`", self.names[i]),
+            });
         }
         if self.separators[i] && !rest.is_identity(SEPARATOR_EPS) {
-            return Err(ModelError::SeparatorWithTransform { name: self.names[i].clone() });
+            return Err(ModelError::SeparatorWithTransform {
+                name: self.names[i].clone(),
+            });
         }
         self.rest[i] = rest;
         Ok(())
@@ -504,12 +539,16 @@ impl Rig {
 
     /// Controllers without a parent, in order.
     pub fn roots(&self) -> Vec<usize> {
-        (0..self.len()).filter(|&i| self.parents[i].is_none()).collect()
+        (0..self.len())
+            .filter(|&i| self.parents[i].is_none())
+            .collect()
     }
 
     /// Controllers without children (the ends of maximal bodylines).
     pub fn leaves(&self) -> Vec<usize> {
-        (0..self.len()).filter(|&i| self.children[i].is_empty()).collect()
+        (0..self.len())
+            .filter(|&i| self.children[i].is_empty())
+            .collect()
     }
 
     /// Number of ancestors of controller `i` (a root has depth 0).
@@ -571,7 +610,9 @@ impl Rig {
 
     /// Controllers of a limb, in order.
     pub fn limb_controllers(&self, limb: &str) -> Vec<usize> {
-        (0..self.len()).filter(|&i| self.limbs[i].as_deref() == Some(limb)).collect()
+        (0..self.len())
+            .filter(|&i| self.limbs[i].as_deref() == Some(limb))
+            .collect()
     }
 }
 
@@ -599,7 +640,10 @@ fn specs_from_tree(root: NodeJson) -> Vec<ControllerSpec> {
             limb: node.limb,
             separator: node.separator,
             flags: node.flags,
-            rest: node.rest.as_ref().map_or(Transform::IDENTITY, RestJson::to_transform),
+            rest: node
+                .rest
+                .as_ref()
+                .map_or(Transform::IDENTITY, RestJson::to_transform),
         });
         stack.extend(node.children.into_iter().rev().map(|c| (c, Some(index))));
     }
@@ -610,7 +654,9 @@ fn specs_from_flat(flat: Vec<FlatJson>) -> Result<Vec<ControllerSpec>, ModelErro
     let mut by_name = HashMap::with_capacity(flat.len());
     for (i, c) in flat.iter().enumerate() {
         if by_name.insert(c.name.clone(), i).is_some() {
-            return Err(ModelError::DuplicateController { name: c.name.clone() });
+            return Err(ModelError::DuplicateController {
+                name: c.name.clone(),
+            });
         }
     }
     flat.into_iter()
@@ -623,7 +669,10 @@ fn specs_from_flat(flat: Vec<FlatJson>) -> Result<Vec<ControllerSpec>, ModelErro
                 })?),
             };
             Ok(ControllerSpec {
-                rest: c.rest.as_ref().map_or(Transform::IDENTITY, RestJson::to_transform),
+                rest: c
+                    .rest
+                    .as_ref()
+                    .map_or(Transform::IDENTITY, RestJson::to_transform),
                 name: c.name,
                 parent,
                 limb: c.limb,
@@ -650,7 +699,9 @@ fn find_cycle(specs: &[ControllerSpec]) -> Result<(), ModelError> {
             match state[i] {
                 State::Done => break,
                 State::Walking => {
-                    return Err(ModelError::Cycle { name: specs[i].name.clone() });
+                    return Err(ModelError::Cycle {
+                        name: specs[i].name.clone(),
+                    });
                 }
                 State::New => {
                     state[i] = State::Walking;
@@ -688,7 +739,11 @@ mod tests {
     #[test]
     fn parses_tree_form_parents_first() {
         let rig = Rig::from_json(SMALL).expect("valid rig");
-        assert_eq!(rig.names(), ["COG", "HipL", "FootL", "sep", "Arm"], "pre-order");
+        assert_eq!(
+            rig.names(),
+            ["COG", "HipL", "FootL", "sep", "Arm"],
+            "pre-order"
+        );
         for i in rig.topological_order() {
             if let Some(p) = rig.parent(i) {
                 assert!(p < i, "parent {p} after child {i}");
@@ -696,7 +751,10 @@ mod tests {
         }
         assert!(rig.is_separator(3), "sep is a separator");
         assert!(!rig.flags(3).twist, "flag read");
-        assert!(rig.flags(0).twist && rig.flags(0).maximal_bodylines, "defaults");
+        assert!(
+            rig.flags(0).twist && rig.flags(0).maximal_bodylines,
+            "defaults"
+        );
         assert_eq!(rig.leaves(), vec![2, 4], "leaves");
         assert_eq!(rig.depth(4), 2, "depth");
         assert_eq!(rig.path(2, 4), Some(vec![2, 1, 0, 3, 4]), "path via COG");
@@ -743,15 +801,20 @@ mod tests {
             matches!(Rig::from_json(dup), Err(ModelError::DuplicateController { name }) if name == "a"),
             "duplicate"
         );
-        let eff = r#"{"root": {"name": "a"}, "fabrik_effectors": {"ArmL": {"fk_controller": "HandL"}}}"#;
+        let eff =
+            r#"{"root": {"name": "a"}, "fabrik_effectors": {"ArmL": {"fk_controller": "HandL"}}}"#;
         assert!(
             matches!(Rig::from_json(eff), Err(ModelError::UnknownEffectorController { limb, controller })
                 if limb == "ArmL" && controller == "HandL"),
             "unknown effector"
         );
-        let sep = r#"{"root": {"name": "s", "separator": true, "rest": {"translation": [1, 0, 0]}}}"#;
+        let sep =
+            r#"{"root": {"name": "s", "separator": true, "rest": {"translation": [1, 0, 0]}}}"#;
         assert!(
-            matches!(Rig::from_json(sep), Err(ModelError::SeparatorWithTransform { .. })),
+            matches!(
+                Rig::from_json(sep),
+                Err(ModelError::SeparatorWithTransform { .. })
+            ),
             "separator with transform"
         );
         let typo = "{\"root\": {\"name\": \"a\",\n \"seperator\": true}}";
@@ -759,21 +822,33 @@ mod tests {
             matches!(Rig::from_json(typo), Err(ModelError::Json { line: 2, .. })),
             "unknown field located"
         );
-        assert!(matches!(Rig::from_json("{}"), Err(ModelError::RigForm)), "no root");
+        assert!(
+            matches!(Rig::from_json("{}"), Err(ModelError::RigForm)),
+            "no root"
+        );
     }
 
     #[test]
     fn skeleton_any_order_and_cycles() {
-        let names: Vec<String> = ["hand", "root", "arm"].iter().map(|s| s.to_string()).collect();
+        let names: Vec<String> = ["hand", "root", "arm"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         let rest = vec![Transform::IDENTITY; 3];
         let rig = Rig::from_skeleton(&names, &[Some(2), None, Some(1)], &rest).expect("tree");
         assert_eq!(rig.names(), ["root", "arm", "hand"], "reordered");
         let err = Rig::from_skeleton(&names, &[Some(2), None, Some(0)], &rest);
         assert!(matches!(err, Err(ModelError::Cycle { .. })), "cycle");
         let err = Rig::from_skeleton(&names, &[Some(7), None, None], &rest);
-        assert!(matches!(err, Err(ModelError::UnknownParent { .. })), "out of range");
+        assert!(
+            matches!(err, Err(ModelError::UnknownParent { .. })),
+            "out of range"
+        );
         let err = Rig::from_skeleton(&names, &[None], &rest);
-        assert!(matches!(err, Err(ModelError::LengthMismatch { .. })), "lengths");
+        assert!(
+            matches!(err, Err(ModelError::LengthMismatch { .. })),
+            "lengths"
+        );
     }
 
     #[test]

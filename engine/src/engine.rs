@@ -29,7 +29,9 @@ impl std::str::FromStr for BackendChoice {
             "cpu-seq" => Ok(Self::CpuSeq),
             "cpu" => Ok(Self::Cpu),
             "vulkan" => Ok(Self::Vulkan),
-            other => Err(format!("unknown backend `{other}` (auto, cpu-seq, cpu, vulkan)")),
+            other => Err(format!(
+                "unknown backend `{other}` (auto, cpu-seq, cpu, vulkan)"
+            )),
         }
     }
 }
@@ -78,7 +80,12 @@ impl EngineOptions {
             _ => Validation::Off,
         };
         let gpu_min_works = var("CROQUIS_GPU_MIN_WORKS").and_then(|v| v.parse().ok());
-        Ok(Self { backend, validation, device_filter: var("CROQUIS_DEVICE"), gpu_min_works })
+        Ok(Self {
+            backend,
+            validation,
+            device_filter: var("CROQUIS_DEVICE"),
+            gpu_min_works,
+        })
     }
 }
 
@@ -132,7 +139,10 @@ impl Engine {
 
     /// Validation-layer messages since the last call (empty without a device).
     pub fn take_validation_messages(&self) -> Vec<String> {
-        self.vulkan.as_ref().map(|v| v.device().take_messages()).unwrap_or_default()
+        self.vulkan
+            .as_ref()
+            .map(|v| v.device().take_messages())
+            .unwrap_or_default()
     }
 
     /// The routing threshold in work items.
@@ -146,7 +156,12 @@ impl Engine {
             Some(v) => Some(v.session::<K>(table)?),
             None => None,
         };
-        Ok(Session { table: table.to_vec(), gpu, choice: self.choice, gpu_min_works: self.gpu_min_works })
+        Ok(Session {
+            table: table.to_vec(),
+            gpu,
+            choice: self.choice,
+            gpu_min_works: self.gpu_min_works,
+        })
     }
 }
 
@@ -189,7 +204,12 @@ impl<K: Kernel> Session<K> {
     }
 
     /// Runs where the engine's choice and the batch size say.
-    pub fn run(&mut self, params: &K::Params, items: &[K::Item], out: &mut [K::Out]) -> Result<RunReport, EngineError> {
+    pub fn run(
+        &mut self,
+        params: &K::Params,
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<RunReport, EngineError> {
         let works = work_count::<K>(params, items, out.len())?;
         let ran = match (self.choice, self.gpu.is_some()) {
             (BackendChoice::CpuSeq, _) => Ran::CpuSeq,
@@ -219,7 +239,10 @@ impl<K: Kernel> Session<K> {
                 None
             }
             Ran::Vulkan => {
-                let g = self.gpu.as_mut().ok_or(EngineError::Unavailable("no Vulkan device is open".into()))?;
+                let g = self
+                    .gpu
+                    .as_mut()
+                    .ok_or(EngineError::Unavailable("no Vulkan device is open".into()))?;
                 Some(g.run(params, items, out)?)
             }
         };

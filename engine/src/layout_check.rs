@@ -15,7 +15,11 @@ pub fn compare<T: FieldLayout>(rust_name: &str, reflected: &StructLayout) -> Res
         ));
     }
     let rust: Vec<(&str, u32)> = T::FIELDS.iter().map(|&(n, o)| (n, o as u32)).collect();
-    let glsl: Vec<(&str, u32)> = reflected.members.iter().map(|m| (m.name, m.offset)).collect();
+    let glsl: Vec<(&str, u32)> = reflected
+        .members
+        .iter()
+        .map(|m| (m.name, m.offset))
+        .collect();
     if rust != glsl {
         return Err(format!(
             "{rust_name} fields {rust:?} differ from GLSL {} members {glsl:?}",

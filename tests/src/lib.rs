@@ -20,7 +20,10 @@ pub fn gpu_engine() -> Option<Engine> {
     match Engine::new(&options) {
         Ok(e) => {
             let info = e.device_info().expect("a Vulkan engine has a device");
-            eprintln!("GPU test on `{}` ({}), validation layer on", info.name, info.device_type);
+            eprintln!(
+                "GPU test on `{}` ({}), validation layer on",
+                info.name, info.device_type
+            );
             Some(e)
         }
         Err(err) if std::env::var("CROQUIS_REQUIRE_GPU").as_deref() != Ok("1") => {
@@ -34,7 +37,12 @@ pub fn gpu_engine() -> Option<Engine> {
 /// Fails the test if the validation layer reported anything.
 pub fn assert_no_validation_messages(engine: &Engine) {
     let messages = engine.take_validation_messages();
-    assert!(messages.is_empty(), "{} validation message(s):\n{}", messages.len(), messages.join("\n"));
+    assert!(
+        messages.is_empty(),
+        "{} validation message(s):\n{}",
+        messages.len(),
+        messages.join("\n")
+    );
 }
 
 /// PCG32 (O'Neill), seeded: reproducible inputs without a dependency.
@@ -55,7 +63,9 @@ impl Pcg32 {
     /// Next 32 random bits.
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;
-        self.state = old.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.state = old
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
         xorshifted.rotate_right((old >> 59) as u32)
     }
@@ -79,9 +89,17 @@ pub fn assert_close(label: &str, a: &[f32], b: &[f32], abs_tol: f32, rel_tol: f3
             worst = worst.max(d);
         }
         if !same_nan && !(d <= abs_tol + rel_tol * x.abs().max(y.abs())) {
-            bad.push(format!("  [{i}] {x} vs {y}: abs {d:e}, rel {:e}", d / x.abs().max(y.abs()).max(f32::MIN_POSITIVE)));
+            bad.push(format!(
+                "  [{i}] {x} vs {y}: abs {d:e}, rel {:e}",
+                d / x.abs().max(y.abs()).max(f32::MIN_POSITIVE)
+            ));
         }
     }
-    assert!(bad.is_empty(), "{label}: {} mismatches (first 10):\n{}", bad.len(), bad[..bad.len().min(10)].join("\n"));
+    assert!(
+        bad.is_empty(),
+        "{label}: {} mismatches (first 10):\n{}",
+        bad.len(),
+        bad[..bad.len().min(10)].join("\n")
+    );
     worst
 }

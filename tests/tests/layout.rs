@@ -20,7 +20,12 @@ struct ScreenPointPlus {
     flags: u32,
     extra: f32,
 }
-croquis_reference::field_layout!(ScreenPointPlus { pixel, depth, flags, extra });
+croquis_reference::field_layout!(ScreenPointPlus {
+    pixel,
+    depth,
+    flags,
+    extra
+});
 
 /// A `ScreenPoint` with two fields swapped.
 #[repr(C)]
@@ -30,15 +35,30 @@ struct ScreenPointSwapped {
     flags: u32,
     depth: f32,
 }
-croquis_reference::field_layout!(ScreenPointSwapped { pixel, flags, depth });
+croquis_reference::field_layout!(ScreenPointSwapped {
+    pixel,
+    flags,
+    depth
+});
 
 #[test]
 fn the_layout_check_catches_an_added_or_moved_field() {
     let s = shader("project").expect("compiled");
-    let out = s.bindings.iter().find(|b| b.binding == 2).expect("binding 2").row;
+    let out = s
+        .bindings
+        .iter()
+        .find(|b| b.binding == 2)
+        .expect("binding 2")
+        .row;
     let added = compare::<ScreenPointPlus>("ScreenPointPlus", &out);
-    assert!(added.is_err_and(|e| e.contains("20 bytes")), "an added field must fail the size check");
+    assert!(
+        added.is_err_and(|e| e.contains("20 bytes")),
+        "an added field must fail the size check"
+    );
     let swapped = compare::<ScreenPointSwapped>("ScreenPointSwapped", &out);
-    assert!(swapped.is_err(), "swapped fields must fail the member check");
+    assert!(
+        swapped.is_err(),
+        "swapped fields must fail the member check"
+    );
     let _ = (ScreenPointPlus::FIELDS, ScreenPointSwapped::FIELDS);
 }

@@ -19,15 +19,31 @@ fn cameras() -> Vec<CameraGpu> {
     let mut cams: Vec<CameraGpu> = (0..8)
         .map(|i| {
             let a = i as f32 * 0.8;
-            Camera::look_at(Vec3::new(4.0 * a.cos(), 1.5, 4.0 * a.sin()), Vec3::new(0.0, 1.0, 0.0), 0.7, vp).to_gpu()
+            Camera::look_at(
+                Vec3::new(4.0 * a.cos(), 1.5, 4.0 * a.sin()),
+                Vec3::new(0.0, 1.0, 0.0),
+                0.7,
+                vp,
+            )
+            .to_gpu()
         })
         .collect();
     let mut ortho = Camera::look_at(Vec3::new(0.0, 1.0, 6.0), Vec3::new(0.0, 1.0, 0.0), 0.7, vp);
-    ortho.projection = Projection::Orthographic { height: 3.0, near: 0.01, far: 100.0 };
+    ortho.projection = Projection::Orthographic {
+        height: 3.0,
+        near: 0.01,
+        far: 100.0,
+    };
     cams.push(ortho.to_gpu());
     // An animated camera: a dolly over 4 frames.
     cams.extend((0..4).map(|f| {
-        Camera::look_at(Vec3::new(-2.0 + f as f32, 1.2, 5.0), Vec3::new(0.0, 0.9, 0.0), 0.9, vp).to_gpu()
+        Camera::look_at(
+            Vec3::new(-2.0 + f as f32, 1.2, 5.0),
+            Vec3::new(0.0, 0.9, 0.0),
+            0.9,
+            vp,
+        )
+        .to_gpu()
     }));
     cams
 }
@@ -36,26 +52,41 @@ fn points(n: usize, cams: u32, seed: u64) -> Vec<ProjectItem> {
     let mut rng = Pcg32::new(seed);
     (0..n)
         .map(|_| ProjectItem {
-            position: [rng.range(-1.5, 1.5), rng.range(-0.2, 2.2), rng.range(-1.5, 1.5)],
+            position: [
+                rng.range(-1.5, 1.5),
+                rng.range(-0.2, 2.2),
+                rng.range(-1.5, 1.5),
+            ],
             camera: rng.next_u32() % cams,
         })
         .collect()
 }
 
 fn flat(out: &[ScreenPoint]) -> (Vec<f32>, Vec<u32>) {
-    (out.iter().flat_map(|s| [s.pixel[0], s.pixel[1], s.depth]).collect(), out.iter().map(|s| s.flags).collect())
+    (
+        out.iter()
+            .flat_map(|s| [s.pixel[0], s.pixel[1], s.depth])
+            .collect(),
+        out.iter().map(|s| s.flags).collect(),
+    )
 }
 
 #[test]
 fn rayon_equals_sequential_bit_for_bit() {
     let cams = cameras();
     let items = points(200_000, cams.len() as u32, 7);
-    let params = ProjectParams { camera_count: cams.len() as u32, ..Default::default() };
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
     let mut a = vec![ScreenPoint::default(); items.len()];
     let mut b = a.clone();
     run_seq::<Project>(&params, &cams, &items, &mut a).unwrap();
     run_par::<Project>(&params, &cams, &items, &mut b).unwrap();
-    assert!(a == b, "the rayon driver must reproduce the sequential one exactly");
+    assert!(
+        a == b,
+        "the rayon driver must reproduce the sequential one exactly"
+    );
 }
 
 #[test]
@@ -63,17 +94,25 @@ fn vulkan_matches_cpu_on_a_million_points() {
     let Some(engine) = gpu_engine() else { return };
     let cams = cameras();
     let items = points(1_000_000, cams.len() as u32, 42);
-    let params = ProjectParams { camera_count: cams.len() as u32, ..Default::default() };
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
     let mut session = engine.session::<Project>(&cams).unwrap();
     let mut cpu = vec![ScreenPoint::default(); items.len()];
     let mut gpu = cpu.clone();
     session.run_on(Ran::Cpu, &params, &items, &mut cpu).unwrap();
-    let report = session.run_on(Ran::Vulkan, &params, &items, &mut gpu).unwrap();
+    let report = session
+        .run_on(Ran::Vulkan, &params, &items, &mut gpu)
+        .unwrap();
     let (c, cf) = flat(&cpu);
     let (g, gf) = flat(&gpu);
     assert_eq!(cf, gf, "behind-camera flags agree");
     let worst = assert_close("project px", &c, &g, PX_TOL, 0.0);
-    eprintln!("projection: max |cpu - vulkan| = {worst:e} px over {} points, {report:?}", items.len());
+    eprintln!(
+        "projection: max |cpu - vulkan| = {worst:e} px over {} points, {report:?}",
+        items.len()
+    );
     assert_no_validation_messages(&engine);
 }
 
@@ -81,13 +120,23 @@ fn vulkan_matches_cpu_on_a_million_points() {
 fn bad_camera_index_is_flagged_on_both_backends() {
     let Some(engine) = gpu_engine() else { return };
     let cams = cameras();
-    let items = vec![ProjectItem { position: [0.0; 3], camera: 999 }];
-    let params = ProjectParams { camera_count: cams.len() as u32, ..Default::default() };
+    let items = vec![ProjectItem {
+        position: [0.0; 3],
+        camera: 999,
+    }];
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
     let mut session = engine.session::<Project>(&cams).unwrap();
     for ran in [Ran::CpuSeq, Ran::Vulkan] {
         let mut out = vec![ScreenPoint::default()];
         session.run_on(ran, &params, &items, &mut out).unwrap();
-        assert_eq!(out[0].flags, croquis_reference::layout::SCREEN_BAD_CAMERA, "{ran:?}");
+        assert_eq!(
+            out[0].flags,
+            croquis_reference::layout::SCREEN_BAD_CAMERA,
+            "{ran:?}"
+        );
     }
     assert_no_validation_messages(&engine);
 }
@@ -98,7 +147,10 @@ fn projected_points_lie_on_their_pixel_rays() {
     // passes through the world point.
     let cams = cameras();
     let items = points(10_000, cams.len() as u32, 3);
-    let params = ProjectParams { camera_count: cams.len() as u32, ..Default::default() };
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
     let mut out = vec![ScreenPoint::default(); items.len()];
     run_seq::<Project>(&params, &cams, &items, &mut out).unwrap();
     for (item, s) in items.iter().zip(&out) {

@@ -24,7 +24,10 @@ pub fn to_clip(cam: &CameraGpu, p: Vec3) -> Vec4 {
 pub fn project_point(cam: &CameraGpu, p: Vec3) -> ScreenPoint {
     let clip = to_clip(cam, p);
     if clip.w.is_nan() || clip.w <= MIN_CLIP_W {
-        return ScreenPoint { flags: SCREEN_BEHIND, ..ScreenPoint::default() };
+        return ScreenPoint {
+            flags: SCREEN_BEHIND,
+            ..ScreenPoint::default()
+        };
     }
     let ndc = clip / clip.w;
     let half_w = 0.5 * cam.viewport.x;
@@ -50,11 +53,31 @@ impl Kernel for Project {
         1e-4
     }
 
-    fn eval(_: &ProjectParams, cameras: &[CameraGpu], input: &[ProjectItem], out: &mut [ScreenPoint]) {
+    fn difference(a: &ScreenPoint, b: &ScreenPoint) -> f32 {
+        if a.flags != b.flags {
+            return f32::INFINITY;
+        }
+        let d = [
+            a.pixel[0] - b.pixel[0],
+            a.pixel[1] - b.pixel[1],
+            a.depth - b.depth,
+        ];
+        d.iter().fold(0.0, |m, x| m.max(x.abs()))
+    }
+
+    fn eval(
+        _: &ProjectParams,
+        cameras: &[CameraGpu],
+        input: &[ProjectItem],
+        out: &mut [ScreenPoint],
+    ) {
         let item = &input[0];
         out[0] = match cameras.get(item.camera as usize) {
             Some(cam) => project_point(cam, Vec3::from(item.position)),
-            None => ScreenPoint { flags: SCREEN_BAD_CAMERA, ..ScreenPoint::default() },
+            None => ScreenPoint {
+                flags: SCREEN_BAD_CAMERA,
+                ..ScreenPoint::default()
+            },
         };
     }
 }

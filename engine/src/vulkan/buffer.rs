@@ -31,14 +31,21 @@ pub struct Buffer {
 
 impl Buffer {
     /// Creates a mapped storage buffer of at least `size` bytes.
-    pub fn new(device: &Arc<Device>, name: &str, size: u64, dir: Direction) -> Result<Self, EngineError> {
+    pub fn new(
+        device: &Arc<Device>,
+        name: &str,
+        size: u64,
+        dir: Direction,
+    ) -> Result<Self, EngineError> {
         let size = size.max(16);
         let info = vk::BufferCreateInfo::default()
             .size(size)
             .usage(vk::BufferUsageFlags::STORAGE_BUFFER)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid create info on a live device.
-        let raw = vk_call("vkCreateBuffer", unsafe { device.raw.create_buffer(&info, None) })?;
+        let raw = vk_call("vkCreateBuffer", unsafe {
+            device.raw.create_buffer(&info, None)
+        })?;
         // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { device.raw.get_buffer_memory_requirements(raw) };
         let location = match dir {
@@ -65,27 +72,43 @@ impl Buffer {
                     Some(Err(e)) => e,
                     _ => gpu_allocator::AllocationError::Internal("allocator unavailable".into()),
                 };
-                return Err(EngineError::Allocation { name: name.into(), source });
+                return Err(EngineError::Allocation {
+                    name: name.into(),
+                    source,
+                });
             }
         };
         // SAFETY: the allocation outlives the binding (freed in Drop).
         let (memory, offset) = (unsafe { allocation.memory() }, allocation.offset());
-        let buffer = Self { device: device.clone(), raw, allocation: Some(allocation), size };
+        let buffer = Self {
+            device: device.clone(),
+            raw,
+            allocation: Some(allocation),
+            size,
+        };
         // SAFETY: memory satisfies `requirements`; bound once.
-        vk_call("vkBindBufferMemory", unsafe { device.raw.bind_buffer_memory(raw, memory, offset) })?;
+        vk_call("vkBindBufferMemory", unsafe {
+            device.raw.bind_buffer_memory(raw, memory, offset)
+        })?;
         device.name(raw, name);
         Ok(buffer)
     }
 
     /// The mapped bytes.
     pub fn bytes(&self) -> &[u8] {
-        self.allocation.as_ref().and_then(|a| a.mapped_slice()).map_or(&[], |s| &s[..self.size as usize])
+        self.allocation
+            .as_ref()
+            .and_then(|a| a.mapped_slice())
+            .map_or(&[], |s| &s[..self.size as usize])
     }
 
     /// The mapped bytes, writable.
     pub fn bytes_mut(&mut self) -> &mut [u8] {
         let size = self.size as usize;
-        self.allocation.as_mut().and_then(|a| a.mapped_slice_mut()).map_or(&mut [], |s| &mut s[..size])
+        self.allocation
+            .as_mut()
+            .and_then(|a| a.mapped_slice_mut())
+            .map_or(&mut [], |s| &mut s[..size])
     }
 }
 

@@ -28,7 +28,11 @@ pub struct Chunk {
 }
 
 fn gcd(a: u64, b: u64) -> u64 {
-    if b == 0 { a } else { gcd(b, a % b) }
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
 }
 
 /// Splits `works` work items of `in_bytes` input and `out_bytes` output
@@ -63,13 +67,25 @@ mod tests {
     use super::*;
 
     fn limits(max_range: u64) -> ChunkLimits {
-        ChunkLimits { max_range, alignment: 64, max_groups: 65535, workgroup: 64 }
+        ChunkLimits {
+            max_range,
+            alignment: 64,
+            max_groups: 65535,
+            workgroup: 64,
+        }
     }
 
     #[test]
     fn small_batch_is_one_chunk() {
         let c = plan(1000, 16, 16, &limits(1 << 27)).expect("fits");
-        assert_eq!(c, vec![Chunk { first: 0, count: 1000 }], "one dispatch");
+        assert_eq!(
+            c,
+            vec![Chunk {
+                first: 0,
+                count: 1000
+            }],
+            "one dispatch"
+        );
     }
 
     #[test]
@@ -88,13 +104,25 @@ mod tests {
 
     #[test]
     fn workgroup_count_limit_splits() {
-        let l = ChunkLimits { max_range: u64::MAX, alignment: 16, max_groups: 4, workgroup: 64 };
+        let l = ChunkLimits {
+            max_range: u64::MAX,
+            alignment: 16,
+            max_groups: 4,
+            workgroup: 64,
+        };
         let c = plan(1000, 16, 16, &l).expect("fits");
-        assert!(c.iter().all(|c| c.count <= 256), "at most 4 groups of 64: {c:?}");
+        assert!(
+            c.iter().all(|c| c.count <= 256),
+            "at most 4 groups of 64: {c:?}"
+        );
     }
 
     #[test]
     fn oversized_row_is_refused() {
-        assert_eq!(plan(10, 2048, 4, &limits(1024)), None, "a row over the range cannot be split");
+        assert_eq!(
+            plan(10, 2048, 4, &limits(1024)),
+            None,
+            "a row over the range cannot be split"
+        );
     }
 }

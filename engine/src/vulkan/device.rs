@@ -81,7 +81,9 @@ unsafe extern "system" fn on_message(
         String::from("(no message)")
     } else {
         // SAFETY: the layer passes a NUL-terminated string.
-        unsafe { CStr::from_ptr(data.p_message) }.to_string_lossy().into_owned()
+        unsafe { CStr::from_ptr(data.p_message) }
+            .to_string_lossy()
+            .into_owned()
     };
     if let Ok(mut log) = log.lock() {
         log.push(format!("{severity:?}: {text}"));
@@ -94,24 +96,36 @@ impl Device {
     /// whose name contains `filter` (e.g. from `CROQUIS_DEVICE`).
     pub fn open(validation: Validation, filter: Option<&str>) -> Result<Self, EngineError> {
         // SAFETY: loading the system Vulkan loader.
-        let entry = unsafe { ash::Entry::load() }.map_err(|e| EngineError::Loader(e.to_string()))?;
+        let entry =
+            unsafe { ash::Entry::load() }.map_err(|e| EngineError::Loader(e.to_string()))?;
         let messages: MessageLog = Arc::default();
         let validate = validation == Validation::Required;
         // SAFETY: plain queries on a loaded entry.
         let layers = vk_call("vkEnumerateInstanceLayerProperties", unsafe {
             entry.enumerate_instance_layer_properties()
         })?;
-        let has_layer = layers.iter().any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER));
+        let has_layer = layers
+            .iter()
+            .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER));
         if validate && !has_layer {
             return Err(EngineError::NoValidationLayer);
         }
         let exts = vk_call("vkEnumerateInstanceExtensionProperties", unsafe {
             entry.enumerate_instance_extension_properties(None)
         })?;
-        let has_debug =
-            exts.iter().any(|e| e.extension_name_as_c_str() == Ok(ash::ext::debug_utils::NAME));
-        let layer_ptrs = if validate { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
-        let ext_ptrs = if has_debug { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
+        let has_debug = exts
+            .iter()
+            .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::debug_utils::NAME));
+        let layer_ptrs = if validate {
+            vec![VALIDATION_LAYER.as_ptr()]
+        } else {
+            vec![]
+        };
+        let ext_ptrs = if has_debug {
+            vec![ash::ext::debug_utils::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
         let app = vk::ApplicationInfo::default()
             .application_name(c"croquis")
             .api_version(vk::API_VERSION_1_2);
@@ -120,7 +134,9 @@ impl Device {
             .enabled_layer_names(&layer_ptrs)
             .enabled_extension_names(&ext_ptrs);
         // SAFETY: the create info points at live locals.
-        let instance = vk_call("vkCreateInstance", unsafe { entry.create_instance(&create, None) })?;
+        let instance = vk_call("vkCreateInstance", unsafe {
+            entry.create_instance(&create, None)
+        })?;
         match Self::open_device(entry, instance, validate, has_debug, messages, filter) {
             Ok(d) => Ok(d),
             Err((instance, e)) => {
@@ -157,18 +173,25 @@ impl Device {
             match unsafe { dbg.create_debug_utils_messenger(&info, None) } {
                 Ok(m) => Some((dbg, m)),
                 Err(result) => {
-                    return Err((instance, EngineError::Vulkan { call: "vkCreateDebugUtilsMessengerEXT", result }))
+                    return Err((
+                        instance,
+                        EngineError::Vulkan {
+                            call: "vkCreateDebugUtilsMessengerEXT",
+                            result,
+                        },
+                    ))
                 }
             }
         } else {
             None
         };
-        let destroy_messenger = |m: &Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>| {
-            if let Some((dbg, m)) = m {
-                // SAFETY: created above, not used after this.
-                unsafe { dbg.destroy_debug_utils_messenger(*m, None) };
-            }
-        };
+        let destroy_messenger =
+            |m: &Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>| {
+                if let Some((dbg, m)) = m {
+                    // SAFETY: created above, not used after this.
+                    unsafe { dbg.destroy_debug_utils_messenger(*m, None) };
+                }
+            };
         let picked = match pick_physical(&instance, filter) {
             Ok(p) => p,
             Err(e) => {
@@ -187,7 +210,13 @@ impl Device {
             Ok(d) => d,
             Err(result) => {
                 destroy_messenger(&messenger);
-                return Err((instance, EngineError::Vulkan { call: "vkCreateDevice", result }));
+                return Err((
+                    instance,
+                    EngineError::Vulkan {
+                        call: "vkCreateDevice",
+                        result,
+                    },
+                ));
             }
         };
         // SAFETY: family and index 0 exist by construction.
@@ -207,7 +236,13 @@ impl Device {
                 // SAFETY: nothing was created from the device yet.
                 unsafe { raw.destroy_device(None) };
                 destroy_messenger(&messenger);
-                return Err((instance, EngineError::Allocation { name: "allocator".into(), source }));
+                return Err((
+                    instance,
+                    EngineError::Allocation {
+                        name: "allocator".into(),
+                        source,
+                    },
+                ));
             }
         };
         let debug = messenger.map(|(dbg, messenger)| DebugUtils {
@@ -235,13 +270,20 @@ impl Device {
 
     /// Takes the validation messages reported so far.
     pub fn take_messages(&self) -> Vec<String> {
-        self.messages.lock().map(|mut m| std::mem::take(&mut *m)).unwrap_or_default()
+        self.messages
+            .lock()
+            .map(|mut m| std::mem::take(&mut *m))
+            .unwrap_or_default()
     }
 
     /// Names a Vulkan object for validation messages and debuggers.
     pub(crate) fn name<H: vk::Handle>(&self, handle: H, name: &str) {
-        let (Some(debug), Ok(name)) = (&self.debug, CString::new(name)) else { return };
-        let info = vk::DebugUtilsObjectNameInfoEXT::default().object_handle(handle).object_name(&name);
+        let (Some(debug), Ok(name)) = (&self.debug, CString::new(name)) else {
+            return;
+        };
+        let info = vk::DebugUtilsObjectNameInfoEXT::default()
+            .object_handle(handle)
+            .object_name(&name);
         // SAFETY: the handle belongs to this device. Naming is best effort.
         let _ = unsafe { debug.device.set_debug_utils_object_name(&info) };
     }
@@ -271,14 +313,21 @@ fn pick_physical(
     filter: Option<&str>,
 ) -> Result<(vk::PhysicalDevice, u32), EngineError> {
     // SAFETY: plain queries on a live instance.
-    let devices = vk_call("vkEnumeratePhysicalDevices", unsafe { instance.enumerate_physical_devices() })?;
+    let devices = vk_call("vkEnumeratePhysicalDevices", unsafe {
+        instance.enumerate_physical_devices()
+    })?;
     let mut seen = Vec::new();
     for pd in devices {
         // SAFETY: as above.
         let props = unsafe { instance.get_physical_device_properties(pd) };
-        let name = props.device_name_as_c_str().map(|c| c.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = props
+            .device_name_as_c_str()
+            .map(|c| c.to_string_lossy().into_owned())
+            .unwrap_or_default();
         seen.push(name.clone());
-        if vk::api_version_major(props.api_version) == 1 && vk::api_version_minor(props.api_version) < 2 {
+        if vk::api_version_major(props.api_version) == 1
+            && vk::api_version_minor(props.api_version) < 2
+        {
             continue;
         }
         if filter.is_some_and(|f| !name.to_lowercase().contains(&f.to_lowercase())) {
@@ -286,18 +335,30 @@ fn pick_physical(
         }
         // SAFETY: as above.
         let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
-        if let Some(i) = families.iter().position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE)) {
+        if let Some(i) = families
+            .iter()
+            .position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE))
+        {
             return Ok((pd, i as u32));
         }
     }
     Err(EngineError::NoDevice(match filter {
-        Some(f) => format!("none of {seen:?} matches CROQUIS_DEVICE={f:?} with Vulkan 1.2 and a compute queue"),
-        None if seen.is_empty() => "the loader found no device (is mesa-vulkan-drivers installed?)".into(),
+        Some(f) => format!(
+            "none of {seen:?} matches CROQUIS_DEVICE={f:?} with Vulkan 1.2 and a compute queue"
+        ),
+        None if seen.is_empty() => {
+            "the loader found no device (is mesa-vulkan-drivers installed?)".into()
+        }
         None => format!("none of {seen:?} has Vulkan 1.2 and a compute queue"),
     }))
 }
 
-fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, family: u32, validation: bool) -> DeviceInfo {
+fn describe(
+    instance: &ash::Instance,
+    pd: vk::PhysicalDevice,
+    family: u32,
+    validation: bool,
+) -> DeviceInfo {
     // SAFETY: plain queries on a live instance.
     let (props, mem, families) = unsafe {
         (
@@ -307,13 +368,19 @@ fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, family: u32, valid
         )
     };
     let l = &props.limits;
-    let ts_bits = families.get(family as usize).map_or(0, |f| f.timestamp_valid_bits);
+    let ts_bits = families
+        .get(family as usize)
+        .map_or(0, |f| f.timestamp_valid_bits);
     let unified = mem.memory_types_as_slice().iter().any(|t| {
-        t.property_flags.contains(vk::MemoryPropertyFlags::DEVICE_LOCAL | vk::MemoryPropertyFlags::HOST_VISIBLE)
+        t.property_flags
+            .contains(vk::MemoryPropertyFlags::DEVICE_LOCAL | vk::MemoryPropertyFlags::HOST_VISIBLE)
     });
     let v = props.api_version;
     DeviceInfo {
-        name: props.device_name_as_c_str().map(|c| c.to_string_lossy().into_owned()).unwrap_or_default(),
+        name: props
+            .device_name_as_c_str()
+            .map(|c| c.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         device_type: format!("{:?}", props.device_type),
         api_version: format!(
             "{}.{}.{}",

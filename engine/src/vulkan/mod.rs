@@ -23,7 +23,10 @@ pub struct VulkanBackend {
 impl VulkanBackend {
     /// Wraps an open device.
     pub fn new(device: Device) -> Self {
-        Self { device: Arc::new(device), pipelines: Mutex::default() }
+        Self {
+            device: Arc::new(device),
+            pipelines: Mutex::default(),
+        }
     }
 
     /// The device.
@@ -39,7 +42,10 @@ impl VulkanBackend {
 
     fn pipeline(&self, name: &'static str) -> Result<Arc<Pipeline>, EngineError> {
         let shader = croquis_shaders::shader(name).ok_or(EngineError::NoShader(name))?;
-        let mut cache = self.pipelines.lock().map_err(|_| EngineError::Unavailable("pipeline cache poisoned".into()))?;
+        let mut cache = self
+            .pipelines
+            .lock()
+            .map_err(|_| EngineError::Unavailable("pipeline cache poisoned".into()))?;
         if let Some(p) = cache.get(name) {
             return Ok(p.clone());
         }

@@ -55,18 +55,25 @@ impl Pipeline {
             .stage_flags(vk::ShaderStageFlags::COMPUTE)
             .size(shader.push_constant_size)];
         let layouts = [set_layout];
-        let info = vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts).push_constant_ranges(&ranges);
+        let info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&layouts)
+            .push_constant_ranges(&ranges);
         // SAFETY: as above.
-        pipeline.layout =
-            vk_call("vkCreatePipelineLayout", unsafe { raw_device.create_pipeline_layout(&info, None) })?;
+        pipeline.layout = vk_call("vkCreatePipelineLayout", unsafe {
+            raw_device.create_pipeline_layout(&info, None)
+        })?;
         let info = vk::ShaderModuleCreateInfo::default().code(shader.spirv);
         // SAFETY: the SPIR-V was validated by naga at build time.
-        let module = vk_call("vkCreateShaderModule", unsafe { raw_device.create_shader_module(&info, None) })?;
+        let module = vk_call("vkCreateShaderModule", unsafe {
+            raw_device.create_shader_module(&info, None)
+        })?;
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module)
             .name(c"main");
-        let info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(pipeline.layout)];
+        let info = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(pipeline.layout)];
         // SAFETY: as above; the module may be destroyed once the pipeline exists.
         let created = unsafe {
             let r = raw_device.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
@@ -75,7 +82,12 @@ impl Pipeline {
         };
         pipeline.raw = match created {
             Ok(p) => p.first().copied().unwrap_or_default(),
-            Err((_, result)) => return Err(EngineError::Vulkan { call: "vkCreateComputePipelines", result }),
+            Err((_, result)) => {
+                return Err(EngineError::Vulkan {
+                    call: "vkCreateComputePipelines",
+                    result,
+                })
+            }
         };
         device.name(pipeline.raw, shader.name);
         device.name(pipeline.layout, shader.name);
@@ -95,7 +107,9 @@ impl Drop for Pipeline {
         unsafe {
             self.device.raw.destroy_pipeline(self.raw, None);
             self.device.raw.destroy_pipeline_layout(self.layout, None);
-            self.device.raw.destroy_descriptor_set_layout(self.set_layout, None);
+            self.device
+                .raw
+                .destroy_descriptor_set_layout(self.set_layout, None);
         }
     }
 }

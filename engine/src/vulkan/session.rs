@@ -44,10 +44,16 @@ pub struct VulkanSession<K: Kernel> {
 impl<K: Kernel> VulkanSession<K> {
     /// Creates the session and warms the pipeline with an empty dispatch
     /// (lavapipe compiles a shader at its first dispatch).
-    pub fn new(device: &Arc<Device>, pipeline: Arc<Pipeline>, table: &[K::Table]) -> Result<Self, EngineError> {
-        check_kernel_layout::<K>(pipeline.shader).map_err(|detail| EngineError::LayoutMismatch {
-            kernel: K::NAME,
-            detail,
+    pub fn new(
+        device: &Arc<Device>,
+        pipeline: Arc<Pipeline>,
+        table: &[K::Table],
+    ) -> Result<Self, EngineError> {
+        check_kernel_layout::<K>(pipeline.shader).map_err(|detail| {
+            EngineError::LayoutMismatch {
+                kernel: K::NAME,
+                detail,
+            }
         })?;
         let name = K::NAME;
         let raw = &device.raw;
@@ -56,7 +62,9 @@ impl<K: Kernel> VulkanSession<K> {
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
         // SAFETY: valid create infos on a live device; every handle is
         // destroyed in Drop, null ones included.
-        let command_pool = vk_call("vkCreateCommandPool", unsafe { raw.create_command_pool(&info, None) })?;
+        let command_pool = vk_call("vkCreateCommandPool", unsafe {
+            raw.create_command_pool(&info, None)
+        })?;
         let mut session = Self {
             device: device.clone(),
             pipeline,
@@ -77,17 +85,24 @@ impl<K: Kernel> VulkanSession<K> {
             .level(vk::CommandBufferLevel::PRIMARY)
             .command_buffer_count(1);
         // SAFETY: as above.
-        session.command = vk_call("vkAllocateCommandBuffers", unsafe { raw.allocate_command_buffers(&alloc) })?
-            .first()
-            .copied()
-            .unwrap_or_default();
+        session.command = vk_call("vkAllocateCommandBuffers", unsafe {
+            raw.allocate_command_buffers(&alloc)
+        })?
+        .first()
+        .copied()
+        .unwrap_or_default();
         // SAFETY: as above.
-        session.fence =
-            vk_call("vkCreateFence", unsafe { raw.create_fence(&vk::FenceCreateInfo::default(), None) })?;
+        session.fence = vk_call("vkCreateFence", unsafe {
+            raw.create_fence(&vk::FenceCreateInfo::default(), None)
+        })?;
         if device.info.timestamp_period_ns.is_some() {
-            let info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(2);
+            let info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::TIMESTAMP)
+                .query_count(2);
             // SAFETY: as above.
-            session.queries = Some(vk_call("vkCreateQueryPool", unsafe { raw.create_query_pool(&info, None) })?);
+            session.queries = Some(vk_call("vkCreateQueryPool", unsafe {
+                raw.create_query_pool(&info, None)
+            })?);
         }
         device.name(session.command, name);
         device.name(session.fence, name);
@@ -108,7 +123,12 @@ impl<K: Kernel> VulkanSession<K> {
             });
         }
         if bytes.len() as u64 > self.table.size {
-            self.table = Buffer::new(&self.device, &format!("{}.table", K::NAME), bytes.len() as u64, Direction::Upload)?;
+            self.table = Buffer::new(
+                &self.device,
+                &format!("{}.table", K::NAME),
+                bytes.len() as u64,
+                Direction::Upload,
+            )?;
         }
         self.table.bytes_mut()[..bytes.len()].copy_from_slice(bytes);
         self.table_rows = table.len();
@@ -121,7 +141,12 @@ impl<K: Kernel> VulkanSession<K> {
     }
 
     /// Runs the kernel on `items`, writing `out`.
-    pub fn run(&mut self, params: &K::Params, items: &[K::Item], out: &mut [K::Out]) -> Result<GpuRunStats, EngineError> {
+    pub fn run(
+        &mut self,
+        params: &K::Params,
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<GpuRunStats, EngineError> {
         work_count::<K>(params, items, out.len())?;
         let stats = self.dispatch(bytemuck::cast_slice(items), params)?;
         let out_bytes: &mut [u8] = bytemuck::cast_slice_mut(out);
@@ -132,7 +157,11 @@ impl<K: Kernel> VulkanSession<K> {
     fn dispatch(&mut self, items: &[u8], params: &K::Params) -> Result<GpuRunStats, EngineError> {
         let per_in = (K::inputs_per_work(params) * size_of::<K::Item>()) as u64;
         let per_out = (K::outputs_per_work(params) * size_of::<K::Out>()) as u64;
-        let works = if per_in == 0 { 0 } else { items.len() as u64 / per_in };
+        let works = if per_in == 0 {
+            0
+        } else {
+            items.len() as u64 / per_in
+        };
         let info = &self.device.info;
         let limits = ChunkLimits {
             max_range: info.max_storage_buffer_range,
@@ -147,28 +176,50 @@ impl<K: Kernel> VulkanSession<K> {
             limit: info.max_storage_buffer_range,
         })?;
         // An empty batch still dispatches one empty chunk (the warm-up).
-        let chunks = if chunks.is_empty() { vec![Chunk { first: 0, count: 0 }] } else { chunks };
+        let chunks = if chunks.is_empty() {
+            vec![Chunk { first: 0, count: 0 }]
+        } else {
+            chunks
+        };
         self.reserve(items.len() as u64, works * per_out)?;
         self.items.bytes_mut()[..items.len()].copy_from_slice(items);
         self.write_sets(&chunks, per_in, per_out)?;
         self.record(&chunks, params)?;
         self.submit_and_wait()?;
-        Ok(GpuRunStats { kernel_ns: self.read_timestamps(), dispatches: chunks.len() })
+        Ok(GpuRunStats {
+            kernel_ns: self.read_timestamps(),
+            dispatches: chunks.len(),
+        })
     }
 
     fn reserve(&mut self, item_bytes: u64, out_bytes: u64) -> Result<(), EngineError> {
         if item_bytes > self.items.size {
             let size = item_bytes.next_power_of_two();
-            self.items = Buffer::new(&self.device, &format!("{}.items", K::NAME), size, Direction::Upload)?;
+            self.items = Buffer::new(
+                &self.device,
+                &format!("{}.items", K::NAME),
+                size,
+                Direction::Upload,
+            )?;
         }
         if out_bytes > self.outs.size {
             let size = out_bytes.next_power_of_two();
-            self.outs = Buffer::new(&self.device, &format!("{}.outs", K::NAME), size, Direction::Readback)?;
+            self.outs = Buffer::new(
+                &self.device,
+                &format!("{}.outs", K::NAME),
+                size,
+                Direction::Readback,
+            )?;
         }
         Ok(())
     }
 
-    fn write_sets(&mut self, chunks: &[Chunk], per_in: u64, per_out: u64) -> Result<(), EngineError> {
+    fn write_sets(
+        &mut self,
+        chunks: &[Chunk],
+        per_in: u64,
+        per_out: u64,
+    ) -> Result<(), EngineError> {
         let raw = &self.device.raw;
         if self.sets.len() < chunks.len() {
             // SAFETY: the fence wait in the last run ended all use of the sets.
@@ -179,19 +230,39 @@ impl<K: Kernel> VulkanSession<K> {
             let sizes = [vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_BUFFER)
                 .descriptor_count(3 * n)];
-            let info = vk::DescriptorPoolCreateInfo::default().max_sets(n).pool_sizes(&sizes);
+            let info = vk::DescriptorPoolCreateInfo::default()
+                .max_sets(n)
+                .pool_sizes(&sizes);
             // SAFETY: valid create info.
-            self.pool = vk_call("vkCreateDescriptorPool", unsafe { raw.create_descriptor_pool(&info, None) })?;
+            self.pool = vk_call("vkCreateDescriptorPool", unsafe {
+                raw.create_descriptor_pool(&info, None)
+            })?;
             let layouts = vec![self.pipeline.set_layout; chunks.len()];
-            let alloc = vk::DescriptorSetAllocateInfo::default().descriptor_pool(self.pool).set_layouts(&layouts);
+            let alloc = vk::DescriptorSetAllocateInfo::default()
+                .descriptor_pool(self.pool)
+                .set_layouts(&layouts);
             // SAFETY: the pool was sized for these sets.
-            self.sets = vk_call("vkAllocateDescriptorSets", unsafe { raw.allocate_descriptor_sets(&alloc) })?;
+            self.sets = vk_call("vkAllocateDescriptorSets", unsafe {
+                raw.allocate_descriptor_sets(&alloc)
+            })?;
         }
         let table_range = (self.table_rows * size_of::<K::Table>()).max(16) as u64;
         for (chunk, &set) in chunks.iter().zip(&self.sets) {
-            let table = [vk::DescriptorBufferInfo { buffer: self.table.raw, offset: 0, range: table_range }];
-            let items = [range_info(&self.items, chunk.first * per_in, chunk.count * per_in)];
-            let outs = [range_info(&self.outs, chunk.first * per_out, chunk.count * per_out)];
+            let table = [vk::DescriptorBufferInfo {
+                buffer: self.table.raw,
+                offset: 0,
+                range: table_range,
+            }];
+            let items = [range_info(
+                &self.items,
+                chunk.first * per_in,
+                chunk.count * per_in,
+            )];
+            let outs = [range_info(
+                &self.outs,
+                chunk.first * per_out,
+                chunk.count * per_out,
+            )];
             let writes = [(0, &table), (1, &items), (2, &outs)].map(|(binding, info)| {
                 vk::WriteDescriptorSet::default()
                     .dst_set(set)
@@ -208,12 +279,19 @@ impl<K: Kernel> VulkanSession<K> {
     fn record(&self, chunks: &[Chunk], params: &K::Params) -> Result<(), EngineError> {
         let raw = &self.device.raw;
         let cmd = self.command;
-        let begin = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        let begin = vk::CommandBufferBeginInfo::default()
+            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
         // SAFETY: the command buffer is not pending (fence waited); every
         // handle recorded is live until the fence signals.
         unsafe {
-            vk_call("vkResetCommandBuffer", raw.reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty()))?;
-            vk_call("vkBeginCommandBuffer", raw.begin_command_buffer(cmd, &begin))?;
+            vk_call(
+                "vkResetCommandBuffer",
+                raw.reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty()),
+            )?;
+            vk_call(
+                "vkBeginCommandBuffer",
+                raw.begin_command_buffer(cmd, &begin),
+            )?;
             if let Some(q) = self.queries {
                 raw.cmd_reset_query_pool(cmd, q, 0, 2);
                 raw.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
@@ -221,11 +299,30 @@ impl<K: Kernel> VulkanSession<K> {
             raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline.raw);
             let wg = u64::from(self.pipeline.workgroup_size());
             for (chunk, &set) in chunks.iter().zip(&self.sets) {
-                raw.cmd_bind_descriptor_sets(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline.layout, 0, &[set], &[]);
+                raw.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    self.pipeline.layout,
+                    0,
+                    &[set],
+                    &[],
+                );
                 let header = [chunk.count as u32, 0, 0, 0];
                 let layout = self.pipeline.layout;
-                raw.cmd_push_constants(cmd, layout, vk::ShaderStageFlags::COMPUTE, 0, bytemuck::cast_slice(&header));
-                raw.cmd_push_constants(cmd, layout, vk::ShaderStageFlags::COMPUTE, 16, bytemuck::bytes_of(params));
+                raw.cmd_push_constants(
+                    cmd,
+                    layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::cast_slice(&header),
+                );
+                raw.cmd_push_constants(
+                    cmd,
+                    layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    16,
+                    bytemuck::bytes_of(params),
+                );
                 raw.cmd_dispatch(cmd, chunk.count.div_ceil(wg).max(1) as u32, 1, 1);
             }
             let barrier = vk::MemoryBarrier::default()
@@ -253,7 +350,10 @@ impl<K: Kernel> VulkanSession<K> {
         let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
         // SAFETY: recorded above; the fence is unsignalled (reset after each wait).
         unsafe {
-            vk_call("vkQueueSubmit", raw.queue_submit(self.device.queue, &submit, self.fence))?;
+            vk_call(
+                "vkQueueSubmit",
+                raw.queue_submit(self.device.queue, &submit, self.fence),
+            )?;
             let waited = raw.wait_for_fences(&[self.fence], true, u64::MAX);
             let reset = raw.reset_fences(&[self.fence]);
             vk_call("vkWaitForFences", waited)?;
@@ -266,7 +366,9 @@ impl<K: Kernel> VulkanSession<K> {
         let mut ticks = [0u64; 2];
         // SAFETY: both queries were written by the completed submission.
         let r = unsafe {
-            self.device.raw.get_query_pool_results(q, 0, &mut ticks, vk::QueryResultFlags::TYPE_64)
+            self.device
+                .raw
+                .get_query_pool_results(q, 0, &mut ticks, vk::QueryResultFlags::TYPE_64)
         };
         r.ok()?;
         Some((ticks[1].saturating_sub(ticks[0]) as f64 * f64::from(period)) as u64)
@@ -275,8 +377,16 @@ impl<K: Kernel> VulkanSession<K> {
 
 fn range_info(buffer: &Buffer, offset: u64, bytes: u64) -> vk::DescriptorBufferInfo {
     // A zero-sized range is invalid; an empty chunk binds 16 bytes it never reads.
-    let range = if bytes == 0 { 16.min(buffer.size) } else { bytes };
-    vk::DescriptorBufferInfo { buffer: buffer.raw, offset, range }
+    let range = if bytes == 0 {
+        16.min(buffer.size)
+    } else {
+        bytes
+    };
+    vk::DescriptorBufferInfo {
+        buffer: buffer.raw,
+        offset,
+        range,
+    }
 }
 
 impl<K: Kernel> Drop for VulkanSession<K> {

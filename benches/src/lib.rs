@@ -1,0 +1,63 @@
+//! Shared bench plumbing: one engine for every group, and a helper that
+//! benches one kernel batch on CPU seq, rayon and Vulkan side by side.
+
+#![allow(clippy::expect_used, clippy::unwrap_used, missing_docs)]
+
+use criterion::{BenchmarkGroup, Throughput};
+use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Session};
+use croquis_reference::kernel::Kernel;
+use std::time::{Duration, Instant};
+
+/// The engine for benches: Vulkan when present (no validation layer: it
+/// would dominate the timings), else CPU only with a printed note.
+pub fn engine() -> Engine {
+    let options = EngineOptions {
+        backend: BackendChoice::Auto,
+        gpu_min_works: Some(0),
+        ..Default::default()
+    };
+    Engine::new(&options).expect("engine opens")
+}
+
+/// Benches `items` on every backend under `id`: `cpu-seq`, `cpu-rayon`,
+/// `vulkan` (end to end: upload, dispatch, readback) and `vulkan-kernel`
+/// (device timestamps only, via `iter_custom`).
+pub fn bench_backends<K: Kernel>(
+    group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    session: &mut Session<K>,
+    id: &str,
+    params: &K::Params,
+    items: &[K::Item],
+    out_len: usize,
+    elements: u64,
+) {
+    group.throughput(Throughput::Elements(elements));
+    let mut out = vec![bytemuck::Zeroable::zeroed(); out_len];
+    let mut runs = vec![(Ran::CpuSeq, "cpu-seq"), (Ran::Cpu, "cpu-rayon")];
+    if session.has_gpu() {
+        runs.push((Ran::Vulkan, "vulkan"));
+    }
+    for (ran, name) in runs {
+        group.bench_function(format!("{id}/{name}"), |b| {
+            b.iter(|| session.run_on(ran, params, items, &mut out).expect("run"))
+        });
+    }
+    if session.has_gpu() {
+        group.bench_function(format!("{id}/vulkan-kernel"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let start = Instant::now();
+                    let r = session
+                        .run_on(Ran::Vulkan, params, items, &mut out)
+                        .expect("run");
+                    total += r
+                        .gpu
+                        .and_then(|g| g.kernel_ns)
+                        .map_or(start.elapsed(), Duration::from_nanos);
+                }
+                total
+            })
+        });
+    }
+}

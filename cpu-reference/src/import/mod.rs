@@ -1,0 +1,57 @@
+//! Importers: rigs and clips from glTF 2.0 and BVH files.
+//!
+//! Both produce an [`ImportedScene`]: a [`Rig`] generated from the file's
+//! skeleton (controllers = joints, DESIGN §3) and one [`Clip`] per
+//! animation, indexed by that rig's controller indices.
+
+pub mod bvh;
+pub mod gltf;
+
+use crate::clip::Clip;
+use crate::error::ModelError;
+use crate::rig::Rig;
+use std::path::Path;
+
+/// A rig and its animations, as read from one file.
+#[derive(Clone, Debug)]
+pub struct ImportedScene {
+    /// The skeleton as a rig.
+    pub rig: Rig,
+    /// The file's animations, for `rig`.
+    pub clips: Vec<Clip>,
+}
+
+/// Settings for importers whose files carry time in seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImportOptions {
+    /// Frames per second used to turn key times (seconds) into frames.
+    pub frame_rate: f32,
+}
+
+/// 24 fps: the rate of the glTF samples we test with and of film, so their
+/// keys land on whole frames.
+pub const DEFAULT_FRAME_RATE: f32 = 24.0;
+
+impl Default for ImportOptions {
+    fn default() -> Self {
+        Self {
+            frame_rate: DEFAULT_FRAME_RATE,
+        }
+    }
+}
+
+/// Loads a `.glb`, `.gltf` or `.bvh` file, chosen by extension.
+pub fn load(path: &Path, options: &ImportOptions) -> Result<ImportedScene, ModelError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("bvh") => bvh::load(path),
+        Some("glb" | "gltf") => gltf::load(path, options),
+        _ => Err(ModelError::GltfContent {
+            path: path.to_path_buf(),
+            message: "unknown extension (expected .glb, .gltf or .bvh)".into(),
+        }),
+    }
+}
