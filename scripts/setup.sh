@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs what a fresh Debian machine lacks to build and run Croquis, and
+# exports the environment for lavapipe. Source it (`. scripts/setup.sh`):
+# the demo, the test script and .ci/run all do.
+set -euo pipefail
+
+packages=(mesa-vulkan-drivers libvulkan1 libvulkan-dev libshaderc-dev glslang-dev spirv-tools vulkan-validationlayers)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "croquis setup: installing ${missing[*]}" >&2
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+if ! command -v cargo >/dev/null 2>&1; then
+  [ -f "$HOME/.cargo/env" ] && . "$HOME/.cargo/env"
+fi
+command -v cargo >/dev/null 2>&1 || { echo "croquis setup: cargo (Rust 1.85+) is required" >&2; exit 1; }
+
+# Software Vulkan: force Mesa's lavapipe unless the caller chose a driver.
+lvp=$(ls /usr/share/vulkan/icd.d/lvp_icd.*.json 2>/dev/null | head -n 1 || true)
+if [ -z "${VK_ICD_FILENAMES:-}${VK_DRIVER_FILES:-}" ] && [ -n "$lvp" ]; then
+  export VK_ICD_FILENAMES="$lvp" VK_DRIVER_FILES="$lvp"
+fi
+export LP_NUM_THREADS="${LP_NUM_THREADS:-2}"
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+export CROQUIS_TEST_DATA="${CROQUIS_TEST_DATA:-$repo/../shared/data}"
