@@ -1,5 +1,6 @@
 //! `croquis`: the command-line face of the engine.
 
+mod demo_cmd;
 mod kernel_cmd;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -27,6 +28,12 @@ enum Command {
     Rig {
         #[command(subcommand)]
         command: RigCommand,
+    },
+    /// Run the built-in demo scene and write its pictures and data.
+    Demo {
+        /// Output folder (created if needed; existing files are never overwritten).
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
@@ -131,6 +138,10 @@ pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliErr
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
         Command::Info { json } => info(json),
+        Command::Demo { out } => {
+            let engine = Engine::from_env()?;
+            Ok(demo_cmd::run(&engine, &out)? & validation_clean(&engine))
+        }
         Command::Rig {
             command: RigCommand::Check { file },
         } => {
@@ -170,9 +181,18 @@ fn run(cli: Cli) -> Result<bool, CliError> {
                 Some(path) => write_new(&path, &text)?,
                 None => println!("{text}"),
             }
-            Ok(pass)
+            Ok(pass & validation_clean(&engine))
         }
     }
+}
+
+/// Prints any validation-layer messages (`CROQUIS_VALIDATION=1`); false if any.
+fn validation_clean(engine: &Engine) -> bool {
+    let messages = engine.take_validation_messages();
+    for m in &messages {
+        eprintln!("croquis: Vulkan validation: {m}");
+    }
+    messages.is_empty()
 }
 
 fn info(json: bool) -> Result<bool, CliError> {

@@ -1,0 +1,66 @@
+//! `croquis demo --out DIR`: the built-in demo character through the engine.
+//!
+//! Projects every controller at every frame of the walk cycle with the
+//! projection kernel (frames × controllers in one batch, on whatever backend
+//! the engine picked) and draws what a host would show.
+
+use crate::{write_new, CliError};
+use croquis_engine::Engine;
+use croquis_reference::demo;
+use croquis_reference::kernels::project::Project;
+use croquis_reference::layout::{ProjectItem, ProjectParams, ScreenPoint};
+use croquis_reference::svg::{Style, Svg};
+use glam::Vec2;
+use std::path::Path;
+
+/// Runs the demo, writing its files into `out` (created if needed; files
+/// already there are never overwritten).
+pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
+    std::fs::create_dir_all(out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
+    let (rig, clip) = demo::character();
+    let camera = demo::camera();
+    let frames = demo::WALK_FRAMES as usize;
+    let n = rig.len();
+    let items: Vec<ProjectItem> = (0..frames)
+        .flat_map(|f| {
+            let pose = clip.sample(&rig, f as f32);
+            pose.world_positions(&rig).into_iter().map(|p| ProjectItem { position: p.into(), camera: 0 })
+        })
+        .collect();
+    let mut session = engine.session::<Project>(&[camera.to_gpu()])?;
+    let mut screen = vec![ScreenPoint::default(); items.len()];
+    let report = session.run(&ProjectParams { camera_count: 1, ..Default::default() }, &items, &mut screen)?;
+    let at = |f: usize, c: usize| Vec2::from(screen[f * n + c].pixel);
+
+    let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
+    svg.background("#fbfaf7");
+    for f in (0..frames).step_by(8).skip(1) {
+        let ghost: Vec<Vec2> = (0..n).map(|c| at(f, c)).collect();
+        svg.skeleton(rig.parents(), &ghost, &Style::stroke("#c8c3b8", 1.5), &Style::fill("#c8c3b8"), 2.0);
+    }
+    for name in ["HandL", "HandR", "FootL", "FootR"] {
+        let c = rig.require(name)?;
+        let trail: Vec<Vec2> = (0..frames).map(|f| at(f, c)).collect();
+        svg.polyline(&trail, &Style::stroke("#e07a5f", 1.5));
+    }
+    let pose: Vec<Vec2> = (0..n).map(|c| at(0, c)).collect();
+    svg.skeleton(rig.parents(), &pose, &Style::stroke("#3d405b", 3.0), &Style::fill("#3d405b"), 4.0);
+    for (c, p) in pose.iter().enumerate() {
+        svg.text(*p + Vec2::new(6.0, -6.0), rig.name(c), 10.0, "#3d405b");
+    }
+    svg.text(Vec2::new(12.0, 24.0), "Croquis demo: walk cycle, frame 0, ghosts every 8 frames, hand/foot trails", 14.0, "#3d405b");
+    let pose_svg = out.join("pose.svg");
+    write_new(&pose_svg, &svg.finish())?;
+    write_new(&out.join("rig.json"), &rig.to_json())?;
+    let projected: Vec<Vec<[f32; 2]>> =
+        (0..frames).map(|f| (0..n).map(|c| screen[f * n + c].pixel).collect()).collect();
+    let json = serde_json::json!({ "controllers": rig.names(), "frames": projected });
+    write_new(&out.join("projected.json"), &json.to_string())?;
+    println!(
+        "demo: {} controllers × {frames} frames projected on {:?}; wrote {}",
+        n,
+        report.ran,
+        pose_svg.display()
+    );
+    Ok(true)
+}
