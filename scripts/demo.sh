@@ -4,5 +4,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/setup.sh
-out="${1:-croquis-demo}"
+out="${1:-croquis-demo/$(date +%Y%m%d-%H%M%S)}"
 cargo run --release --locked -q -p croquis-cli -- demo --out "$out"

@@ -8,6 +8,7 @@
 pub mod camera;
 pub mod clip;
 pub mod curve;
+pub mod demo;
 pub mod error;
 pub mod import;
 pub mod kernel;
@@ -16,4 +17,5 @@ pub mod layout;
 pub mod pose;
 pub mod rig;
 pub mod stroke;
+pub mod svg;
 pub mod transform;

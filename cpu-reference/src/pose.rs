@@ -65,6 +65,7 @@ impl Pose {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
     use crate::rig::ControllerSpec;

@@ -344,9 +344,13 @@ impl Rig {
             } else {
                 s.rest
             };
-            rest.rotation = rest.rotation.normalize();
-            if !rest.rotation.is_finite() {
-                rest.rotation = Quat::IDENTITY;
+            // Renormalise only when needed, so values read from files (and
+            // written back by `to_json`) stay bit-exact.
+            if (rest.rotation.length() - 1.0).abs() > 1e-6 {
+                rest.rotation = rest.rotation.normalize();
+                if !rest.rotation.is_finite() {
+                    rest.rotation = Quat::IDENTITY;
+                }
             }
             rig.rest.push(rest);
         }

@@ -64,6 +64,10 @@ pub struct EngineOptions {
     /// Routing threshold (see [`DEFAULT_GPU_MIN_WORKS`]); 0 sends everything
     /// to the device.
     pub gpu_min_works: Option<usize>,
+    /// Caps the bytes one dispatch binds per buffer below the device's
+    /// `maxStorageBufferRange` (bounds per-dispatch memory; tests use it to
+    /// force batch splitting on a device with a large limit).
+    pub max_dispatch_bytes: Option<u64>,
 }
 
 impl EngineOptions {
@@ -85,6 +89,7 @@ impl EngineOptions {
             validation,
             device_filter: var("CROQUIS_DEVICE"),
             gpu_min_works,
+            max_dispatch_bytes: None,
         })
     }
 }
@@ -104,7 +109,12 @@ impl Engine {
         let wants_gpu = matches!(options.backend, BackendChoice::Auto | BackendChoice::Vulkan);
         let (vulkan, fallback) = if wants_gpu {
             match Device::open(options.validation, options.device_filter.as_deref()) {
-                Ok(d) => (Some(VulkanBackend::new(d)), None),
+                Ok(mut d) => {
+                    if let Some(cap) = options.max_dispatch_bytes {
+                        d.cap_storage_range(cap);
+                    }
+                    (Some(VulkanBackend::new(d)), None)
+                }
                 Err(e) if options.backend == BackendChoice::Auto => {
                     eprintln!("croquis: no Vulkan device ({e}); using the CPU reference");
                     (None, Some(e.to_string()))

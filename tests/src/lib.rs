@@ -11,13 +11,23 @@ use croquis_engine::{BackendChoice, Engine, EngineOptions, Validation};
 /// `CROQUIS_REQUIRE_GPU` is not `1`; with it set, a missing device panics,
 /// so a GPU test can never skip silently on CI.
 pub fn gpu_engine() -> Option<Engine> {
+    gpu_engine_with(EngineOptions { backend: BackendChoice::Vulkan, ..Default::default() })
+}
+
+/// [`gpu_engine`] with other options (validation and the device filter are
+/// always set here). With [`BackendChoice::Auto`] the engine routes by size.
+pub fn gpu_engine_with(options: EngineOptions) -> Option<Engine> {
     let options = EngineOptions {
-        backend: BackendChoice::Vulkan,
         validation: Validation::Required,
         device_filter: std::env::var("CROQUIS_DEVICE").ok(),
-        gpu_min_works: Some(0),
+        gpu_min_works: options.gpu_min_works.or(Some(0)),
+        ..options
     };
-    match Engine::new(&options) {
+    let opened = Engine::new(&options).and_then(|e| match e.fallback_reason() {
+        Some(why) => Err(croquis_engine::EngineError::Unavailable(why.to_string())),
+        None => Ok(e),
+    });
+    match opened {
         Ok(e) => {
             let info = e.device_info().expect("a Vulkan engine has a device");
             eprintln!(

@@ -10,7 +10,8 @@
 //!   matrix serves them all. Unnamed nodes are called `node<index>`, and a
 //!   repeated name gets `#<index>` appended, since rig names are unique.
 //! - **Clips**: one per animation. Key times (seconds) become frames at
-//!   [`ImportOptions::frame_rate`]; keys are converted, not resampled:
+//!   [`ImportOptions::frame_rate`] (snapped to whole frames within 1e-3);
+//!   keys are converted, not resampled:
 //!   LINEAR → linear Hermite keys / slerp keys, STEP → a held key just
 //!   before each next key, CUBICSPLINE → Hermite keys with the file's
 //!   tangents (translation, scale); cubic rotations are sampled at each
@@ -217,7 +218,7 @@ impl Context {
             let frames: Vec<f32> = reader
                 .read_inputs()
                 .ok_or_else(|| self.err(format!("{}: no key times", where_())))?
-                .map(|t| t * fps)
+                .map(|t| snap(t * fps))
                 .collect();
             let interp = channel.sampler().interpolation();
             let context = |e: ModelError| self.err(format!("{}: {e}", where_()));
@@ -242,6 +243,17 @@ impl Context {
             }
         }
         Ok(clip)
+    }
+}
+
+/// Key times in seconds × fps land a hair off whole frames in f32
+/// (0.041667 s × 24 = 0.9999989); snap those within 1e-3 of an integer.
+fn snap(frame: f32) -> f32 {
+    let r = frame.round();
+    if (frame - r).abs() < 1e-3 {
+        r
+    } else {
+        frame
     }
 }
 

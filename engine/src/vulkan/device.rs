@@ -268,6 +268,13 @@ impl Device {
         &self.info
     }
 
+    /// Lowers the storage range batches are split against (never below 256
+    /// bytes, never above the device limit).
+    pub(crate) fn cap_storage_range(&mut self, cap: u64) {
+        let limit = &mut self.info.max_storage_buffer_range;
+        *limit = (*limit).min(cap.max(256));
+    }
+
     /// Takes the validation messages reported so far.
     pub fn take_messages(&self) -> Vec<String> {
         self.messages
