@@ -24,19 +24,35 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
     let items: Vec<ProjectItem> = (0..frames)
         .flat_map(|f| {
             let pose = clip.sample(&rig, f as f32);
-            pose.world_positions(&rig).into_iter().map(|p| ProjectItem { position: p.into(), camera: 0 })
+            pose.world_positions(&rig).into_iter().map(|p| ProjectItem {
+                position: p.into(),
+                camera: 0,
+            })
         })
         .collect();
     let mut session = engine.session::<Project>(&[camera.to_gpu()])?;
     let mut screen = vec![ScreenPoint::default(); items.len()];
-    let report = session.run(&ProjectParams { camera_count: 1, ..Default::default() }, &items, &mut screen)?;
+    let report = session.run(
+        &ProjectParams {
+            camera_count: 1,
+            ..Default::default()
+        },
+        &items,
+        &mut screen,
+    )?;
     let at = |f: usize, c: usize| Vec2::from(screen[f * n + c].pixel);
 
     let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
     svg.background("#fbfaf7");
     for f in (0..frames).step_by(8).skip(1) {
         let ghost: Vec<Vec2> = (0..n).map(|c| at(f, c)).collect();
-        svg.skeleton(rig.parents(), &ghost, &Style::stroke("#c8c3b8", 1.5), &Style::fill("#c8c3b8"), 2.0);
+        svg.skeleton(
+            rig.parents(),
+            &ghost,
+            &Style::stroke("#c8c3b8", 1.5),
+            &Style::fill("#c8c3b8"),
+            2.0,
+        );
     }
     for name in ["HandL", "HandR", "FootL", "FootR"] {
         let c = rig.require(name)?;
@@ -44,16 +60,28 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
         svg.polyline(&trail, &Style::stroke("#e07a5f", 1.5));
     }
     let pose: Vec<Vec2> = (0..n).map(|c| at(0, c)).collect();
-    svg.skeleton(rig.parents(), &pose, &Style::stroke("#3d405b", 3.0), &Style::fill("#3d405b"), 4.0);
+    svg.skeleton(
+        rig.parents(),
+        &pose,
+        &Style::stroke("#3d405b", 3.0),
+        &Style::fill("#3d405b"),
+        4.0,
+    );
     for (c, p) in pose.iter().enumerate() {
         svg.text(*p + Vec2::new(6.0, -6.0), rig.name(c), 10.0, "#3d405b");
     }
-    svg.text(Vec2::new(12.0, 24.0), "Croquis demo: walk cycle, frame 0, ghosts every 8 frames, hand/foot trails", 14.0, "#3d405b");
+    svg.text(
+        Vec2::new(12.0, 24.0),
+        "Croquis demo: walk cycle, frame 0, ghosts every 8 frames, hand/foot trails",
+        14.0,
+        "#3d405b",
+    );
     let pose_svg = out.join("pose.svg");
     write_new(&pose_svg, &svg.finish())?;
     write_new(&out.join("rig.json"), &rig.to_json())?;
-    let projected: Vec<Vec<[f32; 2]>> =
-        (0..frames).map(|f| (0..n).map(|c| screen[f * n + c].pixel).collect()).collect();
+    let projected: Vec<Vec<[f32; 2]>> = (0..frames)
+        .map(|f| (0..n).map(|c| screen[f * n + c].pixel).collect())
+        .collect();
     let json = serde_json::json!({ "controllers": rig.names(), "frames": projected });
     write_new(&out.join("projected.json"), &json.to_string())?;
     println!(

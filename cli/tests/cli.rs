@@ -23,15 +23,40 @@ fn scratch(name: &str) -> PathBuf {
 #[test]
 fn demo_writes_its_files_and_never_overwrites_them() {
     let dir = scratch("demo");
-    let out = croquis().args(["demo", "--out"]).arg(&dir).output().unwrap();
-    assert!(out.status.success(), "demo failed: {}", String::from_utf8_lossy(&out.stderr));
+    let out = croquis()
+        .args(["demo", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "demo failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let svg = std::fs::read_to_string(dir.join("pose.svg")).unwrap();
-    assert!(svg.starts_with("<svg") || svg.contains("<svg"), "an SVG document");
+    assert!(
+        svg.starts_with("<svg") || svg.contains("<svg"),
+        "an SVG document"
+    );
     assert!(svg.contains("HandL"), "controllers are labelled");
-    let again = croquis().args(["demo", "--out"]).arg(&dir).output().unwrap();
-    assert!(!again.status.success(), "a second run into the same folder must refuse");
-    assert!(String::from_utf8_lossy(&again.stderr).contains("exists"), "and say why");
-    assert_eq!(std::fs::read_to_string(dir.join("pose.svg")).unwrap(), svg, "the first SVG is untouched");
+    let again = croquis()
+        .args(["demo", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        !again.status.success(),
+        "a second run into the same folder must refuse"
+    );
+    assert!(
+        String::from_utf8_lossy(&again.stderr).contains("exists"),
+        "and say why"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("pose.svg")).unwrap(),
+        svg,
+        "the first SVG is untouched"
+    );
 }
 
 #[test]
@@ -48,10 +73,22 @@ fn rig_check_reports_a_located_error_and_exits_1() {
 #[test]
 fn rig_check_accepts_the_demo_rig() {
     let dir = scratch("rigok");
-    let out = croquis().args(["demo", "--out"]).arg(&dir).output().unwrap();
+    let out = croquis()
+        .args(["demo", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "demo ran");
-    let out = croquis().args(["rig", "check"]).arg(dir.join("rig.json")).output().unwrap();
-    assert!(out.status.success(), "the demo rig round-trips: {}", String::from_utf8_lossy(&out.stderr));
+    let out = croquis()
+        .args(["rig", "check"])
+        .arg(dir.join("rig.json"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "the demo rig round-trips: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
@@ -67,19 +104,44 @@ fn kernel_compare_passes_on_a_projection_batch() {
         .collect();
     let json = serde_json::json!({ "params": { "camera_count": 1, "pad": [0, 0, 0] }, "table": [cam], "items": items });
     std::fs::write(&batch, json.to_string()).unwrap();
-    let out = croquis().args(["kernel", "project", "--compare", "--input"]).arg(&batch).output().unwrap();
+    let out = croquis()
+        .args(["kernel", "project", "--compare", "--input"])
+        .arg(&batch)
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let gpu_required = std::env::var("CROQUIS_REQUIRE_GPU").as_deref() == Ok("1");
     if gpu_required {
-        assert!(out.status.success(), "compare passes on every backend: {text}");
-        assert!(text.contains("\"vulkan\""), "the Vulkan backend was compared: {text}");
+        assert!(
+            out.status.success(),
+            "compare passes on every backend: {text}"
+        );
+        assert!(
+            text.contains("\"vulkan\""),
+            "the Vulkan backend was compared: {text}"
+        );
     }
     assert!(text.contains("\"cpu\""), "rayon was compared: {text}");
     let written = dir.join("out.json");
-    let run = croquis().args(["kernel", "project", "--input"]).arg(&batch).arg("--output").arg(&written).output().unwrap();
-    assert!(run.status.success(), "plain run: {}", String::from_utf8_lossy(&run.stderr));
-    let outputs: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&written).unwrap()).unwrap();
-    assert_eq!(outputs["outputs"].as_array().map(Vec::len), Some(500), "one output per item");
+    let run = croquis()
+        .args(["kernel", "project", "--input"])
+        .arg(&batch)
+        .arg("--output")
+        .arg(&written)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "plain run: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let outputs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&written).unwrap()).unwrap();
+    assert_eq!(
+        outputs["outputs"].as_array().map(Vec::len),
+        Some(500),
+        "one output per item"
+    );
 }
 
 #[test]
@@ -87,9 +149,23 @@ fn kernel_rejects_malformed_batches_with_the_position() {
     let dir = scratch("badbatch");
     let batch = dir.join("batch.json");
     std::fs::write(&batch, "{ \"params\": { \"camera_count\": 1, \"pad\": [0,0,0] }, \"table\": [], \"items\": [ {\"position\": [1, 2], \"camera\": 0} ] }").unwrap();
-    let out = croquis().args(["kernel", "project", "--input"]).arg(&batch).output().unwrap();
+    let out = croquis()
+        .args(["kernel", "project", "--input"])
+        .arg(&batch)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(1), "malformed batch exits 1");
-    assert!(String::from_utf8_lossy(&out.stderr).contains("column"), "the error is located");
-    let unknown = croquis().args(["kernel", "nope", "--input"]).arg(&batch).output().unwrap();
-    assert!(String::from_utf8_lossy(&unknown.stderr).contains("unknown kernel"), "unknown kernels are named");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("column"),
+        "the error is located"
+    );
+    let unknown = croquis()
+        .args(["kernel", "nope", "--input"])
+        .arg(&batch)
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&unknown.stderr).contains("unknown kernel"),
+        "unknown kernels are named"
+    );
 }

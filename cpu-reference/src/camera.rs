@@ -222,7 +222,9 @@ mod tests {
         let s = c.world_to_screen(p);
         let ray = c.screen_ray(Vec2::from(s.pixel));
         let plane = Plane::through(p, c.to_gpu().forward.xyz());
-        let Some((hit, _)) = ray.intersect(&plane) else { panic!("ray is parallel to the plane") };
+        let Some((hit, _)) = ray.intersect(&plane) else {
+            panic!("ray is parallel to the plane")
+        };
         assert!(hit.distance(p) < 1e-4, "hit {hit} vs {p}");
     }
 

@@ -11,7 +11,10 @@ use croquis_engine::{BackendChoice, Engine, EngineOptions, Validation};
 /// `CROQUIS_REQUIRE_GPU` is not `1`; with it set, a missing device panics,
 /// so a GPU test can never skip silently on CI.
 pub fn gpu_engine() -> Option<Engine> {
-    gpu_engine_with(EngineOptions { backend: BackendChoice::Vulkan, ..Default::default() })
+    gpu_engine_with(EngineOptions {
+        backend: BackendChoice::Vulkan,
+        ..Default::default()
+    })
 }
 
 /// [`gpu_engine`] with other options (validation and the device filter are
@@ -98,7 +101,8 @@ pub fn assert_close(label: &str, a: &[f32], b: &[f32], abs_tol: f32, rel_tol: f3
         if !same_nan {
             worst = worst.max(d);
         }
-        if !same_nan && !(d <= abs_tol + rel_tol * x.abs().max(y.abs())) {
+        let within = d <= abs_tol + rel_tol * x.abs().max(y.abs());
+        if !same_nan && !within {
             bad.push(format!(
                 "  [{i}] {x} vs {y}: abs {d:e}, rel {:e}",
                 d / x.abs().max(y.abs()).max(f32::MIN_POSITIVE)

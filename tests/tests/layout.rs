@@ -1,5 +1,7 @@
 //! The Rust Pod batch types and the shaders' reflected std430 structs agree.
 
+#![allow(clippy::expect_used)]
+
 use croquis_engine::layout_check::{check_kernel_layout, compare};
 use croquis_reference::kernels::project::Project;
 use croquis_reference::layout::FieldLayout;

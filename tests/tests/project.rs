@@ -118,30 +118,56 @@ fn vulkan_matches_cpu_on_a_million_points() {
 
 #[test]
 fn batches_over_the_range_limit_split_into_aligned_dispatches() {
-    let options = croquis_engine::EngineOptions { max_dispatch_bytes: Some(64 * 1024), ..Default::default() };
-    let Some(engine) = croquis_tests::gpu_engine_with(options) else { return };
+    let options = croquis_engine::EngineOptions {
+        max_dispatch_bytes: Some(64 * 1024),
+        ..Default::default()
+    };
+    let Some(engine) = croquis_tests::gpu_engine_with(options) else {
+        return;
+    };
     let cams = cameras();
     let items = points(100_003, cams.len() as u32, 11);
-    let params = ProjectParams { camera_count: cams.len() as u32, ..Default::default() };
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
     let mut session = engine.session::<Project>(&cams).unwrap();
     let mut cpu = vec![ScreenPoint::default(); items.len()];
     let mut gpu = cpu.clone();
-    session.run_on(Ran::CpuSeq, &params, &items, &mut cpu).unwrap();
-    let report = session.run_on(Ran::Vulkan, &params, &items, &mut gpu).unwrap();
+    session
+        .run_on(Ran::CpuSeq, &params, &items, &mut cpu)
+        .unwrap();
+    let report = session
+        .run_on(Ran::Vulkan, &params, &items, &mut gpu)
+        .unwrap();
     let dispatches = report.gpu.map_or(0, |g| g.dispatches);
-    assert!(dispatches >= 25, "a 1.6 MB batch under a 64 KiB cap needs ≥ 25 dispatches, got {dispatches}");
+    assert!(
+        dispatches >= 25,
+        "a 1.6 MB batch under a 64 KiB cap needs ≥ 25 dispatches, got {dispatches}"
+    );
     assert!(cpu == gpu, "split dispatches reproduce the CPU exactly");
     assert_no_validation_messages(&engine);
 }
 
 #[test]
 fn a_table_over_the_range_limit_is_a_typed_error() {
-    let options = croquis_engine::EngineOptions { max_dispatch_bytes: Some(1024), ..Default::default() };
-    let Some(engine) = croquis_tests::gpu_engine_with(options) else { return };
+    let options = croquis_engine::EngineOptions {
+        max_dispatch_bytes: Some(1024),
+        ..Default::default()
+    };
+    let Some(engine) = croquis_tests::gpu_engine_with(options) else {
+        return;
+    };
     let cams = cameras();
     let err = engine.session::<Project>(&cams).err();
     assert!(
-        matches!(err, Some(croquis_engine::EngineError::TooLarge { what: "resident table", .. })),
+        matches!(
+            err,
+            Some(croquis_engine::EngineError::TooLarge {
+                what: "resident table",
+                ..
+            })
+        ),
         "13 cameras (2288 bytes) over a 1 KiB range: {err:?}"
     );
     assert_no_validation_messages(&engine);
@@ -149,18 +175,34 @@ fn a_table_over_the_range_limit_is_a_typed_error() {
 
 #[test]
 fn small_batches_stay_on_the_cpu_when_routed() {
-    let options = croquis_engine::EngineOptions { gpu_min_works: Some(4096), ..Default::default() };
-    let Some(engine) = croquis_tests::gpu_engine_with(options) else { return };
+    let options = croquis_engine::EngineOptions {
+        gpu_min_works: Some(4096),
+        ..Default::default()
+    };
+    let Some(engine) = croquis_tests::gpu_engine_with(options) else {
+        return;
+    };
     let cams = cameras();
-    let params = ProjectParams { camera_count: cams.len() as u32, ..Default::default() };
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
     let mut session = engine.session::<Project>(&cams).unwrap();
     let mut routed = |n: usize| {
         let items = points(n, cams.len() as u32, 5);
         let mut out = vec![ScreenPoint::default(); n];
         session.run(&params, &items, &mut out).unwrap().ran
     };
-    assert_eq!(routed(64), Ran::Cpu, "one frame of 64 controllers must not pay a GPU round trip");
-    assert_eq!(routed(100_000), Ran::Vulkan, "a large batch goes to the device");
+    assert_eq!(
+        routed(64),
+        Ran::Cpu,
+        "one frame of 64 controllers must not pay a GPU round trip"
+    );
+    assert_eq!(
+        routed(100_000),
+        Ran::Vulkan,
+        "a large batch goes to the device"
+    );
     assert_no_validation_messages(&engine);
 }
 

@@ -139,7 +139,8 @@ impl Device {
         })?;
         match Self::open_device(entry, instance, validate, has_debug, messages, filter) {
             Ok(d) => Ok(d),
-            Err((instance, e)) => {
+            Err(failed) => {
+                let (instance, e) = *failed;
                 // SAFETY: nothing was created from the instance that survives.
                 unsafe { instance.destroy_instance(None) };
                 Err(e)
@@ -154,7 +155,7 @@ impl Device {
         has_debug: bool,
         messages: MessageLog,
         filter: Option<&str>,
-    ) -> Result<Self, (ash::Instance, EngineError)> {
+    ) -> Result<Self, Box<(ash::Instance, EngineError)>> {
         let messenger = if has_debug {
             let dbg = ash::ext::debug_utils::Instance::new(&entry, &instance);
             let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
@@ -173,13 +174,13 @@ impl Device {
             match unsafe { dbg.create_debug_utils_messenger(&info, None) } {
                 Ok(m) => Some((dbg, m)),
                 Err(result) => {
-                    return Err((
+                    return Err(Box::new((
                         instance,
                         EngineError::Vulkan {
                             call: "vkCreateDebugUtilsMessengerEXT",
                             result,
                         },
-                    ))
+                    )))
                 }
             }
         } else {
@@ -196,7 +197,7 @@ impl Device {
             Ok(p) => p,
             Err(e) => {
                 destroy_messenger(&messenger);
-                return Err((instance, e));
+                return Err(Box::new((instance, e)));
             }
         };
         let (physical, queue_family) = picked;
@@ -210,13 +211,13 @@ impl Device {
             Ok(d) => d,
             Err(result) => {
                 destroy_messenger(&messenger);
-                return Err((
+                return Err(Box::new((
                     instance,
                     EngineError::Vulkan {
                         call: "vkCreateDevice",
                         result,
                     },
-                ));
+                )));
             }
         };
         // SAFETY: family and index 0 exist by construction.
@@ -236,13 +237,13 @@ impl Device {
                 // SAFETY: nothing was created from the device yet.
                 unsafe { raw.destroy_device(None) };
                 destroy_messenger(&messenger);
-                return Err((
+                return Err(Box::new((
                     instance,
                     EngineError::Allocation {
                         name: "allocator".into(),
                         source,
                     },
-                ));
+                )));
             }
         };
         let debug = messenger.map(|(dbg, messenger)| DebugUtils {

@@ -157,11 +157,7 @@ impl<K: Kernel> VulkanSession<K> {
     fn dispatch(&mut self, items: &[u8], params: &K::Params) -> Result<GpuRunStats, EngineError> {
         let per_in = (K::inputs_per_work(params) * size_of::<K::Item>()) as u64;
         let per_out = (K::outputs_per_work(params) * size_of::<K::Out>()) as u64;
-        let works = if per_in == 0 {
-            0
-        } else {
-            items.len() as u64 / per_in
-        };
+        let works = (items.len() as u64).checked_div(per_in).unwrap_or(0);
         let info = &self.device.info;
         let limits = ChunkLimits {
             max_range: info.max_storage_buffer_range,
