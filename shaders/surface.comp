@@ -19,10 +19,10 @@ void main() {
     uint flags = 0u;
     float t = 0.0;
     SurfacePatch p;
-    if (item.patch >= pc.params.patch_count) {
+    if (item.patch_index >= pc.params.patch_count) {
         flags = SURFACE_BAD_PATCH;
     } else {
-        p = patches[item.patch];
+        p = patches[item.patch_index];
         if (!patch_time(p, item.frame, t)) {
             flags = SURFACE_BAD_FRAME;
             t = 0.0;

@@ -3,6 +3,16 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used, missing_docs)]
 
+mod fabrik;
 mod project;
+mod score;
+mod surface;
+mod unproject;
 
-criterion::criterion_main!(project::group);
+criterion::criterion_main!(
+    fabrik::group,
+    project::group,
+    score::group,
+    surface::group,
+    unproject::group
+);

@@ -3,7 +3,7 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used, missing_docs)]
 
-use criterion::{BenchmarkGroup, Throughput};
+use criterion::{BenchmarkGroup, BenchmarkId, Throughput};
 use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Session};
 use croquis_reference::kernel::Kernel;
 use std::time::{Duration, Instant};
@@ -19,7 +19,7 @@ pub fn engine() -> Engine {
     Engine::new(&options).expect("engine opens")
 }
 
-/// Benches `items` on every backend under `id`: `cpu-seq`, `cpu-rayon`,
+/// Benches `items` on every backend, as `<group>/<backend>/<id>`: `cpu-seq`, `cpu-rayon`,
 /// `vulkan` (end to end: upload, dispatch, readback) and `vulkan-kernel`
 /// (device timestamps only, via `iter_custom`).
 pub fn bench_backends<K: Kernel>(
@@ -38,12 +38,12 @@ pub fn bench_backends<K: Kernel>(
         runs.push((Ran::Vulkan, "vulkan"));
     }
     for (ran, name) in runs {
-        group.bench_function(format!("{id}/{name}"), |b| {
+        group.bench_function(BenchmarkId::new(name, id), |b| {
             b.iter(|| session.run_on(ran, params, items, &mut out).expect("run"))
         });
     }
     if session.has_gpu() {
-        group.bench_function(format!("{id}/vulkan-kernel"), |b| {
+        group.bench_function(BenchmarkId::new("vulkan-kernel", id), |b| {
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;
                 for _ in 0..iters {

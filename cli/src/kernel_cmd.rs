@@ -14,7 +14,13 @@ use serde::Deserialize;
 use std::path::Path;
 
 /// Every kernel the CLI can run, by shader name.
-pub(crate) const KERNELS: &[&str] = &[kernels::project::Project::NAME];
+pub(crate) const KERNELS: &[&str] = &[
+    kernels::project::Project::NAME,
+    kernels::fabrik::Fabrik::NAME,
+    kernels::score::Score::NAME,
+    kernels::surface::Surface::NAME,
+    kernels::unproject::Unproject::NAME,
+];
 
 #[derive(Deserialize)]
 #[serde(bound = "")]
@@ -42,6 +48,10 @@ pub(crate) fn run(
 ) -> Result<(String, bool), CliError> {
     match name {
         "project" => run_kernel::<kernels::project::Project>(engine, input, mode),
+        "fabrik" => run_kernel::<kernels::fabrik::Fabrik>(engine, input, mode),
+        "surface" => run_kernel::<kernels::surface::Surface>(engine, input, mode),
+        "score" => run_kernel::<kernels::score::Score>(engine, input, mode),
+        "unproject" => run_kernel::<kernels::unproject::Unproject>(engine, input, mode),
         other => Err(CliError::Usage(format!(
             "unknown kernel `{other}`; known: {}",
             KERNELS.join(", ")

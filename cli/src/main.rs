@@ -2,6 +2,9 @@
 
 mod demo_cmd;
 mod kernel_cmd;
+mod select_cmd;
+mod surface_cmd;
+mod trajectory_cmd;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use croquis_engine::{BackendChoice, Engine, EngineError, EngineOptions, Ran};
@@ -35,6 +38,14 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Which character, ghost and bodyline a stroke selects (docs/select.md).
+    Select(select_cmd::SelectArgs),
+    /// Animate key lines of action (action surface or angle-length) and
+    /// write the per-frame lines as JSON and SVG (docs/surface.md).
+    Surface(surface_cmd::SurfaceArgs),
+    /// Apply one trajectory edit (a drawn path) to a glTF or BVH clip and
+    /// write the edited clip plus an SVG of the trails (docs/trajectory.md).
+    Trajectory(trajectory_cmd::TrajectoryArgs),
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
         /// Kernel name (e.g. `project`).
@@ -138,6 +149,7 @@ pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliErr
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
         Command::Info { json } => info(json),
+        Command::Surface(args) => surface_cmd::run(&args),
         Command::Demo { out } => {
             let engine = Engine::from_env()?;
             Ok(demo_cmd::run(&engine, &out)? & validation_clean(&engine))
@@ -155,6 +167,14 @@ fn run(cli: Cli) -> Result<bool, CliError> {
                 rig.fabrik_effectors().len()
             );
             Ok(true)
+        }
+        Command::Trajectory(args) => {
+            let engine = Engine::from_env()?;
+            Ok(trajectory_cmd::run(&engine, &args)? & validation_clean(&engine))
+        }
+        Command::Select(args) => {
+            let engine = Engine::from_env()?;
+            Ok(select_cmd::run(&engine, &args)? & validation_clean(&engine))
         }
         Command::Kernel {
             name,

@@ -79,12 +79,9 @@ impl Ray {
     /// Where the ray meets the plane, with its ray parameter; `None` when
     /// the ray is parallel to the plane.
     pub fn intersect(&self, plane: &Plane) -> Option<(Vec3, f32)> {
-        let denom = plane.normal.dot(self.dir);
-        if denom.abs() < PARALLEL_EPS {
-            return None;
-        }
-        let t = (plane.offset - plane.normal.dot(self.origin)) / denom;
-        Some((self.origin + self.dir * t, t))
+        // The unprojection kernel's intersection is the one implementation.
+        let on_plane = plane.normal * plane.offset;
+        crate::kernels::unproject::ray_plane(self.origin, self.dir, on_plane, plane.normal)
     }
 }
 
@@ -148,16 +145,11 @@ impl Camera {
 
 /// The world ray through a pixel of a kernel camera.
 pub fn screen_ray(cam: &CameraGpu, pixel: Vec2) -> Ray {
-    let ndc = Vec2::new(
-        2.0 * pixel.x / cam.viewport.x - 1.0,
-        1.0 - 2.0 * pixel.y / cam.viewport.y,
-    );
-    let near = cam.inv_view_proj * Vec4::new(ndc.x, ndc.y, 0.0, 1.0);
-    let far = cam.inv_view_proj * Vec4::new(ndc.x, ndc.y, 1.0, 1.0);
-    let (near, far) = (near.xyz() / near.w, far.xyz() / far.w);
+    // The unprojection kernel's per-item math is the one implementation.
+    let (origin, dir) = crate::kernels::unproject::pixel_ray(cam, pixel);
     Ray {
-        origin: near,
-        dir: (far - near).normalize_or_zero(),
+        origin,
+        dir: dir.normalize_or_zero(),
     }
 }
 

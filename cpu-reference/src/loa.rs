@@ -282,15 +282,17 @@ fn solve4(mut m: [[f64; 4]; 4], mut r: [DVec2; 4]) -> Option<[DVec2; 4]> {
         .max(f64::MIN_POSITIVE);
     for col in 0..4 {
         let pivot = (col..4).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
-        if !(m[pivot][col].abs() > 1e-12 * scale) {
+        let size = m[pivot][col].abs();
+        if size <= 1e-12 * scale || size.is_nan() {
             return None;
         }
         m.swap(col, pivot);
         r.swap(col, pivot);
         for row in col + 1..4 {
             let f = m[row][col] / m[col][col];
-            for k in col..4 {
-                m[row][k] -= f * m[col][k];
+            let pivot_row = m[col];
+            for (v, p) in m[row].iter_mut().zip(pivot_row).skip(col) {
+                *v -= f * p;
             }
             let rc = r[col];
             r[row] -= rc * f;
@@ -408,55 +410,46 @@ pub const SVG_INTERPOLATED_COLOUR: &str = "#f2f2f2";
 
 /// A picture like the report's figures 14/16: every frame's line of action
 /// on a dark background, interpolated curves thin and light, key curves
-/// thick and green on top. Screen coordinates are kept (y down).
+/// thick and green on top. Screen coordinates are kept (y down), shifted
+/// so the drawing starts at a small margin.
 pub fn figure_svg(frames: &[FrameLoa]) -> String {
-    use std::fmt::Write as _;
+    use crate::svg::{Style, Svg};
     let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-    for p in frames.iter().flat_map(|f| &f.points).filter(|p| p.is_finite()) {
+    for p in frames
+        .iter()
+        .flat_map(|f| &f.points)
+        .filter(|p| p.is_finite())
+    {
         lo = lo.min(*p);
         hi = hi.max(*p);
     }
     if !(lo.x <= hi.x && lo.y <= hi.y) {
         (lo, hi) = (Vec2::ZERO, Vec2::ONE);
     }
-    let margin = 0.05 * (hi - lo).max_element().max(1.0);
-    let (lo, size) = (lo - margin, hi - lo + 2.0 * margin);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="{:.3} {:.3} {:.3} {:.3}" width="{:.0}" height="{:.0}">"#,
-        lo.x,
-        lo.y,
-        size.x,
-        size.y,
-        size.x.clamp(200.0, 1600.0),
-        size.y / size.x * size.x.clamp(200.0, 1600.0)
-    );
-    let _ = writeln!(
-        s,
-        r##"<rect x="{:.3}" y="{:.3}" width="{:.3}" height="{:.3}" fill="#1e1e1e"/>"##,
-        lo.x, lo.y, size.x, size.y
-    );
-    let width = 0.003 * size.max_element();
-    for key in [false, true] {
-        let (colour, w, opacity) = if key {
-            (SVG_KEY_COLOUR, 2.5 * width, 1.0)
-        } else {
-            (SVG_INTERPOLATED_COLOUR, width, 0.7)
-        };
-        for f in frames.iter().filter(|f| f.key == key) {
-            let _ = write!(
-                s,
-                r#"<polyline fill="none" stroke="{colour}" stroke-width="{w:.3}" stroke-opacity="{opacity}" stroke-linecap="round" stroke-linejoin="round" points=""#
-            );
-            for p in f.points.iter().filter(|p| p.is_finite()) {
-                let _ = write!(s, "{:.3},{:.3} ", p.x, p.y);
-            }
-            let _ = writeln!(s, "\"><title>frame {}</title></polyline>", f.frame);
+    let margin = 0.05 * (hi - lo).max_element().max(1.0) + 20.0;
+    let shift = margin - lo;
+    let size = hi - lo + 2.0 * margin;
+    let mut svg = Svg::new(size.x, size.y);
+    svg.background("#1e1e1e");
+    let thin = (0.002 * size.max_element()).max(1.0);
+    let interpolated = Style::stroke(SVG_INTERPOLATED_COLOUR, thin);
+    let key = Style::stroke(SVG_KEY_COLOUR, 2.5 * thin);
+    for is_key in [false, true] {
+        let style = if is_key { &key } else { &interpolated };
+        for f in frames.iter().filter(|f| f.key == is_key) {
+            let pts: Vec<Vec2> = f.points.iter().map(|p| *p + shift).collect();
+            svg.polyline(&pts, style);
         }
     }
-    s.push_str("</svg>\n");
-    s
+    let text = 12.0f32.max(0.02 * size.y);
+    svg.text(Vec2::new(10.0, 10.0 + text), "key", text, SVG_KEY_COLOUR);
+    svg.text(
+        Vec2::new(10.0, 10.0 + 2.2 * text),
+        "interpolated",
+        text,
+        SVG_INTERPOLATED_COLOUR,
+    );
+    svg.finish()
 }
 
 #[cfg(test)]
@@ -473,18 +466,78 @@ mod tests {
         )
     }
 
+    /// The §2.3.1 energy of `b` on `stroke`, written out independently.
+    fn energy(b: &CubicBez2, stroke: &Stroke, alpha: f32) -> f64 {
+        let tangents = stroke.tangents();
+        stroke
+            .parameters()
+            .iter()
+            .zip(stroke.points())
+            .zip(tangents)
+            .map(|((&t, q), v)| {
+                let dp = (b.eval(t) - q).as_dvec2().length_squared();
+                let dv = (b.deriv(t) - v * stroke.length())
+                    .as_dvec2()
+                    .length_squared();
+                0.5 * (dp + f64::from(alpha) * dv)
+            })
+            .sum()
+    }
+
     #[test]
-    fn fit_recovers_a_cubic_from_its_arc_length_samples() {
-        let c = s_curve();
+    fn fit_minimises_the_energy() {
+        // A noisy S stroke (fixed pseudo-random jitter).
+        let mut state = 12345u32;
+        let mut jitter = || {
+            state = state.wrapping_mul(1664525).wrapping_add(1013904223);
+            (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        };
+        let pts: Vec<Vec2> = s_curve()
+            .flatten(80)
+            .into_iter()
+            .map(|p| p + Vec2::new(jitter(), jitter()) * 6.0)
+            .collect();
+        let stroke = Stroke::from_points(&pts).expect("stroke");
+        for alpha in [0.0, DEFAULT_ALPHA, 0.5] {
+            let fit = CubicBez2::fit_stroke(&stroke, alpha).expect("fit");
+            let e = energy(&fit, &stroke, alpha);
+            for k in 0..8 {
+                for delta in [-0.25f32, 0.25] {
+                    let mut p = fit.points();
+                    p[k / 2][k % 2] += delta;
+                    let e2 = energy(&CubicBez2::from_points(p), &stroke, alpha);
+                    assert!(
+                        e2 > e,
+                        "alpha {alpha}: moving coordinate {k} by {delta} lowers E {e} -> {e2}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fit_recovers_a_nearly_uniform_cubic() {
+        // Evenly spaced control points: speed nearly constant, so normalised
+        // arc length is nearly the Bézier parameter and the fit is close.
+        let c = CubicBez2::new(
+            Vec2::new(100.0, 400.0),
+            Vec2::new(200.0, 330.0),
+            Vec2::new(300.0, 330.0),
+            Vec2::new(400.0, 400.0),
+        );
         let pts = c.arc_length_points(60, 1024).expect("samples");
-        for alpha in [0.0, DEFAULT_ALPHA, 0.1] {
-            let fit = CubicBez2::fit(&pts, alpha).expect("fit");
-            let dev = fit.max_deviation(&Stroke::from_points(&pts).expect("stroke"));
-            // A cubic is not arc-length parameterised, so the fit at
-            // normalised arc length is close to, not equal to, the samples.
-            assert!(dev < 8.0, "alpha {alpha}: deviation {dev} px");
-            assert!(fit.p0.distance(c.p0) < 5.0, "start {:?}", fit.p0);
-            assert!(fit.p3.distance(c.p3) < 5.0, "end {:?}", fit.p3);
+        let stroke = Stroke::from_points(&pts).expect("stroke");
+        for alpha in [0.0, DEFAULT_ALPHA] {
+            let fit = CubicBez2::fit_stroke(&stroke, alpha).expect("fit");
+            let dev = fit.max_deviation(&stroke);
+            assert!(dev < 2.0, "alpha {alpha}: deviation {dev} px");
+            // Inner points trade off against the parameterisation; ends do not.
+            assert!(
+                fit.p0.distance(c.p0) < 2.0,
+                "alpha {alpha}: start {}",
+                fit.p0
+            );
+            assert!(fit.p3.distance(c.p3) < 2.0, "alpha {alpha}: end {}", fit.p3);
         }
     }
 
@@ -498,7 +551,10 @@ mod tests {
         assert!(fit.max_deviation(&stroke) < 1e-3, "line reproduced");
         // Even two points fit with the tangent term (rank 4).
         let two = CubicBez2::fit(&pts[..2], DEFAULT_ALPHA).expect("two points");
-        assert!(two.eval(0.5).distance((pts[0] + pts[1]) * 0.5) < 1e-3, "midpoint");
+        assert!(
+            two.eval(0.5).distance((pts[0] + pts[1]) * 0.5) < 1e-3,
+            "midpoint"
+        );
     }
 
     #[test]
@@ -525,7 +581,11 @@ mod tests {
             let t = i as f32 / 10.0;
             let h = 1e-3;
             let fd = (c.eval(t + h) - c.eval(t - h)) / (2.0 * h);
-            assert!(fd.distance(c.deriv(t)) < 0.5, "t {t}: {fd} vs {}", c.deriv(t));
+            assert!(
+                fd.distance(c.deriv(t)) < 0.5,
+                "t {t}: {fd} vs {}",
+                c.deriv(t)
+            );
         }
     }
 
@@ -547,21 +607,32 @@ mod tests {
             intermediate: None,
         };
         assert!(
-            matches!(sorted_keys(&[k(0.0)]), Err(LoaError::TooFewKeys { found: 1 })),
+            matches!(
+                sorted_keys(&[k(0.0)]),
+                Err(LoaError::TooFewKeys { found: 1 })
+            ),
             "one key"
         );
         assert!(
             matches!(
                 sorted_keys(&[k(5.0), k(0.0), k(5.0)]),
-                Err(LoaError::SameFrame { first: 0, second: 2, .. })
+                Err(LoaError::SameFrame {
+                    first: 0,
+                    second: 2,
+                    ..
+                })
             ),
             "same frame"
         );
-        let sorted = sorted_keys(&[k(9.0), k(1.0), k(4.0)]).expect("valid");
+        let keys = [k(9.0), k(1.0), k(4.0)];
+        let sorted = sorted_keys(&keys).expect("valid");
         let frames: Vec<f32> = sorted.iter().map(|k| k.frame).collect();
         assert_eq!(frames, [1.0, 4.0, 9.0], "frame order");
         assert!(
-            matches!(sorted_keys(&[k(0.0), k(f32::NAN)]), Err(LoaError::NonFinite { .. })),
+            matches!(
+                sorted_keys(&[k(0.0), k(f32::NAN)]),
+                Err(LoaError::NonFinite { .. })
+            ),
             "nan frame"
         );
     }
@@ -584,7 +655,6 @@ mod tests {
         assert!(svg.starts_with("<svg"), "{svg}");
         assert!(svg.contains(SVG_KEY_COLOUR), "{svg}");
         assert!(svg.contains(SVG_INTERPOLATED_COLOUR), "{svg}");
-        assert!(svg.contains("points=\"0.000,0.000 10.000,5.000 \""), "{svg}");
         assert_eq!(svg.matches("<polyline").count(), 2, "{svg}");
     }
 }

@@ -17,7 +17,7 @@ struct SurfacePatch {
 };
 
 struct SurfaceItem {
-    uint patch;
+    uint patch_index;
     float frame;
 };
 

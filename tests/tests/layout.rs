@@ -11,6 +11,22 @@ use croquis_shaders::shader;
 fn every_kernel_layout_matches_its_shader() {
     let s = shader("project").expect("project.comp is compiled");
     check_kernel_layout::<Project>(s).expect("project layouts agree");
+    check_kernel_layout::<croquis_reference::kernels::surface::Surface>(
+        shader("surface").expect("surface.comp is compiled"),
+    )
+    .expect("surface layouts agree");
+    check_kernel_layout::<croquis_reference::kernels::fabrik::Fabrik>(
+        shader("fabrik").expect("fabrik.comp is compiled"),
+    )
+    .expect("fabrik layouts agree");
+    check_kernel_layout::<croquis_reference::kernels::score::Score>(
+        shader("score").expect("score.comp is compiled"),
+    )
+    .expect("score layouts agree");
+    check_kernel_layout::<croquis_reference::kernels::unproject::Unproject>(
+        shader("unproject").expect("unproject.comp is compiled"),
+    )
+    .expect("unproject layouts agree");
 }
 
 /// A `ScreenPoint` with a field the shader does not have.

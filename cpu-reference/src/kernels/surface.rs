@@ -86,11 +86,7 @@ impl Kernel for Surface {
         if a.flags != b.flags {
             return f32::INFINITY;
         }
-        let d = [
-            a.pixel[0] - b.pixel[0],
-            a.pixel[1] - b.pixel[1],
-            a.u - b.u,
-        ];
+        let d = [a.pixel[0] - b.pixel[0], a.pixel[1] - b.pixel[1], a.u - b.u];
         d.iter().fold(0.0, |m, x| m.max(x.abs()))
     }
 
@@ -101,8 +97,8 @@ impl Kernel for Surface {
         out: &mut [SurfacePoint],
     ) {
         let item = &input[0];
-        let patch = if item.patch < params.patch_count {
-            patches.get(item.patch as usize)
+        let patch = if item.patch_index < params.patch_count {
+            patches.get(item.patch_index as usize)
         } else {
             None
         };
@@ -120,11 +116,7 @@ impl Kernel for Surface {
                 Some(p) => eval_patch(p, &bernstein3(u), &bt).to_array(),
                 None => [0.0; 2],
             };
-            *o = SurfacePoint {
-                pixel,
-                u,
-                flags,
-            };
+            *o = SurfacePoint { pixel, u, flags };
         }
     }
 }

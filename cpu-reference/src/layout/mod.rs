@@ -24,7 +24,15 @@ macro_rules! field_layout {
 }
 
 mod camera;
+mod fabrik;
 mod project;
+mod score;
+mod surface;
+mod unproject;
 
 pub use camera::*;
+pub use fabrik::*;
 pub use project::*;
+pub use score::*;
+pub use surface::*;
+pub use unproject::*;

@@ -39,11 +39,11 @@ field_layout!(SurfacePatch {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
 pub struct SurfaceItem {
     /// Index of the patch in the table.
-    pub patch: u32,
+    pub patch_index: u32,
     /// The frame to evaluate (clamped to the patch's span).
     pub frame: f32,
 }
-field_layout!(SurfaceItem { patch, frame });
+field_layout!(SurfaceItem { patch_index, frame });
 
 /// One sample of a line of action. Mirrors `shaders/common/surface.glsl`.
 #[repr(C)]

@@ -77,8 +77,9 @@ pub struct UnprojectOut {
     pub flags: u32,
     /// `world` in the parent's space (the translation curves' value).
     pub local: [f32; 3],
-    /// Ray parameter of the hit in drawing space (`near + t·(far − near)`,
-    /// so 0 at the near plane, 1 at the far plane); 0 when flagged.
+    /// Ray parameter of the hit in drawing space: `hit = near + t·dir` with
+    /// `kernels::unproject::pixel_ray`'s near point and (unnormalised)
+    /// direction, so `t ≥ 0` beyond the near plane; 0 when flagged.
     pub t: f32,
 }
 field_layout!(UnprojectOut {

@@ -1,0 +1,96 @@
+//! FABRIK kernel: B = 240 × 64 (one edit interval × 64 chains) and 100 000
+//! chains, J = 4 and 16, exactly 10 iterations (tolerance 0, reachable
+//! targets). Throughput is in chain-iterations (B × 10) per second for the
+//! scalar per-item loop, rayon, the SIMD driver (one thread and rayon),
+//! Vulkan end to end and Vulkan kernel time.
+
+use criterion::{Criterion, Throughput};
+use croquis_benches::{bench_backends, engine};
+use croquis_reference::kernels::fabrik::{fabrik_simd, fabrik_simd_par, Fabrik};
+use croquis_reference::layout::{
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR,
+};
+use croquis_tests::Pcg32;
+use glam::Vec3;
+
+const ITERATIONS: u32 = 10;
+
+fn batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+    let links = (0..j)
+        .map(|i| FabrikLink {
+            parent: if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+            flags: if i == j - 1 { LINK_EFFECTOR } else { 0 },
+        })
+        .collect();
+    let mut rng = Pcg32::new((chains * 31 + j) as u64);
+    let mut items = Vec::with_capacity(chains * j);
+    for _ in 0..chains {
+        let mut p = Vec3::ZERO;
+        let mut pts = Vec::with_capacity(j);
+        let mut reach = 0.0;
+        for i in 0..j {
+            if i > 0 {
+                let d = Vec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(0.2, 1.0),
+                    rng.range(-1.0, 1.0),
+                );
+                let l = rng.range(0.5, 1.0);
+                p += d.normalize() * l;
+                reach += l;
+            }
+            pts.push(p);
+        }
+        // Inside half the reach: reachable, never the straight shortcut.
+        let t = Vec3::new(
+            rng.range(-0.3, 0.3),
+            rng.range(0.1, 0.4),
+            rng.range(-0.3, 0.3),
+        ) * reach;
+        items.extend(pts.iter().map(|q| FabrikJoint {
+            position: q.to_array(),
+            target: t.to_array(),
+        }));
+    }
+    (links, items)
+}
+
+fn fabrik(c: &mut Criterion) {
+    let engine = engine();
+    let mut group = c.benchmark_group("fabrik");
+    group.sample_size(10);
+    for (label, chains) in [("240x64", 240 * 64), ("100000", 100_000)] {
+        for j in [4usize, 16] {
+            let (links, items) = batch(chains, j);
+            let params = FabrikParams {
+                joints: j as u32,
+                max_iterations: ITERATIONS,
+                tolerance: 0.0,
+                pad: 0,
+            };
+            let id = format!("{label}/J{j}");
+            let elements = (chains as u64) * u64::from(ITERATIONS);
+            let mut session = engine.session::<Fabrik>(&links).expect("session");
+            bench_backends(
+                &mut group,
+                &mut session,
+                &id,
+                &params,
+                &items,
+                items.len(),
+                elements,
+            );
+            group.throughput(Throughput::Elements(elements));
+            let mut out = vec![FabrikOut::default(); items.len()];
+            group.bench_function(format!("{id}/cpu-simd"), |b| {
+                b.iter(|| fabrik_simd(&params, &links, &items, &mut out).expect("run"))
+            });
+            group.bench_function(format!("{id}/cpu-simd-rayon"), |b| {
+                b.iter(|| fabrik_simd_par(&params, &links, &items, &mut out).expect("run"))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion::criterion_group!(group, fabrik);

@@ -1,0 +1,359 @@
+//! `croquis select`: which character, ghost and bodyline a stroke means
+//! (report §2.2, §3.1, §3.2.1, §6), printed, and drawn to an SVG with the
+//! characters, their ghosts, the stroke(s) and each chosen bodyline with an
+//! arrow giving its direction (§7.1). The scene format is in
+//! `docs/select.md`; without `--scene` a built-in one is used (the demo
+//! character three times, with two ghosts each).
+
+use crate::{write_new, CliError};
+use clap::{Args, ValueEnum};
+use croquis_engine::{Engine, EngineError, Ran, Session};
+use croquis_reference::bodyline::{EndSet, SelectError};
+use croquis_reference::camera::Camera;
+use croquis_reference::ghost::{instances, ScreenSpaceOffset};
+use croquis_reference::import::{self, ImportOptions};
+use croquis_reference::kernels::score::Score;
+use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams};
+use croquis_reference::multi_select::{self, Pick, Scene, SceneCharacter};
+use croquis_reference::stroke::Stroke;
+use croquis_reference::svg::{Style, Svg};
+use glam::{Mat4, Vec2, Vec3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// How the stroke(s) select.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum SelectMode {
+    /// §3.1/§6: one stroke, the best character × ghost.
+    #[default]
+    Pick,
+    /// §3.2.1: one stroke cut into one piece per character.
+    Split,
+    /// §3.2.1 multi-stroke: one bodyline per stroke.
+    Strokes,
+}
+
+/// Arguments of `croquis select`.
+#[derive(Args)]
+pub(crate) struct SelectArgs {
+    /// Scene JSON (docs/select.md); default: the built-in scene.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// A stroke as `x,y x,y ...` pixels; repeat for several strokes.
+    /// Overrides the scene's strokes.
+    #[arg(long)]
+    stroke: Vec<String>,
+    /// Selection mode (default: the scene's, else `pick`).
+    #[arg(long, value_enum)]
+    mode: Option<SelectMode>,
+    /// Allow any bodyline (ends on any controller), not only maximal ones.
+    #[arg(long)]
+    all: bool,
+    /// Where to write the picture (never overwritten).
+    #[arg(long)]
+    svg: PathBuf,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraJson {
+    eye: [f32; 3],
+    target: [f32; 3],
+    #[serde(default = "default_fov")]
+    fov_y_deg: f32,
+    #[serde(default = "default_viewport")]
+    viewport: [f32; 2],
+}
+
+fn default_fov() -> f32 {
+    40.0
+}
+
+fn default_viewport() -> [f32; 2] {
+    croquis_reference::demo::VIEWPORT.to_array()
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CharacterJson {
+    name: String,
+    /// `"demo"` or a `.glb`/`.gltf`/`.bvh` path (relative to the scene file).
+    source: String,
+    #[serde(default)]
+    clip: usize,
+    #[serde(default)]
+    translation: [f32; 3],
+    #[serde(default = "one")]
+    scale: f32,
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneJson {
+    camera: Option<CameraJson>,
+    #[serde(default)]
+    current_frame: f32,
+    #[serde(default)]
+    ghost_frames: Vec<f32>,
+    offset_per_frame: Option<[f32; 2]>,
+    characters: Vec<CharacterJson>,
+    #[serde(default)]
+    strokes: Vec<Vec<[f32; 2]>>,
+    mode: Option<SelectMode>,
+    #[serde(default)]
+    all: bool,
+}
+
+fn select_error(e: SelectError) -> CliError {
+    CliError::Usage(format!("selection failed: {e}"))
+}
+
+fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
+    let json: SceneJson =
+        serde_json::from_str(&text).map_err(|e| CliError::Json(path.display().to_string(), e))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let offset = json
+        .offset_per_frame
+        .map_or_else(ScreenSpaceOffset::default, |o| ScreenSpaceOffset {
+            per_frame: Vec2::from(o),
+        });
+    let mut characters = Vec::new();
+    for c in &json.characters {
+        let (mut rig, clip) = if c.source == "demo" {
+            croquis_reference::demo::character()
+        } else {
+            let mut scene = import::load(&base.join(&c.source), &ImportOptions::default())?;
+            if c.clip >= scene.clips.len() {
+                return Err(CliError::Usage(format!(
+                    "character `{}`: clip {} of {} in {}",
+                    c.name,
+                    c.clip,
+                    scene.clips.len(),
+                    c.source
+                )));
+            }
+            let clip = scene.clips.swap_remove(c.clip);
+            (scene.rig, clip)
+        };
+        let place = Mat4::from_translation(Vec3::from(c.translation))
+            * Mat4::from_scale(Vec3::splat(c.scale));
+        rig.set_root_parent(place * rig.root_parent());
+        let instances = instances(&rig, &clip, json.current_frame, &json.ghost_frames, offset);
+        characters.push(SceneCharacter {
+            name: c.name.clone(),
+            rig,
+            instances,
+        });
+    }
+    let camera = match &json.camera {
+        Some(c) => Camera::look_at(
+            Vec3::from(c.eye),
+            Vec3::from(c.target),
+            c.fov_y_deg.to_radians(),
+            Vec2::from(c.viewport),
+        ),
+        None => croquis_reference::demo::camera(),
+    };
+    Ok((Scene { camera, characters }, json))
+}
+
+/// The built-in scene: three demo characters, ghosts at frames 12 and 24,
+/// and a stroke from the middle character's frame-12 ghost's left foot to
+/// its right hand.
+fn builtin() -> (Scene, Vec<Vec<Vec2>>) {
+    let scene = multi_select::demo_scene(3, 1.2, 0.0, &[12.0, 24.0], ScreenSpaceOffset::default());
+    let ch = &scene.characters[1];
+    let drawn = ch.instances[1].screen(&scene.camera);
+    let at = |n: &str| {
+        ch.rig
+            .index_of(n)
+            .and_then(|i| drawn[i])
+            .unwrap_or(Vec2::ZERO)
+    };
+    let (a, b) = (
+        at("FootL") + Vec2::new(6.0, 4.0),
+        at("HandR") + Vec2::new(-5.0, 3.0),
+    );
+    let bend = 0.5 * (a + b) + (b - a).perp() * 0.15;
+    let stroke = (0..=16)
+        .map(|i| {
+            let t = i as f32 / 16.0;
+            a.lerp(bend, t).lerp(bend.lerp(b, t), t)
+        })
+        .collect();
+    (scene, vec![stroke])
+}
+
+fn parse_stroke(text: &str) -> Result<Vec<Vec2>, CliError> {
+    text.split_whitespace()
+        .map(|p| {
+            let (x, y) = p
+                .split_once(',')
+                .ok_or_else(|| CliError::Usage(format!("stroke point `{p}` is not x,y")))?;
+            let num = |s: &str| {
+                s.trim()
+                    .parse::<f32>()
+                    .map_err(|_| CliError::Usage(format!("stroke point `{p}`: bad number `{s}`")))
+            };
+            Ok(Vec2::new(num(x)?, num(y)?))
+        })
+        .collect()
+}
+
+/// Runs `croquis select`; returns whether something was selected.
+pub(crate) fn run(engine: &Engine, args: &SelectArgs) -> Result<bool, CliError> {
+    let (scene, file_strokes, file_mode, file_all) = match &args.scene {
+        Some(path) => {
+            let (scene, json) = load_scene(path)?;
+            let strokes = json
+                .strokes
+                .iter()
+                .map(|s| s.iter().map(|&p| Vec2::from(p)).collect())
+                .collect();
+            (scene, strokes, json.mode, json.all)
+        }
+        None => {
+            let (scene, strokes) = builtin();
+            (scene, strokes, None, false)
+        }
+    };
+    let points: Vec<Vec<Vec2>> = if args.stroke.is_empty() {
+        file_strokes
+    } else {
+        args.stroke
+            .iter()
+            .map(|s| parse_stroke(s))
+            .collect::<Result<_, _>>()?
+    };
+    let strokes: Vec<Stroke> = points
+        .iter()
+        .map(|p| Stroke::from_points(p).map_err(|e| select_error(e.into())))
+        .collect::<Result<_, _>>()?;
+    let mode = args.mode.or(file_mode).unwrap_or_default();
+    let set = if args.all || file_all {
+        EndSet::All
+    } else {
+        EndSet::Maximal
+    };
+    let mut session: Session<Score> = engine.session::<Score>(&[])?;
+    let mut ran = Vec::new();
+    let runner = |p: &ScoreParams, t: &[ScoreCandidate], i: &[ScoreItem], o: &mut [ScoreOut]| {
+        session.set_table(t)?;
+        ran.push(session.run(p, i, o)?.ran);
+        Ok::<(), EngineError>(())
+    };
+    let first = strokes.first().ok_or_else(|| {
+        CliError::Usage("no stroke: give --stroke or a scene with strokes".into())
+    })?;
+    let picks = match mode {
+        SelectMode::Pick => {
+            vec![multi_select::pick(&scene, first, set, runner).map_err(select_error)?]
+        }
+        SelectMode::Split => {
+            multi_select::select_one_stroke(&scene, first, set, runner).map_err(select_error)?
+        }
+        SelectMode::Strokes => {
+            multi_select::select_strokes(&scene, &strokes, set, runner).map_err(select_error)?
+        }
+    };
+    let backend = ran.first().map_or(Ran::Cpu, |r| *r);
+    println!(
+        "{} characters, {} instances each at most, mode {mode:?}, {set:?} bodylines, scored on {backend:?}",
+        scene.characters.len(),
+        scene.characters.iter().map(|c| c.instances.len()).max().unwrap_or(0)
+    );
+    for p in &picks {
+        let ch = &scene.characters[p.character];
+        let inst = &ch.instances[p.ghost];
+        let what = if p.ghost == 0 {
+            format!("current frame {}", inst.frame)
+        } else {
+            format!(
+                "ghost #{} (frame {}, offset {:?} px)",
+                p.ghost,
+                inst.frame,
+                inst.offset.to_array()
+            )
+        };
+        println!(
+            "piece {}: character `{}` (#{}), {what}, score {:.2} px",
+            p.piece, ch.name, p.character, p.selection.score
+        );
+        println!(
+            "  bodyline: {}",
+            p.selection.bodyline.names(&ch.rig).join(" -> ")
+        );
+        for (k, s) in p.selection.bodyline.sub_bodylines().iter().enumerate() {
+            let names: Vec<&str> = s.controllers.iter().map(|&c| ch.rig.name(c)).collect();
+            println!(
+                "  sub-bodyline {k} ({:?}): {}",
+                s.direction,
+                names.join(" -> ")
+            );
+        }
+    }
+    if picks.is_empty() {
+        println!("nothing selected: no character shows a controller in front of the camera");
+    }
+    write_new(&args.svg, &draw(&scene, &points, &picks))?;
+    println!("wrote {}", args.svg.display());
+    Ok(!picks.is_empty())
+}
+
+fn draw(scene: &Scene, strokes: &[Vec<Vec2>], picks: &[Pick]) -> String {
+    let vp = scene.camera.viewport;
+    let mut svg = Svg::new(vp.x, vp.y);
+    svg.background("#ffffff");
+    let nan = Vec2::splat(f32::NAN);
+    for ch in &scene.characters {
+        // Ghosts first (light), the current frame on top.
+        for (g, inst) in ch.instances.iter().enumerate().rev() {
+            let pts: Vec<Vec2> = inst
+                .screen(&scene.camera)
+                .iter()
+                .map(|p| p.unwrap_or(nan))
+                .collect();
+            let (bone, dot) = if g == 0 {
+                (Style::stroke("#444444", 2.0), Style::fill("#222222"))
+            } else {
+                (Style::stroke("#bbbbbb", 1.5), Style::fill("#aaaaaa"))
+            };
+            svg.skeleton(ch.rig.parents(), &pts, &bone, &dot, 2.5);
+            if g == 0 {
+                if let Some(&root) = ch.rig.roots().first() {
+                    svg.text(pts[root] + Vec2::new(8.0, -8.0), &ch.name, 12.0, "#444444");
+                }
+            }
+        }
+    }
+    for s in strokes {
+        svg.polyline(s, &Style::stroke("#3366cc", 2.0));
+    }
+    for p in picks {
+        let ch = &scene.characters[p.character];
+        let pts = ch.instances[p.ghost].screen(&scene.camera);
+        let line: Vec<Vec2> = p
+            .selection
+            .bodyline
+            .controllers()
+            .iter()
+            .filter_map(|&c| pts[c])
+            .collect();
+        let red = Style::stroke("#d62728", 4.0);
+        svg.polyline(&line, &red);
+        if let [.., a, b] = line.as_slice() {
+            svg.arrow(*a, *b, 14.0, &red);
+        }
+        if let Some(&start) = line.first() {
+            svg.circle(start, 5.0, &Style::fill("#d62728"));
+        }
+    }
+    svg.finish()
+}

@@ -1,0 +1,464 @@
+//! `croquis trajectory`: one trajectory edit (report §5) applied to a clip
+//! read from glTF or BVH. Writes the edited clip (BVH for BVH input, the
+//! JSON clip format of `docs/trajectory.md` for glTF input) and an SVG of
+//! the old trail, the stroke and the new trail. Kernel 1 runs through an
+//! engine session, so the engine routes it (CPU for a short edit, the
+//! device for many frames × controllers).
+
+use crate::{write_new, CliError};
+use croquis_engine::Engine;
+use croquis_reference::camera::CameraTrack;
+use croquis_reference::clip::{Clip, Layer};
+use croquis_reference::import::{self, ImportOptions};
+use croquis_reference::kernels::unproject::Unproject;
+use croquis_reference::layout::UnprojectOut;
+use croquis_reference::rig::Rig;
+use croquis_reference::stroke::StrokeSample;
+use croquis_reference::trajectory::space::controller_trail;
+use croquis_reference::trajectory::{
+    edit_svg, framing_camera, AxisLock, EditOptions, EditOutput, EditPlan, EditRequest,
+    EditedAnimation, Space, TrajectoryError,
+};
+use glam::{EulerRot, Vec2};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Viewport of the generated camera and of the SVG.
+const VIEWPORT: Vec2 = Vec2::new(1280.0, 720.0);
+
+/// The drawing space.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub(crate) enum SpaceArg {
+    /// World space.
+    Global,
+    /// Relative to `--relative-to`, held fixed.
+    Local,
+    /// Spread across the screen by `--dynamic-offset` per frame.
+    Dynamic,
+    /// As the (animated) camera sees each frame.
+    Camera,
+}
+
+/// Arguments of `croquis trajectory`.
+#[derive(clap::Args)]
+pub(crate) struct TrajectoryArgs {
+    /// The animated file: .glb, .gltf or .bvh.
+    input: PathBuf,
+    /// Which animation of the file (0 = the first).
+    #[arg(long, default_value_t = 0)]
+    clip: usize,
+    /// Controller to edit (repeat for several; the stroke is the first's).
+    #[arg(long, required = true)]
+    controller: Vec<String>,
+    /// First frame of the edit interval.
+    #[arg(long)]
+    first: i32,
+    /// Last frame of the edit interval.
+    #[arg(long)]
+    last: i32,
+    /// Current frame (reference of local/dynamic spaces; default: --first).
+    #[arg(long)]
+    current: Option<i32>,
+    /// Stroke JSON: an array of `{"x", "y", "t", "frame"?}` samples (pixels
+    /// of the generated 1280×720 camera).
+    #[arg(long, conflicts_with = "offset")]
+    stroke: Option<PathBuf>,
+    /// Instead of a stroke file: redraw the controller's own trail shifted
+    /// by `DX,DY` pixels (timestamps at the frame times).
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+    offset: Option<[f32; 2]>,
+    /// Drawing space.
+    #[arg(long, value_enum, default_value_t = SpaceArg::Global)]
+    space: SpaceArg,
+    /// The controller held fixed in the local space.
+    #[arg(long)]
+    relative_to: Option<String>,
+    /// Screen offset per frame of the dynamic space, `DX,DY` pixels.
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true, default_value = "8,0")]
+    dynamic_offset: [f32; 2],
+    /// Keep drawing rhythm (time the motion by the stroke's timestamps).
+    #[arg(long)]
+    rhythm: bool,
+    /// Record mode (samples carry frames; they give the interval).
+    #[arg(long)]
+    record: bool,
+    /// Start the interval at the current frame.
+    #[arg(long)]
+    start_at_current: bool,
+    /// Keep existing keyframes (fit their tangents).
+    #[arg(long)]
+    keep_keys: bool,
+    /// With --keep-keys, add keys where the error stays above tolerance.
+    #[arg(long)]
+    add_keys: bool,
+    /// RDP / key-addition tolerance in percent (docs/trajectory.md).
+    #[arg(long, default_value_t = 5.0)]
+    tolerance: f32,
+    /// Locked axes, e.g. `y` or `x,z`.
+    #[arg(long, default_value = "")]
+    lock: String,
+    /// The locked axes are the controller's own.
+    #[arg(long)]
+    lock_local: bool,
+    /// Write an additive layer instead of a new clip (JSON output only).
+    #[arg(long)]
+    layer: bool,
+    /// Output folder (created if needed; existing files are never overwritten).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn parse_pair(s: &str) -> Result<[f32; 2], String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("`{s}` is not DX,DY"))?;
+    let p = |v: &str| v.trim().parse::<f32>().map_err(|e| format!("`{v}`: {e}"));
+    Ok([p(a)?, p(b)?])
+}
+
+fn lock_of(spec: &str, local: bool) -> Result<AxisLock, CliError> {
+    let mut lock = AxisLock {
+        local,
+        ..AxisLock::default()
+    };
+    for axis in spec.split(',').map(str::trim).filter(|a| !a.is_empty()) {
+        match axis.to_ascii_lowercase().as_str() {
+            "x" => lock.x = true,
+            "y" => lock.y = true,
+            "z" => lock.z = true,
+            other => {
+                return Err(CliError::Usage(format!(
+                    "--lock: unknown axis `{other}` (x, y, z)"
+                )))
+            }
+        }
+    }
+    Ok(lock)
+}
+
+fn edit_error(e: TrajectoryError) -> CliError {
+    CliError::Usage(format!("trajectory edit: {e}"))
+}
+
+/// Runs the subcommand; returns whether every file was written.
+pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
+    let scene = import::load(&args.input, &ImportOptions::default())?;
+    let clip = scene.clips.get(args.clip).ok_or_else(|| {
+        CliError::Usage(format!(
+            "{} has {} animation(s); --clip {} does not exist",
+            args.input.display(),
+            scene.clips.len(),
+            args.clip
+        ))
+    })?;
+    let rig = &scene.rig;
+    let current = args.current.unwrap_or(args.first);
+    let (range_first, range_last) = (args.first.min(current), args.last.max(current));
+    let camera = CameraTrack::fixed(framing_camera(
+        rig,
+        clip,
+        (range_first, range_last),
+        VIEWPORT,
+    ));
+    let space = match args.space {
+        SpaceArg::Global => Space::Global,
+        SpaceArg::Camera => Space::Camera,
+        SpaceArg::Dynamic => Space::Dynamic {
+            offset_px: args.dynamic_offset,
+        },
+        SpaceArg::Local => Space::Local {
+            relative_to: args
+                .relative_to
+                .clone()
+                .ok_or_else(|| CliError::Usage("--space local needs --relative-to NAME".into()))?,
+        },
+    };
+    let lead = args.controller.first().cloned().unwrap_or_default();
+    let stroke = match (&args.stroke, args.offset) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::Io(path.display().to_string(), e))?;
+            serde_json::from_str::<Vec<StrokeSample>>(&text)
+                .map_err(|e| CliError::Json(path.display().to_string(), e))?
+        }
+        (None, Some([dx, dy])) => {
+            let trail = controller_trail(
+                rig,
+                clip,
+                &[],
+                &lead,
+                args.first,
+                args.last,
+                current,
+                &camera,
+                &space,
+            )
+            .map_err(edit_error)?;
+            trail
+                .pixels()
+                .iter()
+                .enumerate()
+                .map(|(k, p)| StrokeSample {
+                    x: p.x + dx,
+                    y: p.y + dy,
+                    t: k as f32 / clip.frame_rate(),
+                    frame: args.record.then_some(args.first + k as i32),
+                })
+                .collect()
+        }
+        (None, None) => {
+            return Err(CliError::Usage(
+                "give --stroke FILE or --offset DX,DY".into(),
+            ))
+        }
+    };
+    let request = EditRequest {
+        controllers: args.controller.clone(),
+        first_frame: args.first,
+        last_frame: args.last,
+        current_frame: current,
+        stroke,
+        camera,
+        space,
+        options: EditOptions {
+            record_trajectory: args.record,
+            keep_drawing_rhythm: args.rhythm,
+            start_at_current_frame: args.start_at_current,
+            keep_existing_keyframes: args.keep_keys,
+            allow_keyframe_addition: args.add_keys,
+            rdp_tolerance: args.tolerance,
+            lock: lock_of(&args.lock, args.lock_local)?,
+            output: if args.layer {
+                EditOutput::Layer
+            } else {
+                EditOutput::NewClip
+            },
+        },
+    };
+    let plan = EditPlan::new(rig, clip, &[], &request).map_err(edit_error)?;
+    let mut session = engine.session::<Unproject>(plan.table())?;
+    let mut out = vec![UnprojectOut::default(); plan.items().len()];
+    let report = session.run(&plan.params(), plan.items(), &mut out)?;
+    let result = plan.finish(&out).map_err(edit_error)?;
+
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| CliError::Io(args.out.display().to_string(), e))?;
+    let stem = args
+        .input
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("clip");
+    let is_bvh = args
+        .input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
+    let clip_path = if is_bvh && !args.layer {
+        let EditedAnimation::Clip(edited) = &result.animation else {
+            return Err(CliError::Usage("BVH output needs a new clip".into()));
+        };
+        let path = args.out.join(format!("{stem}_trajectory.bvh"));
+        write_new(&path, &write_bvh(rig, edited, &[]))?;
+        path
+    } else {
+        let path = args.out.join(format!("{stem}_trajectory.json"));
+        write_new(&path, &clip_json(rig, &result, &request, &args.input))?;
+        path
+    };
+    let first = &result.controllers[0];
+    let stroke_px: Vec<Vec2> = request.stroke.iter().map(StrokeSample::pos).collect();
+    let svg = edit_svg(
+        VIEWPORT,
+        &first.old_trail.pixels(),
+        &stroke_px,
+        &first.new_trail.pixels(),
+    );
+    let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
+    write_new(&svg_path, &svg)?;
+    let flagged = result
+        .controllers
+        .iter()
+        .flat_map(|c| &c.flags)
+        .filter(|&&f| f != 0)
+        .count();
+    for c in &result.controllers {
+        println!(
+            "{}: frames {}..={}, {} keys in the interval, max fit error {:.4} (tolerance {:.4}); unprojected on {:?}",
+            rig.name(c.controller),
+            result.first_frame,
+            result.first_frame + c.targets.len() as i32 - 1,
+            c.keys.interval_keys.len(),
+            c.keys.max_error,
+            c.keys.tolerance,
+            report.ran
+        );
+    }
+    if flagged > 0 {
+        eprintln!("croquis: {flagged} frame(s) kept their old position (ray parallel to the plane or behind the camera)");
+    }
+    println!("wrote {} and {}", clip_path.display(), svg_path.display());
+    Ok(true)
+}
+
+/// The JSON clip format of `docs/trajectory.md`.
+fn clip_json(
+    rig: &Rig,
+    result: &croquis_reference::trajectory::EditResult,
+    request: &EditRequest,
+    source: &Path,
+) -> String {
+    let (clip, layer): (Option<&Clip>, Option<&Layer>) = match &result.animation {
+        EditedAnimation::Clip(c) => (Some(c), None),
+        EditedAnimation::Layer(l) => (None, Some(l)),
+    };
+    let edits: Vec<serde_json::Value> = result
+        .controllers
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "controller": rig.name(c.controller),
+                "first_frame": result.first_frame,
+                "targets": c.targets.iter().map(|v| v.to_array()).collect::<Vec<_>>(),
+                "interval_keys": c.keys.interval_keys,
+                "max_error": c.keys.max_error,
+                "tolerance": c.keys.tolerance,
+                "flags": c.flags,
+            })
+        })
+        .collect();
+    let rig_json: serde_json::Value =
+        serde_json::from_str(&rig.to_json()).unwrap_or(serde_json::Value::Null);
+    let json = serde_json::json!({
+        "format": "croquis-trajectory-clip",
+        "version": 1,
+        "source": source.display().to_string(),
+        "controllers": rig.names(),
+        "rig": rig_json,
+        "clip": clip,
+        "layer": layer,
+        "camera": request.camera,
+        "request": {
+            "controllers": request.controllers,
+            "first_frame": request.first_frame,
+            "last_frame": request.last_frame,
+            "current_frame": request.current_frame,
+            "space": request.space,
+            "options": request.options,
+        },
+        "edits": edits,
+    });
+    serde_json::to_string_pretty(&json).unwrap_or_default()
+}
+
+/// Whether controller `i` was a BVH `End Site` when imported (a childless
+/// `<parent>_end` controller with nothing animated).
+fn is_end_site(rig: &Rig, clip: &Clip, i: usize) -> bool {
+    let name = rig.name(i);
+    let parent_end = rig
+        .parent(i)
+        .is_some_and(|p| name.starts_with(&format!("{}_end", rig.name(p))));
+    parent_end && rig.children(i).is_empty() && clip.track(i).is_none_or(|t| t.is_empty())
+}
+
+/// BVH text of `clip` (with `layers`), one line per whole frame of its
+/// range; every joint gets `Xposition Yposition Zposition Zrotation
+/// Xrotation Yrotation` (positions relative to the OFFSET, the rest
+/// translation), so edited translations survive. Scale is not written.
+pub(crate) fn write_bvh(rig: &Rig, clip: &Clip, layers: &[Layer]) -> String {
+    let mut text = String::from("HIERARCHY\n");
+    let joints: Vec<usize> = rig
+        .topological_order()
+        .filter(|&i| !is_end_site(rig, clip, i))
+        .collect();
+    // Depth-first with explicit closing braces.
+    fn emit(rig: &Rig, clip: &Clip, i: usize, depth: usize, text: &mut String) {
+        let pad = "  ".repeat(depth);
+        let o = rig.rest(i).translation;
+        if is_end_site(rig, clip, i) {
+            let _ = writeln!(
+                text,
+                "{pad}End Site\n{pad}{{\n{pad}  OFFSET {} {} {}\n{pad}}}",
+                o.x, o.y, o.z
+            );
+            return;
+        }
+        let kind = if rig.parent(i).is_none() {
+            "ROOT"
+        } else {
+            "JOINT"
+        };
+        let _ = writeln!(text, "{pad}{kind} {}\n{pad}{{", rig.name(i));
+        let _ = writeln!(text, "{pad}  OFFSET {} {} {}", o.x, o.y, o.z);
+        let _ = writeln!(
+            text,
+            "{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+        );
+        for &c in rig.children(i) {
+            emit(rig, clip, c, depth + 1, text);
+        }
+        let _ = writeln!(text, "{pad}}}");
+    }
+    for r in rig.roots() {
+        emit(rig, clip, r, 0, &mut text);
+    }
+    let (first, last) = clip.frame_range().unwrap_or((0.0, 0.0));
+    let (first, last) = (first.ceil() as i32, last.floor() as i32);
+    let frames = (last - first + 1).max(0);
+    let _ = writeln!(
+        text,
+        "MOTION\nFrames: {frames}\nFrame Time: {}",
+        1.0 / clip.frame_rate()
+    );
+    for f in first..=last {
+        let pose = clip.sample_layered(rig, layers, f as f32);
+        let mut line = Vec::with_capacity(joints.len() * 6);
+        for &i in &joints {
+            let t = pose.local_of(rig, i);
+            let p = t.translation - rig.rest(i).translation;
+            let (z, x, y) = t.rotation.to_euler(EulerRot::ZXY);
+            line.extend([
+                p.x,
+                p.y,
+                p.z,
+                z.to_degrees(),
+                x.to_degrees(),
+                y.to_degrees(),
+            ]);
+        }
+        let words: Vec<String> = line.iter().map(|v| format!("{v}")).collect();
+        let _ = writeln!(text, "{}", words.join(" "));
+    }
+    text
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use croquis_reference::import::bvh;
+
+    const SMALL: &str = "HIERARCHY\nROOT hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT knee\n  {\n    OFFSET 0 -1 0\n    CHANNELS 3 Zrotation Yrotation Xrotation\n    End Site\n    {\n      OFFSET 0 -1 0\n    }\n  }\n}\nMOTION\nFrames: 3\nFrame Time: 0.5\n0 1 0 0 0 0 0 0 0\n1 1 0 10 20 30 40 50 60\n2 1 1 0 0 0 0 0 90\n";
+
+    #[test]
+    fn bvh_round_trip_keeps_world_positions() {
+        let a = bvh::parse(SMALL, "t").expect("valid");
+        let text = write_bvh(&a.rig, &a.clips[0], &[]);
+        let b = bvh::parse(&text, "t").expect("own output parses");
+        assert_eq!(a.rig.names(), b.rig.names(), "same joints, end site kept");
+        for f in 0..3 {
+            let pa = a.clips[0].sample(&a.rig, f as f32).world_positions(&a.rig);
+            let pb = b.clips[0].sample(&b.rig, f as f32).world_positions(&b.rig);
+            for (x, y) in pa.iter().zip(&pb) {
+                assert!(x.abs_diff_eq(*y, 1e-4), "frame {f}: {x} vs {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn lock_and_pair_parsing() {
+        assert_eq!(parse_pair("-3,4.5"), Ok([-3.0, 4.5]), "pair");
+        assert!(parse_pair("3").is_err(), "not a pair");
+        let l = lock_of("x, Z", true).expect("valid");
+        assert!(l.x && !l.y && l.z && l.local, "{l:?}");
+        assert!(lock_of("w", false).is_err(), "unknown axis");
+    }
+}

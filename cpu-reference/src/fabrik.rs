@@ -1,0 +1,464 @@
+//! FABRIK at every frame of an edit interval (report §5.5, DESIGN §7).
+//!
+//! When a trajectory moves an FK end controller, its chain follows: at each
+//! frame the chain's joints are placed by the batched kernel
+//! ([`crate::kernels::fabrik`]), then every joint's new position becomes a
+//! rotation of its parent joint's controller — the minimal rotation taking
+//! the current bone onto the solved one, so the twist about the bone is
+//! kept — written as rotation keys into a *new* [`Clip`] or an additive
+//! [`Layer`]; the input clip is never modified.
+//!
+//! The steps are separate so that any backend can run the kernel:
+//! [`FabrikProblem::new`] builds the Pod batch (frames × one chain tree),
+//! the caller runs it (CPU drivers, or a Vulkan session), and
+//! [`FabrikProblem::finish`] turns the outputs into rotations.
+//! [`solve_cpu`] does all three on the CPU.
+//!
+//! One key per frame is written for now; the trajectory issue's key
+//! reduction is meant to thin them.
+
+use crate::chain::{ChainError, ChainTree};
+use crate::clip::{Clip, Layer, RotationKey, RotationTrack};
+use crate::error::ModelError;
+use crate::kernel::BatchError;
+use crate::kernels::fabrik::fabrik_simd_par;
+use crate::layout::{FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH};
+use crate::pose::Pose;
+use crate::rig::Rig;
+use glam::{Mat3, Mat4, Quat, Vec3};
+
+/// Default tolerance, relative to the chain's reach (summed bone lengths):
+/// 0.1 mm on a 1 m arm.
+pub const DEFAULT_TOLERANCE: f32 = 1e-4;
+/// Default most iterations per frame; FABRIK usually needs far fewer.
+pub const DEFAULT_MAX_ITERATIONS: u32 = 64;
+
+/// Solver settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FabrikOptions {
+    /// Stop when every effector is within `tolerance × reach` of its target.
+    pub tolerance: f32,
+    /// Most forward + backward passes per frame.
+    pub max_iterations: u32,
+    /// Keep each elbow/knee in the plane it had in the input pose unless
+    /// the target forces otherwise (its input position is the pole point).
+    pub bend_plane: bool,
+}
+
+impl Default for FabrikOptions {
+    fn default() -> Self {
+        Self {
+            tolerance: DEFAULT_TOLERANCE,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
+            bend_plane: true,
+        }
+    }
+}
+
+impl FabrikOptions {
+    /// The kernel's parameters for a tree of `joints` joints.
+    pub fn params(&self, joints: usize) -> FabrikParams {
+        FabrikParams {
+            joints: joints as u32,
+            max_iterations: self.max_iterations,
+            tolerance: self.tolerance,
+            pad: 0,
+        }
+    }
+}
+
+/// World targets of one end controller, one per frame of the interval.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EffectorTargets {
+    /// The end controller (one of the tree's ends).
+    pub controller: usize,
+    /// Target at each frame, starting at the interval's first frame.
+    pub targets: Vec<Vec3>,
+}
+
+/// Why an interval cannot be solved.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FabrikError {
+    /// The chains could not be read from the rig.
+    #[error(transparent)]
+    Chain(#[from] ChainError),
+    /// The batch does not fit the kernel.
+    #[error(transparent)]
+    Batch(#[from] BatchError),
+    /// Writing keys failed (a non-finite rotation).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// Targets were given for a controller that does not end a chain.
+    #[error("controller `{name}` is not an end of the chain tree")]
+    NotAnEnd {
+        /// Its name.
+        name: String,
+    },
+    /// Target lists of different lengths, or none at all.
+    #[error("targets of `{name}` cover {found} frames, expected {expected}")]
+    FrameCount {
+        /// The end controller.
+        name: String,
+        /// Frames of the interval.
+        expected: usize,
+        /// Targets given.
+        found: usize,
+    },
+    /// A target is NaN or infinite.
+    #[error("target {frame} of `{name}` is not finite")]
+    NonFiniteTarget {
+        /// The end controller.
+        name: String,
+        /// Index of the frame in the interval.
+        frame: usize,
+    },
+    /// Tolerance negative or not finite.
+    #[error("tolerance {0} must be finite and non-negative")]
+    Tolerance(f32),
+    /// The outputs given to [`FabrikProblem::finish`] do not match the batch.
+    #[error("expected {expected} output rows, got {found}")]
+    OutputSize {
+        /// Rows the batch writes.
+        expected: usize,
+        /// Rows given.
+        found: usize,
+    },
+    /// The backend rejected the batch (`FABRIK_BAD_BATCH`).
+    #[error("the kernel flagged frame {frame} of the batch as malformed")]
+    Rejected {
+        /// Index of the frame in the interval.
+        frame: usize,
+    },
+}
+
+/// Frames × one chain tree as a kernel batch, with what is needed to turn
+/// the solved positions back into rotations.
+#[derive(Clone, Debug)]
+pub struct FabrikProblem {
+    /// The chains.
+    pub tree: ChainTree,
+    /// First frame of the interval.
+    pub first_frame: i32,
+    /// The input pose at each frame (clip + layers).
+    pub poses: Vec<Pose>,
+    /// Kernel parameters.
+    pub params: FabrikParams,
+    /// Kernel table (the tree's shape).
+    pub links: Vec<FabrikLink>,
+    /// Kernel items: `frames × joints` rows.
+    pub items: Vec<FabrikJoint>,
+}
+
+impl FabrikProblem {
+    /// Samples `clip` (with `layers`) at frames `first_frame..first_frame + n`
+    /// (`n`: the targets' length) and builds the batch. Ends without
+    /// targets are pinned where the input pose has them, so a chain edited
+    /// earlier keeps its trajectory while another one moves.
+    pub fn new(
+        rig: &Rig,
+        clip: &Clip,
+        layers: &[Layer],
+        tree: ChainTree,
+        targets: &[EffectorTargets],
+        first_frame: i32,
+        options: &FabrikOptions,
+    ) -> Result<Self, FabrikError> {
+        if !(options.tolerance.is_finite() && options.tolerance >= 0.0) {
+            return Err(FabrikError::Tolerance(options.tolerance));
+        }
+        let frames = targets.first().map_or(1, |t| t.targets.len());
+        let mut by_joint: Vec<Option<&[Vec3]>> = vec![None; tree.len()];
+        for t in targets {
+            let name = rig.names().get(t.controller).cloned().unwrap_or_default();
+            let joint = tree
+                .joint_of(t.controller)
+                .filter(|j| tree.ends().contains(j))
+                .ok_or_else(|| FabrikError::NotAnEnd { name: name.clone() })?;
+            if t.targets.len() != frames {
+                return Err(FabrikError::FrameCount {
+                    name,
+                    expected: frames,
+                    found: t.targets.len(),
+                });
+            }
+            if let Some(frame) = t.targets.iter().position(|v| !v.is_finite()) {
+                return Err(FabrikError::NonFiniteTarget { name, frame });
+            }
+            by_joint[joint] = Some(&t.targets);
+        }
+        let links = tree.links(options.bend_plane);
+        let mut poses = Vec::with_capacity(frames);
+        let mut items = Vec::with_capacity(frames * tree.len());
+        for f in 0..frames {
+            let pose = clip.sample_layered(rig, layers, (first_frame + f as i32) as f32);
+            let world = pose.world_positions(rig);
+            for (j, &c) in tree.controllers().iter().enumerate() {
+                let p = world[c];
+                // Effectors aim at their target; pole joints at their own
+                // input position (bend-plane preservation); others unused.
+                let target = by_joint[j].map_or(p, |t| t[f]);
+                items.push(FabrikJoint {
+                    position: p.to_array(),
+                    target: target.to_array(),
+                });
+            }
+            poses.push(pose);
+        }
+        Ok(Self {
+            params: options.params(tree.len()),
+            tree,
+            first_frame,
+            poses,
+            links,
+            items,
+        })
+    }
+
+    /// Frames in the interval.
+    pub fn frames(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// Output rows the kernel writes for this batch.
+    pub fn output_len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Turns the kernel's outputs into new local rotations, frame by frame.
+    pub fn finish(&self, rig: &Rig, outs: &[FabrikOut]) -> Result<FabrikEdit, FabrikError> {
+        let j = self.tree.len();
+        if outs.len() != self.items.len() {
+            return Err(FabrikError::OutputSize {
+                expected: self.items.len(),
+                found: outs.len(),
+            });
+        }
+        let rotated: Vec<usize> = (0..j)
+            .filter(|&k| self.tree.children(k).next().is_some())
+            .map(|k| self.tree.controllers()[k])
+            .collect();
+        let mut rotations = vec![Vec::with_capacity(self.frames()); rotated.len()];
+        let mut iterations = Vec::with_capacity(self.frames());
+        let mut solved = Vec::with_capacity(self.frames());
+        for (f, (pose, rows)) in self.poses.iter().zip(outs.chunks_exact(j)).enumerate() {
+            if rows[0].iterations == FABRIK_BAD_BATCH {
+                return Err(FabrikError::Rejected { frame: f });
+            }
+            let positions: Vec<Vec3> = rows.iter().map(|o| Vec3::from(o.position)).collect();
+            let new_pose = pose_from_positions(rig, pose, &self.tree, &positions);
+            for (r, &c) in rotations.iter_mut().zip(&rotated) {
+                r.push(new_pose.local[c].rotation);
+            }
+            iterations.push(rows[0].iterations);
+            solved.push(positions);
+        }
+        Ok(FabrikEdit {
+            first_frame: self.first_frame,
+            controllers: rotated,
+            rotations,
+            old_rotations: self
+                .poses
+                .iter()
+                .map(|p| p.local.iter().map(|t| t.rotation).collect())
+                .collect(),
+            iterations,
+            solved,
+        })
+    }
+}
+
+/// New rotations of an edit interval (see [`FabrikProblem::finish`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FabrikEdit {
+    /// First frame of the interval.
+    pub first_frame: i32,
+    /// Controllers whose rotation changed (every joint with a child joint).
+    pub controllers: Vec<usize>,
+    /// `rotations[k][f]`: new local rotation of `controllers[k]` at frame `f`.
+    pub rotations: Vec<Vec<Quat>>,
+    /// Input local rotations, `[frame][controller]` (for layers).
+    old_rotations: Vec<Vec<Quat>>,
+    /// Iterations the kernel ran at each frame.
+    pub iterations: Vec<u32>,
+    /// Solved joint positions at each frame, by joint.
+    pub solved: Vec<Vec<Vec3>>,
+}
+
+impl FabrikEdit {
+    /// A copy of `base` whose rotated controllers get one key per frame of
+    /// the interval (keys outside it are kept).
+    pub fn to_clip(&self, base: &Clip) -> Result<Clip, ModelError> {
+        let mut clip = base.clone();
+        for (&c, rots) in self.controllers.iter().zip(&self.rotations) {
+            let keys = rots.iter().enumerate().map(|(f, &q)| RotationKey {
+                frame: (self.first_frame + f as i32) as f32,
+                value: q,
+            });
+            let track = clip.track_mut(c);
+            match &mut track.rotation {
+                Some(r) => {
+                    for k in keys {
+                        r.set_key(k)?;
+                    }
+                }
+                None => track.rotation = Some(RotationTrack::new(keys.collect())?),
+            }
+        }
+        Ok(clip)
+    }
+
+    /// An additive layer holding the edit as rotation offsets (`old⁻¹·new`,
+    /// applied after the base as [`Layer`] does), for the frames solved.
+    pub fn to_layer(&self, name: &str) -> Result<Layer, ModelError> {
+        let mut layer = Layer::new(name);
+        for (&c, rots) in self.controllers.iter().zip(&self.rotations) {
+            let keys = rots
+                .iter()
+                .zip(&self.old_rotations)
+                .enumerate()
+                .map(|(f, (&q, old))| RotationKey {
+                    frame: (self.first_frame + f as i32) as f32,
+                    value: (old[c].inverse() * q).normalize(),
+                })
+                .collect();
+            layer.track_mut(c).rotation = Some(RotationTrack::new(keys)?);
+        }
+        Ok(layer)
+    }
+}
+
+/// Builds, solves (SIMD driver, rayon) and finishes an interval on the CPU.
+pub fn solve_cpu(
+    rig: &Rig,
+    clip: &Clip,
+    layers: &[Layer],
+    tree: ChainTree,
+    targets: &[EffectorTargets],
+    first_frame: i32,
+    options: &FabrikOptions,
+) -> Result<FabrikEdit, FabrikError> {
+    let problem = FabrikProblem::new(rig, clip, layers, tree, targets, first_frame, options)?;
+    let mut outs = vec![FabrikOut::default(); problem.output_len()];
+    fabrik_simd_par(&problem.params, &problem.links, &problem.items, &mut outs)?;
+    problem.finish(rig, &outs)
+}
+
+/// The pure rotation part of a world matrix (rigid or uniformly scaled).
+fn rotation_of(m: &Mat4) -> Quat {
+    let cols = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.truncate().normalize_or_zero());
+    Quat::from_mat3(&Mat3::from_cols(cols[0], cols[1], cols[2])).normalize()
+}
+
+/// The rotation that best takes each `from` vector onto its `to` vector:
+/// the minimal arc for one pair (no twist about the bone); for several
+/// (a sub-base whose children are rigid to it) the least-squares fit,
+/// found by the iterative polar method of Müller et al. (2016) from the
+/// arc of the summed vectors.
+pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
+    let arc = |a: Vec3, b: Vec3| match (a.try_normalize(), b.try_normalize()) {
+        (Some(a), Some(b)) => Quat::from_rotation_arc(a, b),
+        _ => Quat::IDENTITY,
+    };
+    let useful: Vec<(Vec3, Vec3)> = pairs
+        .iter()
+        .copied()
+        .filter(|(a, b)| a.length_squared() > 0.0 && b.length_squared() > 0.0)
+        .collect();
+    match useful.as_slice() {
+        [] => Quat::IDENTITY,
+        [(a, b)] => arc(*a, *b),
+        many => {
+            let sum_a = many.iter().map(|p| p.0.normalize()).sum::<Vec3>();
+            let sum_b = many.iter().map(|p| p.1.normalize()).sum::<Vec3>();
+            let mut q = arc(sum_a, sum_b);
+            // Covariance A = Σ b ⊗ a (columns: Σ b * a.x, …).
+            let mut cols = [Vec3::ZERO; 3];
+            for (a, b) in many {
+                let (a, b) = (a.normalize(), b.normalize());
+                cols[0] += b * a.x;
+                cols[1] += b * a.y;
+                cols[2] += b * a.z;
+            }
+            for _ in 0..32 {
+                let r = Mat3::from_quat(q);
+                let num =
+                    r.x_axis.cross(cols[0]) + r.y_axis.cross(cols[1]) + r.z_axis.cross(cols[2]);
+                let den = (r.x_axis.dot(cols[0]) + r.y_axis.dot(cols[1]) + r.z_axis.dot(cols[2]))
+                    .abs()
+                    + 1e-9;
+                let omega = num / den;
+                let w = omega.length();
+                if w < 1e-9 {
+                    break;
+                }
+                q = (Quat::from_axis_angle(omega / w, w) * q).normalize();
+            }
+            q
+        }
+    }
+}
+
+/// The pose whose chain joints lie at `positions` (by joint), obtained by
+/// rotating each joint's controller, parents first, so that its child
+/// joints land where they were solved (aimed from where the controller
+/// actually is). Only rotations change, so every bone keeps its length;
+/// controllers off the chain ride along rigidly.
+pub fn pose_from_positions(rig: &Rig, pose: &Pose, tree: &ChainTree, positions: &[Vec3]) -> Pose {
+    let mut out = Pose {
+        local: (0..rig.len()).map(|i| pose.local_of(rig, i)).collect(),
+    };
+    for j in 0..tree.len() {
+        let kids: Vec<usize> = tree.children(j).collect();
+        if kids.is_empty() {
+            continue;
+        }
+        let c = tree.controllers()[j];
+        let world = out.world_matrices(rig);
+        let origin = world[c].w_axis.truncate();
+        let pairs: Vec<(Vec3, Vec3)> = kids
+            .iter()
+            .filter_map(|&k| {
+                let want = *positions.get(k)?;
+                let now = world[tree.controllers()[k]].w_axis.truncate();
+                Some((now - origin, want - origin))
+            })
+            .collect();
+        let delta = best_rotation(&pairs);
+        let parent_rot = match rig.parent(c) {
+            Some(p) => rotation_of(&world[p]),
+            None => rotation_of(&rig.root_parent()),
+        };
+        let local = &mut out.local[c].rotation;
+        *local = (parent_rot.inverse() * delta * parent_rot * *local).normalize();
+    }
+    out
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimal_rotation_keeps_the_twist() {
+        let a = Vec3::new(1.0, 0.2, 0.0);
+        let b = Vec3::new(0.1, 1.0, 0.3);
+        let q = best_rotation(&[(a, b)]);
+        assert!(
+            (q * a.normalize()).abs_diff_eq(b.normalize(), 1e-6),
+            "aligns"
+        );
+        let (axis, _) = q.to_axis_angle();
+        assert!(axis.dot(a).abs() < 1e-5, "no twist about the bone");
+    }
+
+    #[test]
+    fn several_pairs_fit_a_rigid_rotation() {
+        let truth = Quat::from_euler(glam::EulerRot::YXZ, 0.4, -0.3, 0.9);
+        let from = [Vec3::X, Vec3::new(0.0, 1.0, 0.5), Vec3::new(-1.0, 0.2, 0.1)];
+        let pairs: Vec<_> = from.iter().map(|&a| (a, truth * a)).collect();
+        let q = best_rotation(&pairs);
+        assert!(q.dot(truth).abs() > 1.0 - 1e-6, "{q} vs {truth}");
+    }
+}

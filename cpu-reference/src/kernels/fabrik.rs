@@ -1,0 +1,706 @@
+//! Batched FABRIK (Aristidou & Lasenby 2011, Graphical Models 73(5)): the
+//! twin of `shaders/fabrik.comp`. One work item = one chain (or chain tree)
+//! at one frame; the batch = frames × chains of one shape (see
+//! [`crate::layout::FabrikLink`]).
+//!
+//! The solver is written once, generic over a *lane* type: `f32` gives the
+//! per-item function behind [`Kernel::eval`] (and so `run_seq`/`run_par`),
+//! and an 8-wide `[f32; 8]` lane gives [`fabrik_simd`], a blocked
+//! structure-of-arrays driver with lanes across chains. Both run the same
+//! operations in the same order without fused multiply-adds, and a lane
+//! that has converged is frozen, so the two agree bit for bit.
+//!
+//! Per iteration, for a tree (the paper's multiple end effectors):
+//! - forward (leaves → roots): each effector goes to its target; each other
+//!   joint with pulling children goes to the centroid of the positions its
+//!   children ask for (a sub-base), each at its bone length from the child;
+//! - backward (roots → leaves): roots go back to their input positions;
+//!   each joint goes to its bone length from its parent, towards where the
+//!   forward pass left it;
+//! - bend plane (joints flagged [`LINK_POLE`]): the joint turns about the
+//!   line from its parent to its child onto the half-plane of its pole
+//!   point, which keeps both bone lengths.
+//!
+//! A simple chain whose target is farther than its reach is laid straight
+//! towards the target at once (0 iterations). A segment of zero length, or
+//! a target on top of the parent joint, takes the +Y direction, so there is
+//! never a division by zero.
+
+use crate::kernel::{work_count, BatchError, Kernel};
+use crate::layout::{
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_MAX_JOINTS,
+    FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
+};
+use rayon::prelude::*;
+use std::ops::{Add, Div, Mul, Sub};
+
+const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
+const NONE: usize = usize::MAX;
+/// Lanes of the SIMD driver (one AVX2 register of `f32`).
+pub const SIMD_LANES: usize = 8;
+/// Segments shorter than this have no direction of their own: +Y is used.
+pub const MIN_SEGMENT: f32 = 1e-12;
+
+/// The batch's chain shape, checked and derived once from the table.
+#[derive(Clone, Copy, Debug)]
+struct Topology {
+    joints: usize,
+    parent: [usize; MAXJ],
+    effector: [bool; MAXJ],
+    /// Children whose subtree holds an effector (they pull in the forward pass).
+    pulls: [u32; MAXJ],
+    /// The subtree of the joint holds an effector.
+    contributes: [bool; MAXJ],
+    /// For bend-plane joints, the single child; else `NONE`.
+    pole_child: [usize; MAXJ],
+    /// Joint 0 → 1 → … → J−1 with the only effector at the end.
+    simple: bool,
+}
+
+impl Topology {
+    fn new(params: &FabrikParams, links: &[FabrikLink]) -> Option<Self> {
+        let j = params.joints as usize;
+        if j == 0 || j > MAXJ || links.len() < j || links[0].parent != FABRIK_ROOT {
+            return None;
+        }
+        let mut t = Self {
+            joints: j,
+            parent: [NONE; MAXJ],
+            effector: [false; MAXJ],
+            pulls: [0; MAXJ],
+            contributes: [false; MAXJ],
+            pole_child: [NONE; MAXJ],
+            simple: j >= 2,
+        };
+        let mut children = [0u32; MAXJ];
+        let mut last_child = [NONE; MAXJ];
+        for (i, link) in links[..j].iter().enumerate() {
+            if link.parent != FABRIK_ROOT {
+                let p = link.parent as usize;
+                if p >= i {
+                    return None;
+                }
+                t.parent[i] = p;
+                children[p] += 1;
+                last_child[p] = i;
+            }
+            t.effector[i] = link.flags & LINK_EFFECTOR != 0;
+            t.simple &= (i == 0 || t.parent[i] == i - 1) && (t.effector[i] == (i == j - 1));
+        }
+        for i in (0..j).rev() {
+            t.contributes[i] |= t.effector[i];
+            let p = t.parent[i];
+            if t.contributes[i] && p != NONE {
+                t.contributes[p] = true;
+                t.pulls[p] += 1;
+            }
+        }
+        for (i, link) in links[..j].iter().enumerate() {
+            if link.flags & LINK_POLE != 0 && t.parent[i] != NONE && children[i] == 1 {
+                t.pole_child[i] = last_child[i];
+            }
+        }
+        Some(t)
+    }
+}
+
+/// What the solver needs of a lane: IEEE arithmetic (no fused multiply-add,
+/// so every lane type rounds alike), comparisons and selects.
+trait Lane:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
+{
+    type Mask: Copy;
+    fn splat(v: f32) -> Self;
+    fn sqrt(self) -> Self;
+    /// `self <= o` (false for NaN).
+    fn le(self, o: Self) -> Self::Mask;
+    /// `self > o` (false for NaN).
+    fn gt(self, o: Self) -> Self::Mask;
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn not(a: Self::Mask) -> Self::Mask;
+    fn any(a: Self::Mask) -> bool;
+}
+
+impl Lane for f32 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a && b
+    }
+    #[inline(always)]
+    fn not(a: bool) -> bool {
+        !a
+    }
+    #[inline(always)]
+    fn any(a: bool) -> bool {
+        a
+    }
+}
+
+/// Eight `f32` lanes; element-wise loops that LLVM turns into one AVX2
+/// instruction each (two SSE ones without AVX2).
+#[derive(Clone, Copy, Debug)]
+struct F8([f32; SIMD_LANES]);
+
+macro_rules! f8_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F8 {
+            type Output = F8;
+            #[inline(always)]
+            fn $f(self, o: F8) -> F8 {
+                F8(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+            }
+        }
+    };
+}
+f8_op!(Add, add, +);
+f8_op!(Sub, sub, -);
+f8_op!(Mul, mul, *);
+f8_op!(Div, div, /);
+
+impl Lane for F8 {
+    type Mask = [u32; SIMD_LANES];
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        F8([v; SIMD_LANES])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F8(std::array::from_fn(|l| self.0[l].sqrt()))
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self::Mask {
+        std::array::from_fn(|l| if self.0[l] <= o.0[l] { !0 } else { 0 })
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        std::array::from_fn(|l| if self.0[l] > o.0[l] { !0 } else { 0 })
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        F8(std::array::from_fn(|l| {
+            f32::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]))
+        }))
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        std::array::from_fn(|l| a[l] & b[l])
+    }
+    #[inline(always)]
+    fn not(a: Self::Mask) -> Self::Mask {
+        std::array::from_fn(|l| !a[l])
+    }
+    #[inline(always)]
+    fn any(a: Self::Mask) -> bool {
+        a.iter().fold(0, |m, &x| m | x) != 0
+    }
+}
+
+/// Per-joint state of one item (or one block of lanes), structure of arrays.
+struct Work<L> {
+    px: [L; MAXJ],
+    py: [L; MAXJ],
+    pz: [L; MAXJ],
+    tx: [L; MAXJ],
+    ty: [L; MAXJ],
+    tz: [L; MAXJ],
+    len: [L; MAXJ],
+    ax: [L; MAXJ],
+    ay: [L; MAXJ],
+    az: [L; MAXJ],
+}
+
+impl<L: Lane> Work<L> {
+    fn new() -> Self {
+        let z = [L::splat(0.0); MAXJ];
+        Self {
+            px: z,
+            py: z,
+            pz: z,
+            tx: z,
+            ty: z,
+            tz: z,
+            len: z,
+            ax: z,
+            ay: z,
+            az: z,
+        }
+    }
+}
+
+#[inline(always)]
+fn length<L: Lane>(x: L, y: L, z: L) -> L {
+    (x * x + y * y + z * z).sqrt()
+}
+
+/// The point at distance `d` from `q` towards `p` (+Y when they coincide).
+#[inline(always)]
+fn toward<L: Lane>(q: (L, L, L), p: (L, L, L), d: L) -> (L, L, L) {
+    let (dx, dy, dz) = (p.0 - q.0, p.1 - q.1, p.2 - q.2);
+    let len = length(dx, dy, dz);
+    let bad = len.le(L::splat(MIN_SEGMENT));
+    let s = d / L::select(bad, L::splat(1.0), len);
+    let zero = L::splat(0.0);
+    (
+        q.0 + L::select(bad, zero, dx * s),
+        q.1 + L::select(bad, d, dy * s),
+        q.2 + L::select(bad, zero, dz * s),
+    )
+}
+
+/// Every effector within `tol2` (squared absolute tolerance) of its target.
+#[inline(always)]
+fn converged<L: Lane>(t: &Topology, w: &Work<L>, tol2: L) -> L::Mask {
+    let mut ok = L::le(L::splat(0.0), L::splat(0.0));
+    for i in 0..t.joints {
+        if t.effector[i] {
+            let (dx, dy, dz) = (w.px[i] - w.tx[i], w.py[i] - w.ty[i], w.pz[i] - w.tz[i]);
+            ok = L::and(ok, (dx * dx + dy * dy + dz * dz).le(tol2));
+        }
+    }
+    ok
+}
+
+/// Solves the item(s) held in `w.p*` / `w.t*` in place; returns the
+/// iterations each lane ran.
+#[inline(always)]
+fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
+    let j = t.joints;
+    let zero = L::splat(0.0);
+    let one = L::splat(1.0);
+    let mut reach = zero;
+    for i in 1..j {
+        let p = t.parent[i];
+        if p != NONE {
+            w.len[i] = length(w.px[i] - w.px[p], w.py[i] - w.py[p], w.pz[i] - w.pz[p]);
+            reach = reach + w.len[i];
+        }
+    }
+    let tol = L::splat(params.tolerance) * reach;
+    let tol2 = tol * tol;
+
+    // Unreachable simple chain: straight from the root towards the target.
+    let mut straight = L::le(one, zero);
+    if t.simple {
+        let e = j - 1;
+        let (dx, dy, dz) = (w.tx[e] - w.px[0], w.ty[e] - w.py[0], w.tz[e] - w.pz[0]);
+        let dist = length(dx, dy, dz);
+        straight = dist.gt(reach);
+        let s = one / L::select(straight, dist, one);
+        let (ux, uy, uz) = (dx * s, dy * s, dz * s);
+        for i in 1..j {
+            let d = w.len[i];
+            w.px[i] = L::select(straight, w.px[i - 1] + ux * d, w.px[i]);
+            w.py[i] = L::select(straight, w.py[i - 1] + uy * d, w.py[i]);
+            w.pz[i] = L::select(straight, w.pz[i - 1] + uz * d, w.pz[i]);
+        }
+    }
+
+    let mut iters = zero;
+    let mut active = L::and(L::not(straight), L::not(converged(t, w, tol2)));
+    for _ in 0..params.max_iterations {
+        if !L::any(active) {
+            break;
+        }
+        // Forward: leaves → roots (children have larger indices).
+        for i in 0..j {
+            w.ax[i] = zero;
+            w.ay[i] = zero;
+            w.az[i] = zero;
+        }
+        for i in (1..j).rev() {
+            let p = t.parent[i];
+            if p == NONE {
+                continue;
+            }
+            if t.effector[i] {
+                w.px[i] = L::select(active, w.tx[i], w.px[i]);
+                w.py[i] = L::select(active, w.ty[i], w.py[i]);
+                w.pz[i] = L::select(active, w.tz[i], w.pz[i]);
+            } else if t.pulls[i] > 0 {
+                let (qx, qy, qz) = if t.pulls[i] == 1 {
+                    (w.ax[i], w.ay[i], w.az[i])
+                } else {
+                    let n = L::splat(t.pulls[i] as f32);
+                    (w.ax[i] / n, w.ay[i] / n, w.az[i] / n)
+                };
+                w.px[i] = L::select(active, qx, w.px[i]);
+                w.py[i] = L::select(active, qy, w.py[i]);
+                w.pz[i] = L::select(active, qz, w.pz[i]);
+            }
+            if t.contributes[i] && t.parent[p] != NONE {
+                let c = toward(
+                    (w.px[i], w.py[i], w.pz[i]),
+                    (w.px[p], w.py[p], w.pz[p]),
+                    w.len[i],
+                );
+                w.ax[p] = w.ax[p] + c.0;
+                w.ay[p] = w.ay[p] + c.1;
+                w.az[p] = w.az[p] + c.2;
+            }
+        }
+        // Backward: roots stay, every other joint follows its parent.
+        for i in 1..j {
+            let p = t.parent[i];
+            if p == NONE {
+                continue;
+            }
+            let c = toward(
+                (w.px[p], w.py[p], w.pz[p]),
+                (w.px[i], w.py[i], w.pz[i]),
+                w.len[i],
+            );
+            w.px[i] = L::select(active, c.0, w.px[i]);
+            w.py[i] = L::select(active, c.1, w.py[i]);
+            w.pz[i] = L::select(active, c.2, w.pz[i]);
+            if t.pole_child[p] == i {
+                bend_plane(t, w, p, active);
+            }
+        }
+        iters = iters + L::select(active, one, zero);
+        active = L::and(active, L::not(converged(t, w, tol2)));
+    }
+    iters
+}
+
+/// Turns joint `k` about the line parent → child onto the half-plane of its
+/// pole point (`w.t*[k]`); both bone lengths are kept. Run once the child
+/// has been placed by the backward pass.
+#[inline(always)]
+fn bend_plane<L: Lane>(t: &Topology, w: &mut Work<L>, k: usize, active: L::Mask) {
+    let (p, c) = (t.parent[k], t.pole_child[k]);
+    let (ax, ay, az) = (w.px[c] - w.px[p], w.py[c] - w.py[p], w.pz[c] - w.pz[p]);
+    let a2 = ax * ax + ay * ay + az * az;
+    let (ux, uy, uz) = (w.px[k] - w.px[p], w.py[k] - w.py[p], w.pz[k] - w.pz[p]);
+    let (vx, vy, vz) = (w.tx[k] - w.px[p], w.ty[k] - w.py[p], w.tz[k] - w.pz[p]);
+    let min = L::splat(MIN_SEGMENT);
+    let good_axis = L::gt(a2, min * min);
+    let a2s = L::select(good_axis, a2, L::splat(1.0));
+    let ku = (ux * ax + uy * ay + uz * az) / a2s;
+    let kv = (vx * ax + vy * ay + vz * az) / a2s;
+    let (upx, upy, upz) = (ux - ax * ku, uy - ay * ku, uz - az * ku);
+    let (vpx, vpy, vpz) = (vx - ax * kv, vy - ay * kv, vz - az * kv);
+    let lu = length(upx, upy, upz);
+    let lv = length(vpx, vpy, vpz);
+    let ok = L::and(L::and(good_axis, lu.gt(min)), lv.gt(min));
+    let s = lu / L::select(ok, lv, L::splat(1.0));
+    let m = L::and(active, ok);
+    w.px[k] = L::select(m, w.px[p] + ax * ku + vpx * s, w.px[k]);
+    w.py[k] = L::select(m, w.py[p] + ay * ku + vpy * s, w.py[k]);
+    w.pz[k] = L::select(m, w.pz[p] + az * ku + vpz * s, w.pz[k]);
+}
+
+/// Copies positions through and marks the item [`FABRIK_BAD_BATCH`].
+fn reject(input: &[FabrikJoint], out: &mut [FabrikOut]) {
+    for (o, i) in out.iter_mut().zip(input) {
+        *o = FabrikOut {
+            position: i.position,
+            iterations: FABRIK_BAD_BATCH,
+        };
+    }
+}
+
+/// The FABRIK kernel: one work item = `params.joints` joint rows of one
+/// chain (tree) at one frame; the table is the batch's chain shape.
+pub struct Fabrik;
+
+impl Kernel for Fabrik {
+    const NAME: &'static str = "fabrik";
+    type Params = FabrikParams;
+    type Table = FabrikLink;
+    type Item = FabrikJoint;
+    type Out = FabrikOut;
+
+    fn inputs_per_work(params: &FabrikParams) -> usize {
+        params.joints as usize
+    }
+
+    fn outputs_per_work(params: &FabrikParams) -> usize {
+        params.joints as usize
+    }
+
+    /// Relative to the coordinates' magnitude (at least 1): floats carry a
+    /// relative error, and rigs come in metres or centimetres.
+    fn tolerance() -> f32 {
+        1e-4
+    }
+
+    /// Largest coordinate difference over `max(1, largest |coordinate|)`;
+    /// infinite when the iteration counts differ.
+    fn difference(a: &FabrikOut, b: &FabrikOut) -> f32 {
+        if a.iterations != b.iterations {
+            return f32::INFINITY;
+        }
+        let mut scale = 1.0f32;
+        let mut worst = 0.0f32;
+        for k in 0..3 {
+            scale = scale.max(a.position[k].abs()).max(b.position[k].abs());
+            let d = (a.position[k] - b.position[k]).abs();
+            worst = if d > worst || d.is_nan() { d } else { worst };
+        }
+        worst / scale
+    }
+
+    fn eval(
+        params: &FabrikParams,
+        table: &[FabrikLink],
+        input: &[FabrikJoint],
+        out: &mut [FabrikOut],
+    ) {
+        let Some(t) = Topology::new(params, table) else {
+            return reject(input, out);
+        };
+        let mut w = Work::<f32>::new();
+        for (i, row) in input.iter().take(t.joints).enumerate() {
+            [w.px[i], w.py[i], w.pz[i]] = row.position;
+            [w.tx[i], w.ty[i], w.tz[i]] = row.target;
+        }
+        let iterations = solve(&t, params, &mut w) as u32;
+        for (i, o) in out.iter_mut().take(t.joints).enumerate() {
+            *o = FabrikOut {
+                position: [w.px[i], w.py[i], w.pz[i]],
+                iterations,
+            };
+        }
+    }
+}
+
+/// Solves consecutive items `SIMD_LANES` at a time (a short last block
+/// repeats its last item in the spare lanes and drops their results).
+#[inline(always)]
+fn simd_blocks(t: &Topology, params: &FabrikParams, items: &[FabrikJoint], out: &mut [FabrikOut]) {
+    let j = t.joints;
+    let mut w = Work::<F8>::new();
+    for (ib, ob) in items
+        .chunks(SIMD_LANES * j)
+        .zip(out.chunks_mut(SIMD_LANES * j))
+    {
+        let n = ib.len() / j;
+        if n == 0 {
+            continue;
+        }
+        for l in 0..SIMD_LANES {
+            let src = &ib[l.min(n - 1) * j..][..j];
+            for (i, row) in src.iter().enumerate() {
+                w.px[i].0[l] = row.position[0];
+                w.py[i].0[l] = row.position[1];
+                w.pz[i].0[l] = row.position[2];
+                w.tx[i].0[l] = row.target[0];
+                w.ty[i].0[l] = row.target[1];
+                w.tz[i].0[l] = row.target[2];
+            }
+        }
+        let iters = solve(t, params, &mut w);
+        for (l, dst) in ob.chunks_exact_mut(j).enumerate() {
+            let iterations = iters.0[l] as u32;
+            for (i, o) in dst.iter_mut().enumerate() {
+                *o = FabrikOut {
+                    position: [w.px[i].0[l], w.py[i].0[l], w.pz[i].0[l]],
+                    iterations,
+                };
+            }
+        }
+    }
+}
+
+/// [`simd_blocks`] compiled for AVX2 (no FMA: rounding stays that of the
+/// scalar path).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn simd_blocks_avx2(
+    t: &Topology,
+    params: &FabrikParams,
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) {
+    simd_blocks(t, params, items, out);
+}
+
+fn simd_dispatch(
+    t: &Topology,
+    params: &FabrikParams,
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 support was just detected at run time.
+        unsafe { simd_blocks_avx2(t, params, items, out) };
+        return;
+    }
+    simd_blocks(t, params, items, out);
+}
+
+/// Whether [`fabrik_simd`] runs its AVX2 build on this CPU (else the
+/// baseline build of the same code).
+pub fn simd_uses_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The FABRIK batch on one thread, eight chains per step (lanes across
+/// chains, blocked structure of arrays); bit-identical to
+/// `run_seq::<Fabrik>`.
+pub fn fabrik_simd(
+    params: &FabrikParams,
+    table: &[FabrikLink],
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) -> Result<(), BatchError> {
+    work_count::<Fabrik>(params, items, out.len())?;
+    match Topology::new(params, table) {
+        Some(t) => simd_dispatch(&t, params, items, out),
+        None => reject(items, out),
+    }
+    Ok(())
+}
+
+/// Items per rayon task in [`fabrik_simd_par`]: enough blocks to amortise
+/// the task, few enough to balance two cores on a 240-frame edit.
+const PAR_ITEMS: usize = 32 * SIMD_LANES;
+
+/// [`fabrik_simd`] with rayon over groups of blocks; same results.
+pub fn fabrik_simd_par(
+    params: &FabrikParams,
+    table: &[FabrikLink],
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) -> Result<(), BatchError> {
+    work_count::<Fabrik>(params, items, out.len())?;
+    let Some(t) = Topology::new(params, table) else {
+        reject(items, out);
+        return Ok(());
+    };
+    let rows = PAR_ITEMS * t.joints;
+    items
+        .par_chunks(rows)
+        .zip(out.par_chunks_mut(rows))
+        .for_each(|(i, o)| simd_dispatch(&t, params, i, o));
+    Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::kernel::run_seq;
+
+    fn chain(lengths: &[f32], target: [f32; 3]) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+        let mut links = Vec::new();
+        let mut items = Vec::new();
+        let mut x = 0.0;
+        for (i, &l) in std::iter::once(&0.0).chain(lengths).enumerate() {
+            x += l;
+            links.push(FabrikLink {
+                parent: if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+                flags: if i == lengths.len() { LINK_EFFECTOR } else { 0 },
+            });
+            items.push(FabrikJoint {
+                position: [x, 0.0, 0.0],
+                target,
+            });
+        }
+        (links, items)
+    }
+
+    fn params(joints: usize) -> FabrikParams {
+        FabrikParams {
+            joints: joints as u32,
+            max_iterations: 64,
+            tolerance: 1e-5,
+            pad: 0,
+        }
+    }
+
+    #[test]
+    fn two_bones_reach_a_reachable_target() {
+        let (links, items) = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]);
+        let mut out = vec![FabrikOut::default(); 3];
+        run_seq::<Fabrik>(&params(3), &links, &items, &mut out).unwrap();
+        let e = out[2].position;
+        let err = ((e[0] - 1.0).powi(2) + (e[1] - 1.0).powi(2) + e[2].powi(2)).sqrt();
+        assert!(err <= 2e-5, "effector {e:?} misses by {err}");
+        assert!(out[0].position == [0.0; 3], "root moved");
+        assert!(
+            out[0].iterations > 0 && out[0].iterations < 64,
+            "{}",
+            out[0].iterations
+        );
+    }
+
+    #[test]
+    fn unreachable_lies_straight_and_zero_lengths_stay_finite() {
+        let (links, items) = chain(&[1.0, 0.0, 2.0], [0.0, 10.0, 0.0]);
+        let mut out = vec![FabrikOut::default(); 4];
+        run_seq::<Fabrik>(&params(4), &links, &items, &mut out).unwrap();
+        assert_eq!(out[3].iterations, 0, "straight case runs no iteration");
+        assert!(out[3].position == [0.0, 3.0, 0.0], "{:?}", out[3].position);
+        assert!(out[1].position == out[2].position, "zero-length bone kept");
+    }
+
+    #[test]
+    fn simd_equals_scalar_bit_for_bit_with_a_short_tail() {
+        let mut links = Vec::new();
+        let mut items = Vec::new();
+        for k in 0..11 {
+            let (l, i) = chain(&[1.0, 0.5, 0.25], [0.5, 0.2 * k as f32, 0.3]);
+            links = l;
+            items.extend(i);
+        }
+        let p = params(4);
+        let mut a = vec![FabrikOut::default(); items.len()];
+        let mut b = a.clone();
+        run_seq::<Fabrik>(&p, &links, &items, &mut a).unwrap();
+        fabrik_simd(&p, &links, &items, &mut b).unwrap();
+        assert!(a == b, "SIMD differs from scalar");
+    }
+
+    #[test]
+    fn malformed_table_is_flagged() {
+        let (mut links, items) = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]);
+        links[1].parent = 2;
+        let mut out = vec![FabrikOut::default(); 3];
+        run_seq::<Fabrik>(&params(3), &links, &items, &mut out).unwrap();
+        assert!(
+            out.iter().all(|o| o.iterations == FABRIK_BAD_BATCH),
+            "parent after child"
+        );
+        let mut simd = vec![FabrikOut::default(); 3];
+        fabrik_simd(&params(3), &links, &items, &mut simd).unwrap();
+        assert!(out == simd, "both drivers flag the same way");
+    }
+}

@@ -1,0 +1,333 @@
+//! Kernel 1, per-frame trajectory unprojection (report §5.3, DESIGN §7):
+//! the twin of `shaders/unproject.comp`.
+//!
+//! One work item = one edited controller at one frame of the edit interval:
+//! 1. the old world position goes into the drawing space of that frame
+//!    (`to_space`: global, local to a held controller, dynamic offset,
+//!    camera; see `trajectory::space`);
+//! 2. the camera ray through the frame's stroke point meets the plane through
+//!    that position whose normal is the camera's view direction, or the
+//!    lock-axis plane, or (two axes locked) the plane that contains the free
+//!    axis and faces the camera most, the hit then being taken onto the axis;
+//! 3. the hit goes back to world (`from_space`) and to the parent's space.
+//!
+//! Degenerate cases never produce NaN: the old position is kept and a flag
+//! says why ([`UNPROJECT_PARALLEL`], [`UNPROJECT_BEHIND`],
+//! [`UNPROJECT_BAD_FRAME`], [`UNPROJECT_NON_FINITE`], [`UNPROJECT_BAD_MODE`]).
+//!
+//! No square root or normalisation is used: the ray direction and plane
+//! normal need not be unit length (the hit does not depend on their
+//! scale), so the two backends round alike. Every sum is written out in
+//! the shader's order, without fused multiply-add.
+
+use crate::camera::PARALLEL_EPS;
+use crate::kernel::Kernel;
+use crate::layout::{
+    CameraGpu, UnprojectFrame, UnprojectItem, UnprojectOut, UnprojectParams, MODE_AXIS_LINE,
+    MODE_AXIS_PLANE, MODE_CAMERA_PLANE, UNPROJECT_BAD_FRAME, UNPROJECT_BAD_MODE, UNPROJECT_BEHIND,
+    UNPROJECT_NON_FINITE, UNPROJECT_PARALLEL,
+};
+use glam::{Mat4, Vec2, Vec3, Vec4, Vec4Swizzles};
+
+/// `a · b` summed x, y, z in that order (the shader's order).
+pub fn dot3(a: Vec3, b: Vec3) -> f32 {
+    let mut s = a.x * b.x;
+    s += a.y * b.y;
+    s + a.z * b.z
+}
+
+/// The affine image of a point (`w = 1`), in the shader's order.
+pub fn mul_point(m: &Mat4, p: Vec3) -> Vec3 {
+    let mut c = m.x_axis * p.x;
+    c += m.y_axis * p.y;
+    c += m.z_axis * p.z;
+    (c + m.w_axis).xyz()
+}
+
+/// The image of a direction (`w = 0`): the linear part only.
+pub fn mul_dir(m: &Mat4, d: Vec3) -> Vec3 {
+    let mut c = m.x_axis.xyz() * d.x;
+    c += m.y_axis.xyz() * d.y;
+    c + m.z_axis.xyz() * d.z
+}
+
+/// The image of a plane normal under the affine map whose inverse is `inv`:
+/// `inv`'s linear part transposed, correct for any invertible affine map.
+pub fn mul_normal(inv: &Mat4, n: Vec3) -> Vec3 {
+    Vec3::new(
+        dot3(inv.x_axis.xyz(), n),
+        dot3(inv.y_axis.xyz(), n),
+        dot3(inv.z_axis.xyz(), n),
+    )
+}
+
+/// `a × b`, each component in the shader's order.
+pub fn cross3(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(
+        a.y * b.z - a.z * b.y,
+        a.z * b.x - a.x * b.z,
+        a.x * b.y - a.y * b.x,
+    )
+}
+
+/// Row `i` of a matrix (glam stores columns).
+fn row(m: &Mat4, i: usize) -> Vec4 {
+    Vec4::new(m.x_axis[i], m.y_axis[i], m.z_axis[i], m.w_axis[i])
+}
+
+/// The point on the three planes `p·(X, 1) = 0` (the caller ensures they
+/// meet in one point).
+fn three_planes(p1: Vec4, p2: Vec4, p3: Vec4) -> Vec3 {
+    let (a, b, c) = (p1.xyz(), p2.xyz(), p3.xyz());
+    let bc = cross3(b, c);
+    let ca = cross3(c, a);
+    let ab = cross3(a, b);
+    let det = dot3(a, bc);
+    let mut x = bc * -p1.w;
+    x += ca * -p2.w;
+    x += ab * -p3.w;
+    x / det
+}
+
+/// The world ray through a pixel of a kernel camera as `(near point,
+/// direction)`, the direction pointing away from the camera and not
+/// normalised. This is the single implementation; `camera::screen_ray`
+/// wraps it.
+///
+/// The ray is the meeting line of the two planes of points whose clip
+/// coordinates satisfy `x = ndc_x · w` and `y = ndc_y · w` (rows of
+/// `view_proj`), and the near point also lies on `z = 0`. Working from
+/// `view_proj` rather than unprojecting near and far points through
+/// `inv_view_proj` keeps f32 accuracy: with a 0.01–1000 m depth range the
+/// inverse loses about 1e-4 rad of direction, 0.1 px at the screen.
+pub fn pixel_ray(cam: &CameraGpu, pixel: Vec2) -> (Vec3, Vec3) {
+    let m = &cam.view_proj;
+    let ndc_x = 2.0 * pixel.x / cam.viewport.x - 1.0;
+    let ndc_y = 1.0 - 2.0 * pixel.y / cam.viewport.y;
+    let (r0, r1, r2, r3) = (row(m, 0), row(m, 1), row(m, 2), row(m, 3));
+    let px = r0 - r3 * ndc_x;
+    let py = r1 - r3 * ndc_y;
+    let mut dir = cross3(px.xyz(), py.xyz());
+    if dot3(dir, cam.forward.xyz()) < 0.0 {
+        dir = -dir;
+    }
+    (three_planes(px, py, r2), dir)
+}
+
+/// Where the ray `origin + t·dir` meets the plane through `point` with
+/// normal `normal` (neither need be unit length): `(hit, t)`, or `None`
+/// when `|n̂ · d̂| < PARALLEL_EPS` (parallel, scale-free test).
+pub fn ray_plane(origin: Vec3, dir: Vec3, point: Vec3, normal: Vec3) -> Option<(Vec3, f32)> {
+    let denom = dot3(normal, dir);
+    let scale = dot3(normal, normal) * dot3(dir, dir);
+    if !(denom * denom >= PARALLEL_EPS * PARALLEL_EPS * scale) || scale == 0.0 {
+        return None;
+    }
+    let t = dot3(normal, point - origin) / denom;
+    Some((origin + dir * t, t))
+}
+
+/// The old position kept, with `flags` saying why.
+fn kept(item: &UnprojectItem, flags: u32) -> UnprojectOut {
+    let p = Vec3::from(item.position);
+    UnprojectOut {
+        world: item.position,
+        flags,
+        local: mul_point(&item.parent_inv, p).to_array(),
+        t: 0.0,
+    }
+}
+
+/// The per-item function: one controller at one frame.
+pub fn unproject(frame: &UnprojectFrame, item: &UnprojectItem) -> UnprojectOut {
+    let cam = &frame.camera;
+    let p = mul_point(&frame.to_space, Vec3::from(item.position));
+    let (origin, dir) = pixel_ray(cam, Vec2::from(item.pixel));
+    let forward = cam.forward.xyz();
+    let axis = Vec3::from(item.axis);
+    // In line mode: the line direction in drawing space, and the plane that
+    // contains the line and faces the camera most.
+    let mut line = Vec3::ZERO;
+    let normal = match item.mode {
+        MODE_CAMERA_PLANE => forward,
+        MODE_AXIS_PLANE => mul_normal(&frame.from_space, axis),
+        MODE_AXIS_LINE => {
+            line = mul_dir(&frame.to_space, axis);
+            let aa = dot3(line, line);
+            if !(aa > 0.0) {
+                return kept(item, UNPROJECT_PARALLEL);
+            }
+            forward - line * (dot3(forward, line) / aa)
+        }
+        _ => return kept(item, UNPROJECT_BAD_MODE),
+    };
+    let Some((mut hit, t)) = ray_plane(origin, dir, p, normal) else {
+        return kept(item, UNPROJECT_PARALLEL);
+    };
+    if t < 0.0 {
+        return kept(item, UNPROJECT_BEHIND);
+    }
+    if item.mode == MODE_AXIS_LINE {
+        hit = p + line * (dot3(hit - p, line) / dot3(line, line));
+    }
+    let world = mul_point(&frame.from_space, hit);
+    let local = mul_point(&item.parent_inv, world);
+    if !(world.is_finite() && local.is_finite() && t.is_finite()) {
+        return kept(item, UNPROJECT_NON_FINITE);
+    }
+    UnprojectOut {
+        world: world.to_array(),
+        flags: 0,
+        local: local.to_array(),
+        t,
+    }
+}
+
+/// The unprojection kernel: one item = one controller at one frame.
+pub struct Unproject;
+
+impl Kernel for Unproject {
+    const NAME: &'static str = "unproject";
+    type Params = UnprojectParams;
+    type Table = UnprojectFrame;
+    type Item = UnprojectItem;
+    type Out = UnprojectOut;
+
+    /// Per scalar, relative to `max(1, |value|)` (see [`Kernel::difference`]
+    /// below): positions are metres or centimetres depending on the file.
+    fn tolerance() -> f32 {
+        1e-5
+    }
+
+    /// Largest difference per scalar divided by `max(1, |a|, |b|)`, so the
+    /// tolerance is relative for large coordinates and absolute near 0;
+    /// infinite when the flags differ.
+    fn difference(a: &UnprojectOut, b: &UnprojectOut) -> f32 {
+        if a.flags != b.flags {
+            return f32::INFINITY;
+        }
+        let xs = a.world.iter().chain(&a.local).chain([&a.t]);
+        let ys = b.world.iter().chain(&b.local).chain([&b.t]);
+        xs.zip(ys).fold(0.0, |m, (x, y)| {
+            let d = (x - y).abs() / 1f32.max(x.abs()).max(y.abs());
+            if d.is_nan() {
+                f32::INFINITY
+            } else {
+                m.max(d)
+            }
+        })
+    }
+
+    fn eval(
+        _: &UnprojectParams,
+        frames: &[UnprojectFrame],
+        input: &[UnprojectItem],
+        out: &mut [UnprojectOut],
+    ) {
+        let item = &input[0];
+        out[0] = match frames.get(item.frame as usize) {
+            Some(frame) => unproject(frame, item),
+            None => kept(item, UNPROJECT_BAD_FRAME),
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Camera;
+    use crate::layout::ScreenPoint;
+
+    fn frame() -> UnprojectFrame {
+        let cam = Camera::look_at(
+            Vec3::new(0.0, 1.0, 5.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            0.8,
+            Vec2::new(800.0, 600.0),
+        );
+        UnprojectFrame {
+            camera: cam.to_gpu(),
+            to_space: Mat4::IDENTITY,
+            from_space: Mat4::IDENTITY,
+        }
+    }
+
+    fn item(p: Vec3, pixel: Vec2, mode: u32, axis: Vec3) -> UnprojectItem {
+        UnprojectItem {
+            parent_inv: Mat4::from_translation(Vec3::new(0.0, -1.0, 0.0)),
+            position: p.to_array(),
+            frame: 0,
+            axis: axis.to_array(),
+            mode,
+            pixel: pixel.to_array(),
+            pad: [0; 2],
+        }
+    }
+
+    #[test]
+    fn camera_plane_hit_projects_to_the_pixel_at_the_old_depth() {
+        let f = frame();
+        let p = Vec3::new(0.2, 1.3, -0.4);
+        let o = unproject(&f, &item(p, Vec2::new(500.0, 200.0), 0, Vec3::ZERO));
+        assert_eq!(o.flags, 0, "not degenerate");
+        let w = Vec3::from(o.world);
+        let s: ScreenPoint = crate::kernels::project::project_point(&f.camera, w);
+        assert!(
+            Vec2::from(s.pixel).distance(Vec2::new(500.0, 200.0)) < 1e-3,
+            "{s:?}"
+        );
+        assert!((w.z - p.z).abs() < 1e-5, "same depth: {w} vs {p}");
+        assert!(
+            Vec3::from(o.local).abs_diff_eq(w - Vec3::Y, 1e-6),
+            "parent-local"
+        );
+    }
+
+    #[test]
+    fn degenerate_cases_keep_the_old_position_with_a_flag() {
+        let f = frame();
+        let p = Vec3::new(0.0, 1.0, 0.0);
+        let px = Vec2::new(400.0, 300.0);
+        // Plane containing the view ray: parallel.
+        let o = unproject(&f, &item(p, px, MODE_AXIS_PLANE, Vec3::X));
+        assert_eq!(o.flags, UNPROJECT_PARALLEL, "parallel");
+        assert_eq!(o.world, p.to_array(), "old position kept");
+        // Line along the view direction: no screen motion is possible.
+        let o = unproject(&f, &item(p, px, MODE_AXIS_LINE, Vec3::Z));
+        assert_eq!(o.flags, UNPROJECT_PARALLEL, "line along the view");
+        // A point behind the camera: its camera plane is behind the near plane.
+        let behind = Vec3::new(0.0, 1.0, 9.0);
+        let o = unproject(&f, &item(behind, px, MODE_CAMERA_PLANE, Vec3::ZERO));
+        assert_eq!(o.flags, UNPROJECT_BEHIND, "behind");
+        let mut bad = item(p, px, 7, Vec3::ZERO);
+        let o = unproject(&f, &bad);
+        assert_eq!(o.flags, UNPROJECT_BAD_MODE, "mode");
+        bad.mode = 0;
+        bad.frame = 3;
+        let mut out = [UnprojectOut::default()];
+        Unproject::eval(&UnprojectParams::default(), &[f], &[bad], &mut out);
+        assert_eq!(out[0].flags, UNPROJECT_BAD_FRAME, "frame");
+        assert!(
+            out.iter()
+                .all(|o| o.world.iter().chain(&o.local).all(|v| v.is_finite())),
+            "never NaN"
+        );
+    }
+
+    #[test]
+    fn line_mode_moves_along_the_axis_only() {
+        let f = frame();
+        let p = Vec3::new(0.1, 1.2, 0.3);
+        let o = unproject(
+            &f,
+            &item(p, Vec2::new(650.0, 100.0), MODE_AXIS_LINE, Vec3::Y),
+        );
+        assert_eq!(o.flags, 0, "not degenerate");
+        let w = Vec3::from(o.world);
+        assert!(
+            (w.x - p.x).abs() < 1e-6 && (w.z - p.z).abs() < 1e-6,
+            "{w} vs {p}"
+        );
+        assert!(w.y > p.y, "moved up towards the stroke point");
+    }
+}

@@ -1,0 +1,736 @@
+//! Animating controllers by drawing their trajectories (report §5, annex
+//! A.2, DESIGN §7).
+//!
+//! An [`EditRequest`] names the controller(s), the edit interval, the
+//! stroke, the camera and the options of annex A.2. [`EditPlan::new`]
+//! validates it, spreads the stroke over the frames ([`timing`]), builds the
+//! drawing space of every frame ([`space`]) and the batch of kernel 1
+//! (frames × controllers, `kernels::unproject`); the batch can run on any
+//! backend (a host with the engine runs it on the GPU), then
+//! [`EditPlan::finish`] turns the per-frame constraints into keys
+//! ([`keys`]) in a new clip or an additive layer. The base clip is never
+//! changed. [`apply_edit`] does all of it on the CPU.
+//!
+//! Several controllers: the stroke is the new trail of the first one; the
+//! others keep their screen offset to it at every frame (they move as a
+//! group). Translation curves are what is edited; rotations are left as
+//! they are. For an FK end (hand, foot) the per-frame world targets
+//! ([`EditResult::targets_at`]) are what a chain solver (FABRIK, §5.5)
+//! follows.
+
+pub mod error;
+pub mod keys;
+pub mod space;
+pub mod timing;
+
+pub use error::TrajectoryError;
+pub use space::{Space, Trail};
+pub use timing::Timing;
+
+use crate::camera::{Camera, CameraTrack};
+use crate::clip::{Clip, Layer};
+use crate::kernel::run_par;
+use crate::kernels::unproject::Unproject;
+use crate::layout::{
+    UnprojectFrame, UnprojectItem, UnprojectOut, UnprojectParams, MODE_AXIS_LINE, MODE_AXIS_PLANE,
+    MODE_CAMERA_PLANE,
+};
+use crate::rig::Rig;
+use crate::stroke::{Stroke, StrokeSample};
+use crate::svg::{Style, Svg};
+use glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
+use keys::{KeyMode, OldChannel, RebuiltCurves};
+use serde::{Deserialize, Serialize};
+
+/// Axes along which the controller may not move (annex A.2 "Use axis
+/// X/Y/Z/Local"). One locked axis: the motion stays in the plane normal to
+/// it; two: along the remaining axis; three are refused.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AxisLock {
+    /// Lock X.
+    pub x: bool,
+    /// Lock Y.
+    pub y: bool,
+    /// Lock Z.
+    pub z: bool,
+    /// The axes are the controller's own (its world rotation at each
+    /// frame) rather than the scene's.
+    pub local: bool,
+}
+
+impl AxisLock {
+    fn locked(&self) -> [bool; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
+/// Where the edit is written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EditOutput {
+    /// A copy of the clip with the controller's curves replaced.
+    #[default]
+    NewClip,
+    /// An additive layer of translation offsets on top of the clip.
+    Layer,
+}
+
+/// The options of annex A.2.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EditOptions {
+    /// Record mode: the samples carry their frames, which give the
+    /// interval (§5.2).
+    pub record_trajectory: bool,
+    /// Time the motion by the stroke's timestamps (no effect in record mode).
+    pub keep_drawing_rhythm: bool,
+    /// The interval starts at the current frame (no effect in record mode).
+    pub start_at_current_frame: bool,
+    /// Keep only the key frames already set, fitting their tangents.
+    pub keep_existing_keyframes: bool,
+    /// With keep-keys, add keys where the error stays above the tolerance.
+    pub allow_keyframe_addition: bool,
+    /// RDP / key-addition tolerance in percent (see [`keys`]).
+    pub rdp_tolerance: f32,
+    /// Locked axes.
+    pub lock: AxisLock,
+    /// New clip or additive layer.
+    pub output: EditOutput,
+}
+
+impl Default for EditOptions {
+    fn default() -> Self {
+        Self {
+            record_trajectory: false,
+            keep_drawing_rhythm: false,
+            start_at_current_frame: false,
+            keep_existing_keyframes: false,
+            allow_keyframe_addition: false,
+            rdp_tolerance: 5.0,
+            lock: AxisLock::default(),
+            output: EditOutput::NewClip,
+        }
+    }
+}
+
+impl EditOptions {
+    /// The timing these options select.
+    pub fn timing(&self) -> Timing {
+        match (self.record_trajectory, self.keep_drawing_rhythm) {
+            (true, _) => Timing::Record,
+            (false, true) => Timing::Rhythm,
+            (false, false) => Timing::Uniform,
+        }
+    }
+}
+
+/// One trajectory edit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EditRequest {
+    /// Controllers to edit; the stroke is the first one's new trail.
+    pub controllers: Vec<String>,
+    /// First frame of the edit interval (the timeline selection).
+    pub first_frame: i32,
+    /// Last frame of the edit interval.
+    pub last_frame: i32,
+    /// The current frame: the reference of the local and dynamic spaces,
+    /// the camera of the global ones, and the start with
+    /// `start_at_current_frame`.
+    pub current_frame: i32,
+    /// The stroke as captured.
+    pub stroke: Vec<StrokeSample>,
+    /// The camera, static ([`CameraTrack::fixed`]) or animated.
+    pub camera: CameraTrack,
+    /// The space the stroke is drawn in.
+    pub space: Space,
+    /// Annex A.2 options.
+    #[serde(default)]
+    pub options: EditOptions,
+}
+
+/// A validated edit with its kernel-1 batch, before the keys are built.
+#[derive(Clone, Debug)]
+pub struct EditPlan<'a> {
+    rig: &'a Rig,
+    clip: &'a Clip,
+    layers: &'a [Layer],
+    options: EditOptions,
+    controllers: Vec<usize>,
+    first: i32,
+    clip_range: (f32, f32),
+    rows: Vec<UnprojectFrame>,
+    items: Vec<UnprojectItem>,
+    /// Old layered parent-local translation, per controller per frame.
+    old_local: Vec<Vec<Vec3>>,
+    old_trails: Vec<Trail>,
+    strokes: Vec<Vec<Vec2>>,
+}
+
+/// What one edited controller became.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerEdit {
+    /// Controller index in the rig.
+    pub controller: usize,
+    /// New world position per frame (kernel 1's output): the targets a
+    /// chain solver follows.
+    pub targets: Vec<Vec3>,
+    /// New parent-local position per frame (the constraints of §5.4).
+    pub constraints: Vec<Vec3>,
+    /// Kernel flags per frame (0 = unprojected; else the old position was
+    /// kept, see `layout::UNPROJECT_*`).
+    pub flags: Vec<u32>,
+    /// The trail before the edit, in the edit's space.
+    pub old_trail: Trail,
+    /// The stroke point given to each frame.
+    pub stroke: Vec<Vec2>,
+    /// The trail of the edited animation (after key reduction).
+    pub new_trail: Trail,
+    /// The rebuilt curves and their key report.
+    pub keys: RebuiltCurves,
+}
+
+/// The edited animation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EditedAnimation {
+    /// A new clip (the base with the edited curves).
+    Clip(Clip),
+    /// An additive layer to apply after the request's layers.
+    Layer(Layer),
+}
+
+/// The result of an edit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EditResult {
+    /// The edited animation; the base clip is untouched.
+    pub animation: EditedAnimation,
+    /// First frame of the edit interval.
+    pub first_frame: i32,
+    /// Per edited controller, in request order.
+    pub controllers: Vec<ControllerEdit>,
+}
+
+impl EditResult {
+    /// Frames in the edit interval.
+    pub fn frame_count(&self) -> usize {
+        self.controllers.first().map_or(0, |c| c.targets.len())
+    }
+
+    /// The world targets `(controller, position)` at `frame`, for a chain
+    /// solver run frame by frame; empty outside the interval.
+    pub fn targets_at(&self, frame: i32) -> Vec<(usize, Vec3)> {
+        let k = frame - self.first_frame;
+        if k < 0 {
+            return Vec::new();
+        }
+        self.controllers
+            .iter()
+            .filter_map(|c| c.targets.get(k as usize).map(|&p| (c.controller, p)))
+            .collect()
+    }
+
+    /// World matrices of the edited animation at `frame` (`base` and
+    /// `layers` are the edit's inputs; a `Layer` edit is applied last).
+    pub fn sample_world(&self, rig: &Rig, base: &Clip, layers: &[Layer], frame: f32) -> Vec<Mat4> {
+        sample_edited(&self.animation, rig, base, layers, frame)
+    }
+}
+
+fn sample_edited(
+    animation: &EditedAnimation,
+    rig: &Rig,
+    base: &Clip,
+    layers: &[Layer],
+    frame: f32,
+) -> Vec<Mat4> {
+    match animation {
+        EditedAnimation::Clip(c) => c.sample_layered(rig, layers, frame),
+        EditedAnimation::Layer(l) => {
+            let mut all = layers.to_vec();
+            all.push(l.clone());
+            base.sample_layered(rig, &all, frame)
+        }
+    }
+    .world_matrices(rig)
+}
+
+/// Checks the controllers: known, distinct, not separators, not nested.
+fn resolve_controllers(rig: &Rig, names: &[String]) -> Result<Vec<usize>, TrajectoryError> {
+    if names.is_empty() {
+        return Err(TrajectoryError::NoController);
+    }
+    let mut out: Vec<usize> = Vec::with_capacity(names.len());
+    for name in names {
+        let i = rig
+            .index_of(name)
+            .ok_or_else(|| TrajectoryError::UnknownController { name: name.clone() })?;
+        if out.contains(&i) {
+            return Err(TrajectoryError::DuplicateController { name: name.clone() });
+        }
+        if rig.is_separator(i) {
+            return Err(TrajectoryError::SeparatorNotEditable { name: name.clone() });
+        }
+        out.push(i);
+    }
+    for &i in &out {
+        if let Some(a) = rig.ancestors(i).find(|a| out.contains(a)) {
+            return Err(TrajectoryError::NestedControllers {
+                controller: rig.name(i).into(),
+                ancestor: rig.name(a).into(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Kernel mode and world axis of controller `c` at one frame.
+fn lock_axis(lock: &AxisLock, world: &Mat4) -> (u32, Vec3) {
+    let locked = lock.locked();
+    let axis = |i: usize| {
+        let e = Vec3::AXES[i];
+        if lock.local {
+            let a = world.col(i).xyz().normalize_or_zero();
+            if a == Vec3::ZERO {
+                e
+            } else {
+                a
+            }
+        } else {
+            e
+        }
+    };
+    match locked.iter().filter(|&&l| l).count() {
+        0 => (MODE_CAMERA_PLANE, Vec3::ZERO),
+        1 => (
+            MODE_AXIS_PLANE,
+            axis(locked.iter().position(|&l| l).unwrap_or(0)),
+        ),
+        _ => (
+            MODE_AXIS_LINE,
+            axis(locked.iter().position(|&l| !l).unwrap_or(0)),
+        ),
+    }
+}
+
+impl<'a> EditPlan<'a> {
+    /// Validates `request` against the rig and clip (with `layers` applied
+    /// on top of the clip) and builds the kernel batch.
+    pub fn new(
+        rig: &'a Rig,
+        clip: &'a Clip,
+        layers: &'a [Layer],
+        request: &EditRequest,
+    ) -> Result<Self, TrajectoryError> {
+        let stroke = Stroke::new(request.stroke.clone())?;
+        let options = request.options;
+        let tol = options.rdp_tolerance;
+        if !(0.0..=100.0).contains(&tol) {
+            return Err(TrajectoryError::InvalidTolerance { value: tol });
+        }
+        if options.lock.locked().iter().all(|&l| l) {
+            return Err(TrajectoryError::AllAxesLocked);
+        }
+        let controllers = resolve_controllers(rig, &request.controllers)?;
+        let clip_range = clip.frame_range().ok_or(TrajectoryError::EmptyClip)?;
+
+        let timing = options.timing();
+        let (first, last, primary) = match timing {
+            Timing::Record => {
+                let (first, points) = timing::record_points(&stroke)?;
+                (first, first + points.len() as i32 - 1, Some(points))
+            }
+            _ => {
+                let first = if options.start_at_current_frame {
+                    request.current_frame
+                } else {
+                    request.first_frame
+                };
+                (first, request.last_frame, None)
+            }
+        };
+        if first > last {
+            return Err(TrajectoryError::IntervalReversed { first, last });
+        }
+        if (first as f32) < clip_range.0 || (last as f32) > clip_range.1 {
+            return Err(TrajectoryError::IntervalOutsideClip {
+                first,
+                last,
+                clip_first: clip_range.0,
+                clip_last: clip_range.1,
+            });
+        }
+        let n = (last - first + 1) as usize;
+        let primary = match primary {
+            Some(p) => p,
+            None => timing::frame_points(&stroke, timing, n)?,
+        };
+
+        if let Space::Local { relative_to } = &request.space {
+            if let Some(r) = rig.index_of(relative_to) {
+                let moved = controllers
+                    .iter()
+                    .any(|&c| c == r || rig.ancestors(r).any(|a| a == c));
+                if moved {
+                    return Err(TrajectoryError::ReferenceEdited {
+                        name: relative_to.clone(),
+                    });
+                }
+            }
+        }
+
+        let reference = request.current_frame;
+        let poses: Vec<_> = (first..=last)
+            .map(|f| clip.sample_layered(rig, layers, f as f32))
+            .collect();
+        let world: Vec<Vec<Mat4>> = poses.iter().map(|p| p.world_matrices(rig)).collect();
+        let world_ref = clip
+            .sample_layered(rig, layers, reference as f32)
+            .world_matrices(rig);
+        let rows = space::space_frames(
+            rig,
+            &request.space,
+            &request.camera,
+            first,
+            reference,
+            &world,
+            &world_ref,
+            controllers[0],
+        )?;
+
+        let old_trails: Vec<Trail> = controllers
+            .iter()
+            .map(|&c| {
+                let p: Vec<Vec3> = world.iter().map(|w| w[c].w_axis.xyz()).collect();
+                space::trail(&rows, first, &p)
+            })
+            .collect();
+        let strokes: Vec<Vec<Vec2>> = old_trails
+            .iter()
+            .map(|t| {
+                primary
+                    .iter()
+                    .zip(t.points.iter().zip(&old_trails[0].points))
+                    .map(|(&s, (own, lead))| {
+                        if own.flags == 0 && lead.flags == 0 {
+                            s + Vec2::from(own.pixel) - Vec2::from(lead.pixel)
+                        } else {
+                            s
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+
+        let mut items = Vec::with_capacity(n * controllers.len());
+        for (ci, &c) in controllers.iter().enumerate() {
+            for (k, w) in world.iter().enumerate() {
+                let parent = rig.parent(c).map_or(rig.root_parent(), |p| w[p]);
+                let (mode, axis) = lock_axis(&options.lock, &w[c]);
+                items.push(UnprojectItem {
+                    parent_inv: parent.inverse(),
+                    position: w[c].w_axis.xyz().to_array(),
+                    frame: k as u32,
+                    axis: axis.to_array(),
+                    mode,
+                    pixel: strokes[ci][k].to_array(),
+                    pad: [0; 2],
+                });
+            }
+        }
+        let old_local = controllers
+            .iter()
+            .map(|&c| {
+                poses
+                    .iter()
+                    .map(|p| p.local_of(rig, c).translation)
+                    .collect()
+            })
+            .collect();
+        Ok(Self {
+            rig,
+            clip,
+            layers,
+            options,
+            controllers,
+            first,
+            clip_range,
+            rows,
+            items,
+            old_local,
+            old_trails,
+            strokes,
+        })
+    }
+
+    /// Push constants of the batch.
+    pub fn params(&self) -> UnprojectParams {
+        UnprojectParams {
+            frame_count: self.rows.len() as u32,
+            pad: [0; 3],
+        }
+    }
+
+    /// The frame table (binding 0).
+    pub fn table(&self) -> &[UnprojectFrame] {
+        &self.rows
+    }
+
+    /// The items, controller-major: item `c · frames + k` is controller `c`
+    /// at frame `first + k`.
+    pub fn items(&self) -> &[UnprojectItem] {
+        &self.items
+    }
+
+    /// First frame of the interval.
+    pub fn first_frame(&self) -> i32 {
+        self.first
+    }
+
+    /// Frames in the interval.
+    pub fn frame_count(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Runs kernel 1 on the CPU (rayon).
+    pub fn run_cpu(&self) -> Result<Vec<UnprojectOut>, TrajectoryError> {
+        let mut out = vec![UnprojectOut::default(); self.items.len()];
+        run_par::<Unproject>(&self.params(), &self.rows, &self.items, &mut out)?;
+        Ok(out)
+    }
+
+    /// Builds the keys from the kernel's outputs (one per item, from any
+    /// backend) and writes the edited animation.
+    pub fn finish(&self, outputs: &[UnprojectOut]) -> Result<EditResult, TrajectoryError> {
+        if outputs.len() != self.items.len() {
+            return Err(TrajectoryError::OutputCount {
+                expected: self.items.len(),
+                got: outputs.len(),
+            });
+        }
+        let (rig, clip) = (self.rig, self.clip);
+        let n = self.frame_count();
+        let mode = if self.options.keep_existing_keyframes {
+            KeyMode::KeepKeys {
+                add: self.options.allow_keyframe_addition,
+            }
+        } else {
+            KeyMode::Rdp
+        };
+        let mut new_clip = clip.clone();
+        let mut layer = Layer::new("trajectory");
+        let mut rebuilt = Vec::with_capacity(self.controllers.len());
+        for (ci, &c) in self.controllers.iter().enumerate() {
+            let outs = &outputs[ci * n..(ci + 1) * n];
+            let constraints: Vec<Vec3> = outs.iter().map(|o| Vec3::from(o.local)).collect();
+            let rest = rig.rest(c).translation;
+            let base = clip.track(c).map(|t| &t.translation);
+            let base_ch: [OldChannel<'_>; 3] =
+                std::array::from_fn(|a| match base.and_then(|b| b[a].as_ref()) {
+                    Some(curve) => OldChannel::Curve(curve),
+                    None => OldChannel::Constant(rest[a]),
+                });
+            let existing = keys::union_key_frames(&base_ch);
+            let (old_ch, targets): ([OldChannel<'_>; 3], Vec<Vec3>) = match self.options.output {
+                EditOutput::NewClip => {
+                    let t = (0..n)
+                        .map(|k| {
+                            let f = (self.first + k as i32) as f32;
+                            let base_v = Vec3::from_array(base_ch.map(|ch| ch.eval(f)));
+                            base_v + constraints[k] - self.old_local[ci][k]
+                        })
+                        .collect();
+                    (base_ch, t)
+                }
+                EditOutput::Layer => (
+                    [OldChannel::Constant(0.0); 3],
+                    (0..n)
+                        .map(|k| constraints[k] - self.old_local[ci][k])
+                        .collect(),
+                ),
+            };
+            let keys = keys::rebuild(
+                old_ch,
+                &existing,
+                self.first,
+                &targets,
+                self.clip_range,
+                mode,
+                self.options.rdp_tolerance,
+            )?;
+            let [x, y, z] = keys.curves.clone();
+            let translation = [Some(x), Some(y), Some(z)];
+            match self.options.output {
+                EditOutput::NewClip => new_clip.track_mut(c).translation = translation,
+                EditOutput::Layer => layer.track_mut(c).translation = translation,
+            }
+            rebuilt.push((c, outs, constraints, keys));
+        }
+        let animation = match self.options.output {
+            EditOutput::NewClip => EditedAnimation::Clip(new_clip),
+            EditOutput::Layer => EditedAnimation::Layer(layer),
+        };
+        let new_world: Vec<Vec<Mat4>> = (0..n)
+            .map(|k| {
+                let f = (self.first + k as i32) as f32;
+                sample_edited(&animation, rig, clip, self.layers, f)
+            })
+            .collect();
+        let controllers = rebuilt
+            .into_iter()
+            .enumerate()
+            .map(|(ci, (c, outs, constraints, keys))| {
+                let p: Vec<Vec3> = new_world.iter().map(|w| w[c].w_axis.xyz()).collect();
+                ControllerEdit {
+                    controller: c,
+                    targets: outs.iter().map(|o| Vec3::from(o.world)).collect(),
+                    constraints,
+                    flags: outs.iter().map(|o| o.flags).collect(),
+                    old_trail: self.old_trails[ci].clone(),
+                    stroke: self.strokes[ci].clone(),
+                    new_trail: space::trail(&self.rows, self.first, &p),
+                    keys,
+                }
+            })
+            .collect();
+        Ok(EditResult {
+            animation,
+            first_frame: self.first,
+            controllers,
+        })
+    }
+}
+
+/// Validates, unprojects on the CPU and builds the keys: one whole edit.
+pub fn apply_edit(
+    rig: &Rig,
+    clip: &Clip,
+    layers: &[Layer],
+    request: &EditRequest,
+) -> Result<EditResult, TrajectoryError> {
+    let plan = EditPlan::new(rig, clip, layers, request)?;
+    let out = plan.run_cpu()?;
+    plan.finish(&out)
+}
+
+/// An SVG of one edit: the old trail (grey), the stroke (blue, with its
+/// per-frame points) and the new trail (red), in pixels.
+pub fn edit_svg(viewport: Vec2, old: &[Vec2], stroke: &[Vec2], new: &[Vec2]) -> String {
+    let mut svg = Svg::new(viewport.x, viewport.y);
+    svg.background("#ffffff");
+    svg.polyline(old, &Style::stroke("#999999", 2.0));
+    svg.polyline(stroke, &Style::stroke("#3366cc", 2.0));
+    for &p in stroke {
+        svg.circle(p, 2.0, &Style::fill("#3366cc"));
+    }
+    svg.polyline(new, &Style::stroke("#cc3333", 1.5));
+    svg.text(Vec2::new(10.0, 20.0), "old trail", 14.0, "#999999");
+    svg.text(Vec2::new(10.0, 38.0), "stroke", 14.0, "#3366cc");
+    svg.text(Vec2::new(10.0, 56.0), "new trail", 14.0, "#cc3333");
+    svg.finish()
+}
+
+/// A perspective camera framing every controller of `clip` over `frames`
+/// from the front-right, above (a 3/4 view of the bounding box, whatever
+/// the file's units), for tools that get no camera (the CLI).
+pub fn framing_camera(rig: &Rig, clip: &Clip, frames: (i32, i32), viewport: Vec2) -> Camera {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for f in frames.0..=frames.1 {
+        for p in clip.sample(rig, f as f32).world_positions(rig) {
+            if p.is_finite() {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        (lo, hi) = (Vec3::ZERO, Vec3::ONE);
+    }
+    let centre = 0.5 * (lo + hi);
+    let radius = (0.5 * (hi - lo).length()).max(1e-3);
+    let fov_y = 40f32.to_radians();
+    let distance = 1.3 * radius / (0.5 * fov_y).tan();
+    let dir = Vec3::new(0.45, 0.3, 1.0).normalize();
+    let mut cam = Camera::look_at(centre + dir * distance, centre, fov_y, viewport);
+    cam.projection = crate::camera::Projection::Perspective {
+        fov_y,
+        near: distance * 1e-3,
+        far: distance * 10.0,
+    };
+    cam
+}
+
+/// The demo edit's products.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DemoEdit {
+    /// The walk with the edited hand (a new clip).
+    pub animation: EditedAnimation,
+    /// The hand's trail before the edit (pixels).
+    pub old_trail: Vec<Vec2>,
+    /// The stroke drawn (pixels, one point per frame).
+    pub stroke: Vec<Vec2>,
+    /// The hand's trail after the edit (pixels).
+    pub new_trail: Vec<Vec2>,
+    /// Keys the edit left in the interval.
+    pub keys: usize,
+    /// The SVG of old trail, stroke and new trail.
+    pub svg: String,
+}
+
+/// A trajectory edit on the demo character (`demo::character`): the left
+/// hand's trail over frames 4–40, lifted by 40 px and bowed upwards by up
+/// to 30 px more, drawn in global space with the given (static) camera,
+/// keys reduced by RDP at 5 %.
+pub fn demo_edit(rig: &Rig, clip: &Clip, camera: &Camera) -> Result<DemoEdit, TrajectoryError> {
+    const HAND: &str = "HandL";
+    let (first, last) = (4, 40);
+    let track = CameraTrack::fixed(*camera);
+    let old = space::controller_trail(
+        rig,
+        clip,
+        &[],
+        HAND,
+        first,
+        last,
+        first,
+        &track,
+        &Space::Global,
+    )?;
+    let n = old.points.len();
+    let stroke: Vec<StrokeSample> = old
+        .pixels()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let s = k as f32 / (n - 1).max(1) as f32;
+            let lift = 40.0 + 30.0 * (std::f32::consts::PI * s).sin();
+            StrokeSample {
+                x: p.x,
+                y: p.y - lift,
+                t: k as f32 / 24.0,
+                frame: None,
+            }
+        })
+        .collect();
+    let request = EditRequest {
+        controllers: vec![HAND.into()],
+        first_frame: first,
+        last_frame: last,
+        current_frame: first,
+        stroke,
+        camera: track,
+        space: Space::Global,
+        options: EditOptions::default(),
+    };
+    let result = apply_edit(rig, clip, &[], &request)?;
+    let hand = &result.controllers[0];
+    let (old_trail, new_trail) = (hand.old_trail.pixels(), hand.new_trail.pixels());
+    let svg = edit_svg(camera.viewport, &old_trail, &hand.stroke, &new_trail);
+    Ok(DemoEdit {
+        animation: result.animation.clone(),
+        old_trail,
+        stroke: hand.stroke.clone(),
+        new_trail,
+        keys: hand.keys.interval_keys.len(),
+        svg,
+    })
+}

@@ -1,0 +1,201 @@
+//! The spaces a trajectory is shown and drawn in (report §5.1, §5.3).
+//!
+//! Each space is, at every frame `f` of the edit interval, a camera and an
+//! affine map `M_f` from world to a *drawing space*; the trail a host shows
+//! is `project(camera_f, M_f · P_f)` and a stroke drawn over it is read in
+//! the same space by kernel 1 (`kernels::unproject`), which maps its hits
+//! back with `M_f⁻¹`. `r` is the reference frame (the current frame).
+//!
+//! - **Global**: `M_f = I`, camera = the camera at `r` for every frame (the
+//!   viewport's view of the motion trail).
+//! - **Local** to a controller `R` held fixed: `M_f = W_R(r) · W_R(f)⁻¹`,
+//!   which undoes `R`'s motion, so a hand's trail is seen relative to its
+//!   shoulder; camera at `r`.
+//! - **Dynamic**: `M_f = translate((f − r) · w)`, where `w` is the world
+//!   vector, parallel to the image plane at the pivot (the first edited
+//!   controller at `r`), that moves a point at the pivot's depth by the
+//!   screen offset `δ` pixels: the trail is spread across the screen by `δ`
+//!   per frame (exactly at the pivot's depth, in proportion elsewhere), so
+//!   on-the-spot motions become readable; camera at `r`.
+//! - **Camera**: `M_f = I`, camera = the animated camera at `f`: the trail as
+//!   the render camera sees it frame by frame, so it stays fixed on screen
+//!   while the camera moves.
+
+use super::error::TrajectoryError;
+use crate::camera::CameraTrack;
+use crate::clip::{Clip, Layer};
+use crate::kernels::project::project_point;
+use crate::kernels::unproject::{mul_point, pixel_ray, ray_plane};
+use crate::layout::{ScreenPoint, UnprojectFrame};
+use crate::rig::Rig;
+use glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
+use serde::{Deserialize, Serialize};
+
+/// Where a trajectory is drawn (see the module docs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Space {
+    /// World space, seen by the camera at the reference frame.
+    Global,
+    /// Relative to another controller, held at its pose of the reference
+    /// frame.
+    Local {
+        /// The controller held fixed.
+        relative_to: String,
+    },
+    /// World space with a screen offset of `offset_px` per frame.
+    Dynamic {
+        /// Screen offset per frame in pixels (x right, y down).
+        offset_px: [f32; 2],
+    },
+    /// World space, each frame seen by the animated camera at that frame.
+    Camera,
+}
+
+/// A controller's trail over frames, as screen points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trail {
+    /// Frame of the first point.
+    pub first_frame: i32,
+    /// One projected point per frame (flagged when behind the camera).
+    pub points: Vec<ScreenPoint>,
+}
+
+impl Trail {
+    /// The pixels, in frame order (behind-camera points are (0, 0)).
+    pub fn pixels(&self) -> Vec<Vec2> {
+        self.points.iter().map(|p| Vec2::from(p.pixel)).collect()
+    }
+
+    /// Whether every point is in front of the camera.
+    pub fn visible(&self) -> bool {
+        self.points.iter().all(|p| p.flags == 0)
+    }
+}
+
+/// The frame rows of `space` for the frames `first..=last`: the camera and
+/// drawing-space map of each frame (the unprojection kernel's table).
+///
+/// `world` holds every controller's world matrix at each frame of the
+/// interval, `world_ref` at the reference frame `reference`; `pivot` is the
+/// controller whose depth places the dynamic offset.
+#[allow(clippy::too_many_arguments)]
+pub fn space_frames(
+    rig: &Rig,
+    space: &Space,
+    camera: &CameraTrack,
+    first: i32,
+    reference: i32,
+    world: &[Vec<Mat4>],
+    world_ref: &[Mat4],
+    pivot: usize,
+) -> Result<Vec<UnprojectFrame>, TrajectoryError> {
+    let view = camera.at(reference).to_gpu();
+    let fixed = |cam| UnprojectFrame {
+        camera: cam,
+        to_space: Mat4::IDENTITY,
+        from_space: Mat4::IDENTITY,
+    };
+    let frames = (first..).zip(world);
+    match space {
+        Space::Global => Ok(world.iter().map(|_| fixed(view)).collect()),
+        Space::Camera => Ok(frames.map(|(f, _)| fixed(camera.at(f).to_gpu())).collect()),
+        Space::Local { relative_to } => {
+            let r =
+                rig.index_of(relative_to)
+                    .ok_or_else(|| TrajectoryError::UnknownController {
+                        name: relative_to.clone(),
+                    })?;
+            let held = world_ref[r];
+            Ok(world
+                .iter()
+                .map(|w| UnprojectFrame {
+                    camera: view,
+                    to_space: held * w[r].inverse(),
+                    from_space: w[r] * held.inverse(),
+                })
+                .collect())
+        }
+        Space::Dynamic { offset_px } => {
+            let delta = Vec2::from(*offset_px);
+            if !delta.is_finite() {
+                return Err(TrajectoryError::InvalidOffset {
+                    x: delta.x,
+                    y: delta.y,
+                });
+            }
+            let q = world_ref[pivot].w_axis.xyz();
+            let w = screen_offset_vector(&fixed(view), q, delta)
+                .ok_or(TrajectoryError::DegenerateOffset)?;
+            Ok(frames
+                .map(|(f, _)| {
+                    let shift = w * (f - reference) as f32;
+                    UnprojectFrame {
+                        camera: view,
+                        to_space: Mat4::from_translation(shift),
+                        from_space: Mat4::from_translation(-shift),
+                    }
+                })
+                .collect())
+        }
+    }
+}
+
+/// The world vector in the image plane through `q` that moves `q` by
+/// `delta` pixels, or `None` when `q` is not in front of the camera.
+fn screen_offset_vector(frame: &UnprojectFrame, q: Vec3, delta: Vec2) -> Option<Vec3> {
+    let s = project_point(&frame.camera, q);
+    if s.flags != 0 {
+        return None;
+    }
+    let (o, d) = pixel_ray(&frame.camera, Vec2::from(s.pixel) + delta);
+    let (hit, t) = ray_plane(o, d, q, frame.camera.forward.xyz())?;
+    (t >= 0.0 && hit.is_finite()).then_some(hit - q)
+}
+
+/// Projects world positions (one per row, in frame order) through their
+/// rows' drawing spaces: the trail a host draws.
+pub fn trail(rows: &[UnprojectFrame], first_frame: i32, positions: &[Vec3]) -> Trail {
+    Trail {
+        first_frame,
+        points: rows
+            .iter()
+            .zip(positions)
+            .map(|(row, &p)| project_point(&row.camera, mul_point(&row.to_space, p)))
+            .collect(),
+    }
+}
+
+/// The trail of `controller` over `first..=last` in `space`, with the
+/// clip (and `layers`) as it is: what a host shows before the animator
+/// draws. `reference` is the current frame.
+#[allow(clippy::too_many_arguments)]
+pub fn controller_trail(
+    rig: &Rig,
+    clip: &Clip,
+    layers: &[Layer],
+    controller: &str,
+    first: i32,
+    last: i32,
+    reference: i32,
+    camera: &CameraTrack,
+    space: &Space,
+) -> Result<Trail, TrajectoryError> {
+    if first > last {
+        return Err(TrajectoryError::IntervalReversed { first, last });
+    }
+    let c = rig
+        .index_of(controller)
+        .ok_or_else(|| TrajectoryError::UnknownController {
+            name: controller.into(),
+        })?;
+    let world_at = |f: i32| {
+        clip.sample_layered(rig, layers, f as f32)
+            .world_matrices(rig)
+    };
+    let world: Vec<Vec<Mat4>> = (first..=last).map(world_at).collect();
+    let world_ref = world_at(reference);
+    let rows = space_frames(rig, space, camera, first, reference, &world, &world_ref, c)?;
+    let positions: Vec<Vec3> = world.iter().map(|w| w[c].w_axis.xyz()).collect();
+    Ok(trail(&rows, first, &positions))
+}

@@ -1,0 +1,229 @@
+//! Which stroke point each frame of the edit interval gets (report §5.2).
+//!
+//! - **Uniform**: frame `k` of `n` gets the point at normalised arc length
+//!   `k / (n − 1)`: constant speed along the stroke.
+//! - **Drawing rhythm**: frame `k` gets the point the pen had reached at the
+//!   time fraction `k / (n − 1)` of the drawing. The mapping from uniform
+//!   to rhythmic arc length is [`RhythmMap`] (the report's figure 20): it
+//!   rises fast where the stroke was drawn fast and slowly where it was
+//!   drawn slowly, so a fast-drawn stretch becomes a fast motion.
+//! - **Record mode**: every sample carries the frame that was playing while
+//!   it was captured; each frame takes its first sample, and frames with no
+//!   sample (capture latency) are filled by linear interpolation between
+//!   the nearest recorded frames. The edit interval is the recorded frames.
+
+use super::error::TrajectoryError;
+use crate::stroke::Stroke;
+use glam::Vec2;
+
+/// How stroke points are spread over the frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Timing {
+    /// Equal arc length per frame.
+    Uniform,
+    /// Arc length follows the stroke's timestamps.
+    Rhythm,
+    /// Samples carry their frames.
+    Record,
+}
+
+/// `n` normalised arc-length parameters at equal spacing, both ends
+/// included (`n = 1` gives the start).
+pub fn uniform_parameters(n: usize) -> Vec<f32> {
+    match n {
+        0 => Vec::new(),
+        1 => vec![0.0],
+        _ => (0..n).map(|k| k as f32 / (n - 1) as f32).collect(),
+    }
+}
+
+/// The rhythm function of a stroke: normalised time → normalised arc
+/// length, piecewise linear through the samples (monotone, 0 → 0, 1 → 1).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RhythmMap {
+    times: Vec<f32>,
+    lengths: Vec<f32>,
+}
+
+impl RhythmMap {
+    /// The map of a stroke; fails when no time passes during the stroke.
+    pub fn new(stroke: &Stroke) -> Result<Self, TrajectoryError> {
+        let s = stroke.samples();
+        let (t0, t1) = (s[0].t, s[s.len() - 1].t);
+        let span = t1 - t0;
+        if !(span > 0.0) {
+            return Err(TrajectoryError::StrokeWithoutDuration);
+        }
+        let total = stroke.length();
+        Ok(Self {
+            times: s.iter().map(|x| (x.t - t0) / span).collect(),
+            lengths: stroke
+                .cumulative_lengths()
+                .iter()
+                .map(|c| c / total)
+                .collect(),
+        })
+    }
+
+    /// Normalised arc length reached at normalised time `u` (clamped).
+    /// Where several samples share a time, the last one is used.
+    pub fn eval(&self, u: f32) -> f32 {
+        let u = u.clamp(0.0, 1.0);
+        let n = self.times.len();
+        let hi = self.times.partition_point(|&t| t <= u).clamp(1, n - 1);
+        let (t0, t1) = (self.times[hi - 1], self.times[hi]);
+        let (l0, l1) = (self.lengths[hi - 1], self.lengths[hi]);
+        if t1 > t0 {
+            l0 + (l1 - l0) * ((u - t0) / (t1 - t0)).clamp(0.0, 1.0)
+        } else {
+            l1
+        }
+    }
+
+    /// `(time, arc length)` at each sample, for plotting (figure 20).
+    pub fn points(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
+        self.times.iter().copied().zip(self.lengths.iter().copied())
+    }
+}
+
+/// The stroke point of each of `n` frames for uniform or rhythm timing.
+pub fn frame_points(
+    stroke: &Stroke,
+    timing: Timing,
+    n: usize,
+) -> Result<Vec<Vec2>, TrajectoryError> {
+    let u = uniform_parameters(n);
+    match timing {
+        Timing::Uniform => Ok(u.iter().map(|&u| stroke.point_at(u)).collect()),
+        Timing::Rhythm => {
+            let map = RhythmMap::new(stroke)?;
+            Ok(u.iter().map(|&u| stroke.point_at(map.eval(u))).collect())
+        }
+        Timing::Record => {
+            let (_, points) = record_points(stroke)?;
+            Ok(points)
+        }
+    }
+}
+
+/// Record mode: the first recorded frame and one point per frame from it
+/// to the last recorded frame (gaps interpolated).
+pub fn record_points(stroke: &Stroke) -> Result<(i32, Vec<Vec2>), TrajectoryError> {
+    let samples = stroke.samples();
+    let mut frames = Vec::with_capacity(samples.len());
+    for (index, s) in samples.iter().enumerate() {
+        let f = s
+            .frame
+            .ok_or(TrajectoryError::RecordFrameMissing { index })?;
+        if frames.last().is_some_and(|&last| f < last) {
+            return Err(TrajectoryError::RecordFramesDecreasing { index });
+        }
+        frames.push(f);
+    }
+    // First sample of each recorded frame.
+    let mut recorded: Vec<(i32, Vec2)> = Vec::new();
+    for (s, &f) in samples.iter().zip(&frames) {
+        if recorded.last().is_none_or(|&(last, _)| last != f) {
+            recorded.push((f, s.pos()));
+        }
+    }
+    let first = recorded[0].0;
+    let last = recorded[recorded.len() - 1].0;
+    let mut points = Vec::with_capacity((last - first + 1) as usize);
+    for w in recorded.windows(2) {
+        let ((fa, pa), (fb, pb)) = (w[0], w[1]);
+        for f in fa..fb {
+            points.push(pa.lerp(pb, (f - fa) as f32 / (fb - fa) as f32));
+        }
+    }
+    points.push(recorded[recorded.len() - 1].1);
+    Ok((first, points))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use crate::stroke::StrokeSample;
+
+    fn sample(x: f32, t: f32, frame: Option<i32>) -> StrokeSample {
+        StrokeSample {
+            x,
+            y: 0.0,
+            t,
+            frame,
+        }
+    }
+
+    #[test]
+    fn rhythm_follows_the_timestamps() {
+        // 10 px in the first second, 90 px in the next: fast second half.
+        let st = Stroke::new(vec![
+            sample(0.0, 0.0, None),
+            sample(10.0, 1.0, None),
+            sample(100.0, 2.0, None),
+        ])
+        .expect("valid");
+        let map = RhythmMap::new(&st).expect("has duration");
+        assert!((map.eval(0.5) - 0.1).abs() < 1e-6, "{}", map.eval(0.5));
+        assert!((map.eval(0.75) - 0.55).abs() < 1e-6, "{}", map.eval(0.75));
+        let pts = frame_points(&st, Timing::Rhythm, 5).expect("ok");
+        for (p, want) in pts.iter().zip([0.0, 5.0, 10.0, 55.0, 100.0]) {
+            assert!(
+                (p.x - want).abs() < 1e-4,
+                "rhythmic spacing: {} vs {want}",
+                p.x
+            );
+        }
+        let uni = frame_points(&st, Timing::Uniform, 5).expect("ok");
+        assert!((uni[1].x - 25.0).abs() < 1e-5, "uniform spacing");
+        let still = Stroke::new(vec![sample(0.0, 1.0, None), sample(5.0, 1.0, None)]).expect("ok");
+        assert!(
+            matches!(
+                RhythmMap::new(&still),
+                Err(TrajectoryError::StrokeWithoutDuration)
+            ),
+            "no duration"
+        );
+    }
+
+    #[test]
+    fn record_mode_fills_gaps() {
+        let st = Stroke::new(vec![
+            sample(0.0, 0.0, Some(10)),
+            sample(1.0, 0.01, Some(10)),
+            sample(4.0, 0.1, Some(11)),
+            sample(16.0, 0.3, Some(14)),
+        ])
+        .expect("valid");
+        let (first, pts) = record_points(&st).expect("ok");
+        assert_eq!(first, 10, "first recorded frame");
+        assert_eq!(pts.len(), 5, "frames 10..=14");
+        for (p, want) in pts.iter().zip([0.0, 4.0, 8.0, 12.0, 16.0]) {
+            assert!(
+                (p.x - want).abs() < 1e-5,
+                "first sample per frame, gaps lerped: {} vs {want}",
+                p.x
+            );
+        }
+        let no_frame =
+            Stroke::new(vec![sample(0.0, 0.0, Some(1)), sample(1.0, 1.0, None)]).expect("ok");
+        assert!(
+            matches!(
+                record_points(&no_frame),
+                Err(TrajectoryError::RecordFrameMissing { index: 1 })
+            ),
+            "missing frame"
+        );
+        let back =
+            Stroke::new(vec![sample(0.0, 0.0, Some(3)), sample(1.0, 1.0, Some(2))]).expect("ok");
+        assert!(
+            matches!(
+                record_points(&back),
+                Err(TrajectoryError::RecordFramesDecreasing { index: 1 })
+            ),
+            "decreasing"
+        );
+    }
+}

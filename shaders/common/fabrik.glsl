@@ -1,0 +1,226 @@
+// Mirrors croquis_reference::layout::{FabrikParams, FabrikLink, FabrikJoint,
+// FabrikOut} and the reference twin cpu-reference/src/kernels/fabrik.rs:
+// same passes, same operation order, no contraction (`precise`), so the
+// CPU and this shader agree to a few ulps.
+#ifndef CROQUIS_FABRIK_GLSL
+#define CROQUIS_FABRIK_GLSL
+
+const uint FABRIK_ROOT = 0xffffffffu;
+const uint LINK_EFFECTOR = 1u;
+const uint LINK_POLE = 2u;
+const uint FABRIK_MAX_JOINTS = 32u;
+const uint FABRIK_BAD_BATCH = 0xffffffffu;
+const uint FABRIK_NONE = 0xffffffffu;
+const float MIN_SEGMENT = 1e-12;
+
+struct FabrikParams {
+    uint joints;
+    uint max_iterations;
+    float tolerance;
+    uint pad;
+};
+
+struct FabrikLink {
+    uint parent;
+    uint flags;
+};
+
+struct FabrikJoint {
+    float position[3];
+    float target[3];
+};
+
+struct FabrikOut {
+    vec3 position;
+    uint iterations;
+};
+
+// The table rows, copied in by the entry point before fabrik_topology.
+uint f_link_parent[FABRIK_MAX_JOINTS];
+uint f_link_flags[FABRIK_MAX_JOINTS];
+
+// The batch's chain shape (derived by fabrik_topology).
+uint f_parent[FABRIK_MAX_JOINTS];
+uint f_pulls[FABRIK_MAX_JOINTS];
+uint f_pole_child[FABRIK_MAX_JOINTS];
+bool f_effector[FABRIK_MAX_JOINTS];
+bool f_contributes[FABRIK_MAX_JOINTS];
+bool f_simple;
+
+// One item's state.
+vec3 f_p[FABRIK_MAX_JOINTS];
+vec3 f_t[FABRIK_MAX_JOINTS];
+vec3 f_acc[FABRIK_MAX_JOINTS];
+float f_len[FABRIK_MAX_JOINTS];
+
+float fabrik_length(vec3 v) {
+    precise float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
+    return sqrt(l2);
+}
+
+// The point at distance d from q towards p (+Y when they coincide).
+vec3 fabrik_toward(vec3 q, vec3 p, float d) {
+    precise vec3 v = p - q;
+    float len = fabrik_length(v);
+    if (len <= MIN_SEGMENT) {
+        return vec3(q.x + 0.0, q.y + d, q.z + 0.0);
+    }
+    precise float s = d / len;
+    precise vec3 r = q + v * s;
+    return r;
+}
+
+bool fabrik_converged(uint j, float tol2) {
+    bool ok = true;
+    for (uint i = 0u; i < j; i++) {
+        if (f_effector[i]) {
+            precise vec3 d = f_p[i] - f_t[i];
+            precise float d2 = d.x * d.x + d.y * d.y + d.z * d.z;
+            ok = ok && (d2 <= tol2);
+        }
+    }
+    return ok;
+}
+
+// Turns joint k about the line parent -> child onto its pole's half-plane.
+void fabrik_bend_plane(uint k) {
+    uint p = f_parent[k];
+    uint c = f_pole_child[k];
+    precise vec3 a = f_p[c] - f_p[p];
+    precise float a2 = a.x * a.x + a.y * a.y + a.z * a.z;
+    precise vec3 u = f_p[k] - f_p[p];
+    precise vec3 v = f_t[k] - f_p[p];
+    bool good_axis = a2 > MIN_SEGMENT * MIN_SEGMENT;
+    precise float a2s = good_axis ? a2 : 1.0;
+    precise float ku = (u.x * a.x + u.y * a.y + u.z * a.z) / a2s;
+    precise float kv = (v.x * a.x + v.y * a.y + v.z * a.z) / a2s;
+    precise vec3 up = u - a * ku;
+    precise vec3 vp = v - a * kv;
+    float lu = fabrik_length(up);
+    float lv = fabrik_length(vp);
+    if (good_axis && lu > MIN_SEGMENT && lv > MIN_SEGMENT) {
+        precise float s = lu / lv;
+        precise vec3 r = f_p[p] + a * ku + vp * s;
+        f_p[k] = r;
+    }
+}
+
+// Derives the shape from f_link_*[0..j) (1 <= j <= FABRIK_MAX_JOINTS);
+// false when the batch is malformed.
+bool fabrik_topology(uint j) {
+    if (f_link_parent[0] != FABRIK_ROOT) {
+        return false;
+    }
+    uint children[FABRIK_MAX_JOINTS];
+    uint last_child[FABRIK_MAX_JOINTS];
+    f_simple = j >= 2u;
+    for (uint i = 0u; i < j; i++) {
+        children[i] = 0u;
+        last_child[i] = FABRIK_NONE;
+        f_pulls[i] = 0u;
+        f_pole_child[i] = FABRIK_NONE;
+        f_contributes[i] = false;
+    }
+    for (uint i = 0u; i < j; i++) {
+        uint lp = f_link_parent[i];
+        f_parent[i] = FABRIK_NONE;
+        if (lp != FABRIK_ROOT) {
+            if (lp >= i) {
+                return false;
+            }
+            f_parent[i] = lp;
+            children[lp] += 1u;
+            last_child[lp] = i;
+        }
+        f_effector[i] = (f_link_flags[i] & LINK_EFFECTOR) != 0u;
+        f_simple = f_simple && (i == 0u || f_parent[i] == i - 1u)
+            && (f_effector[i] == (i == j - 1u));
+    }
+    for (uint n = j; n > 0u; n--) {
+        uint i = n - 1u;
+        f_contributes[i] = f_contributes[i] || f_effector[i];
+        uint p = f_parent[i];
+        if (f_contributes[i] && p != FABRIK_NONE) {
+            f_contributes[p] = true;
+            f_pulls[p] += 1u;
+        }
+    }
+    for (uint i = 0u; i < j; i++) {
+        if ((f_link_flags[i] & LINK_POLE) != 0u && f_parent[i] != FABRIK_NONE && children[i] == 1u) {
+            f_pole_child[i] = last_child[i];
+        }
+    }
+    return true;
+}
+
+// Solves the item in f_p / f_t; returns the iterations it ran.
+uint fabrik_solve(uint j, FabrikParams params) {
+    precise float reach = 0.0;
+    for (uint i = 1u; i < j; i++) {
+        uint p = f_parent[i];
+        if (p != FABRIK_NONE) {
+            f_len[i] = fabrik_length(f_p[i] - f_p[p]);
+            reach = reach + f_len[i];
+        }
+    }
+    precise float tol = params.tolerance * reach;
+    precise float tol2 = tol * tol;
+
+    if (f_simple) {
+        uint e = j - 1u;
+        precise vec3 d = f_t[e] - f_p[0];
+        float dist = fabrik_length(d);
+        if (dist > reach) {
+            precise float s = 1.0 / dist;
+            precise vec3 u = d * s;
+            for (uint i = 1u; i < j; i++) {
+                precise vec3 r = f_p[i - 1u] + u * f_len[i];
+                f_p[i] = r;
+            }
+            return 0u;
+        }
+    }
+
+    uint iters = 0u;
+    bool running = !fabrik_converged(j, tol2);
+    for (uint it = 0u; it < params.max_iterations; it++) {
+        if (!running) {
+            break;
+        }
+        for (uint i = 0u; i < j; i++) {
+            f_acc[i] = vec3(0.0);
+        }
+        for (uint n = j - 1u; n > 0u; n--) {
+            uint i = n;
+            uint p = f_parent[i];
+            if (p == FABRIK_NONE) {
+                continue;
+            }
+            if (f_effector[i]) {
+                f_p[i] = f_t[i];
+            } else if (f_pulls[i] > 0u) {
+                precise vec3 q = f_acc[i] / float(f_pulls[i]);
+                f_p[i] = q;
+            }
+            if (f_contributes[i] && f_parent[p] != FABRIK_NONE) {
+                precise vec3 s = f_acc[p] + fabrik_toward(f_p[i], f_p[p], f_len[i]);
+                f_acc[p] = s;
+            }
+        }
+        for (uint i = 1u; i < j; i++) {
+            uint p = f_parent[i];
+            if (p == FABRIK_NONE) {
+                continue;
+            }
+            f_p[i] = fabrik_toward(f_p[p], f_p[i], f_len[i]);
+            if (f_pole_child[p] == i) {
+                fabrik_bend_plane(p);
+            }
+        }
+        iters += 1u;
+        running = !fabrik_converged(j, tol2);
+    }
+    return iters;
+}
+
+#endif

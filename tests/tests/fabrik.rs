@@ -1,0 +1,730 @@
+//! FABRIK kernel: properties on ≥ 10⁵ seeded random chains (J = 2…32),
+//! CPU seq / rayon / SIMD / Vulkan agreement, a CMU BVH arm and both arms
+//! with a shared spine sub-base, and size routing.
+
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Validation};
+use croquis_reference::chain::{ChainOptions, ChainStop, ChainTree};
+use croquis_reference::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
+use croquis_reference::import::bvh;
+use croquis_reference::kernel::{run_par, run_seq};
+use croquis_reference::kernels::fabrik::{fabrik_simd, fabrik_simd_par, Fabrik};
+use croquis_reference::layout::{
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
+};
+use croquis_reference::rig::Rig;
+use croquis_tests::{assert_no_validation_messages, gpu_engine, Pcg32};
+use glam::{Quat, Vec3};
+use std::path::PathBuf;
+
+/// One batch of random simple chains sharing a joint count.
+struct Batch {
+    params: FabrikParams,
+    links: Vec<FabrikLink>,
+    items: Vec<FabrikJoint>,
+    /// Per chain: bone lengths (index 0 unused) and whether the target is
+    /// reachable.
+    lengths: Vec<Vec<f32>>,
+    reachable: Vec<bool>,
+}
+
+fn unit(rng: &mut Pcg32) -> Vec3 {
+    loop {
+        let v = Vec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        if let Some(u) = v.try_normalize() {
+            if v.length() <= 1.0 {
+                return u;
+            }
+        }
+    }
+}
+
+fn simple_links(j: usize) -> Vec<FabrikLink> {
+    (0..j)
+        .map(|i| FabrikLink {
+            parent: if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+            flags: if i == j - 1 { LINK_EFFECTOR } else { 0 },
+        })
+        .collect()
+}
+
+/// `n` random chains of `j` joints: bone lengths 0.1…1 (5 % zero), a
+/// random walk of directions, the root within 1 of the origin; 70 % of
+/// the targets inside the reachable annulus (with a 5 % margin), 30 %
+/// beyond the reach.
+fn random_batch(j: usize, n: usize, seed: u64, params: FabrikParams) -> Batch {
+    let mut rng = Pcg32::new(seed);
+    let mut items = Vec::with_capacity(n * j);
+    let mut lengths = Vec::with_capacity(n);
+    let mut reachable = Vec::with_capacity(n);
+    for _ in 0..n {
+        let root = Vec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let mut lens = vec![0.0f32];
+        let mut p = root;
+        let mut dir = unit(&mut rng);
+        let mut pts = vec![root];
+        for _ in 1..j {
+            let l = if rng.range(0.0, 1.0) < 0.05 {
+                0.0
+            } else {
+                rng.range(0.1, 1.0)
+            };
+            dir = (dir + 0.8 * unit(&mut rng)).normalize_or(Vec3::Y);
+            p += dir * l;
+            pts.push(p);
+            lens.push(l);
+        }
+        let reach: f32 = lens.iter().sum();
+        let longest = lens.iter().copied().fold(0.0, f32::max);
+        let inner = (2.0 * longest - reach).max(0.0);
+        let (lo, hi) = (inner + 0.05 * reach, 0.95 * reach);
+        // A one-bone chain (or one dominated by a bone) has no annulus to aim in.
+        let ok = rng.range(0.0, 1.0) < 0.7 && lo < hi;
+        let dist = if ok {
+            rng.range(lo, hi)
+        } else {
+            rng.range(1.05, 2.0) * reach.max(0.1)
+        };
+        let target = root + unit(&mut rng) * dist;
+        for q in pts {
+            items.push(FabrikJoint {
+                position: q.to_array(),
+                target: target.to_array(),
+            });
+        }
+        lengths.push(lens);
+        reachable.push(ok);
+    }
+    Batch {
+        params: FabrikParams {
+            joints: j as u32,
+            ..params
+        },
+        links: simple_links(j),
+        items,
+        lengths,
+        reachable,
+    }
+}
+
+/// 31 joint counts × 3226 chains = 100 006 chains.
+const PER_J: usize = 3226;
+
+fn all_batches(params: FabrikParams) -> Vec<Batch> {
+    (2..=32)
+        .map(|j| random_batch(j, PER_J, 1000 + j as u64, params))
+        .collect()
+}
+
+fn pos(o: &FabrikOut) -> Vec3 {
+    Vec3::from(o.position)
+}
+
+#[test]
+fn properties_on_a_hundred_thousand_random_chains() {
+    let params = FabrikParams {
+        joints: 0,
+        max_iterations: 1000,
+        tolerance: 1e-4,
+        pad: 0,
+    };
+    let (mut chains, mut worst_len, mut worst_abs_len, mut worst_miss) =
+        (0usize, 0.0f32, 0.0f32, 0.0f32);
+    let (mut worst_straight, mut max_iters, mut unconverged) = (0.0f32, 0u32, 0usize);
+    for b in all_batches(params) {
+        let j = b.params.joints as usize;
+        let mut out = vec![FabrikOut::default(); b.items.len()];
+        run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut out).unwrap();
+        let mut again = vec![FabrikOut::default(); b.items.len()];
+        run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut again).unwrap();
+        assert!(out == again, "J={j}: rerun is not bit-identical");
+        for (c, (rows, inp)) in out.chunks_exact(j).zip(b.items.chunks_exact(j)).enumerate() {
+            chains += 1;
+            let lens = &b.lengths[c];
+            let reach: f32 = lens.iter().sum();
+            assert!(
+                rows[0].position == inp[0].position,
+                "J={j} chain {c}: root moved"
+            );
+            for i in 1..j {
+                let got = (pos(&rows[i]) - pos(&rows[i - 1])).length();
+                let want = (Vec3::from(inp[i].position) - Vec3::from(inp[i - 1].position)).length();
+                let d = (got - want).abs();
+                worst_abs_len = worst_abs_len.max(d / reach);
+                if want > 0.0 {
+                    worst_len = worst_len.max(d / want);
+                }
+                assert!(
+                    d <= 1e-5 * want || (want == 0.0 && d <= 1e-6 * reach),
+                    "J={j} chain {c} bone {i}: length {got} vs {want}"
+                );
+            }
+            let target = Vec3::from(inp[0].target);
+            let root = Vec3::from(inp[0].position);
+            if b.reachable[c] {
+                let miss = (pos(&rows[j - 1]) - target).length() / reach;
+                worst_miss = worst_miss.max(miss);
+                max_iters = max_iters.max(rows[0].iterations);
+                if miss > 1e-4 {
+                    unconverged += 1;
+                }
+                assert!(
+                    miss <= 1e-4 * 1.001,
+                    "J={j} chain {c}: reachable target missed by {miss} × reach after {} iterations",
+                    rows[0].iterations
+                );
+            } else {
+                assert_eq!(
+                    rows[0].iterations, 0,
+                    "J={j} chain {c}: straight case iterates"
+                );
+                let dir = (target - root).normalize();
+                let mut along = 0.0;
+                for i in 1..j {
+                    along += lens[i];
+                    let off = pos(&rows[i]) - root;
+                    let err = (off - dir * along).length() / reach.max(1e-6);
+                    worst_straight = worst_straight.max(err);
+                    assert!(
+                        err <= 1e-5,
+                        "J={j} chain {c} joint {i}: off the straight line by {err} × reach"
+                    );
+                }
+            }
+        }
+    }
+    eprintln!(
+        "fabrik properties over {chains} chains: bone length rel. err ≤ {worst_len:e} (abs ≤ {worst_abs_len:e} × reach), \
+         reachable miss ≤ {worst_miss:e} × reach (max {max_iters} iterations, {unconverged} unconverged), \
+         straight-line err ≤ {worst_straight:e} × reach"
+    );
+    assert!(chains >= 100_000, "at least 10⁵ chains");
+}
+
+/// Largest |a − b| over the chain's reach, per backend pair.
+fn worst_vs(a: &[FabrikOut], b: &[FabrikOut], reach: &[f32], j: usize) -> (f32, usize) {
+    let mut worst = 0.0f32;
+    let mut iter_diff = 0;
+    for ((ra, rb), &r) in a.chunks_exact(j).zip(b.chunks_exact(j)).zip(reach) {
+        if ra[0].iterations != rb[0].iterations {
+            iter_diff += 1;
+        }
+        for (x, y) in ra.iter().zip(rb) {
+            worst = worst.max((pos(x) - pos(y)).length() / r.max(1e-6));
+        }
+    }
+    (worst, iter_diff)
+}
+
+#[test]
+fn seq_rayon_simd_and_vulkan_agree_after_the_same_iterations() {
+    let Some(engine) = gpu_engine() else { return };
+    // Tolerance 0: every reachable chain runs exactly 10 iterations.
+    let params = FabrikParams {
+        joints: 0,
+        max_iterations: 10,
+        tolerance: 0.0,
+        pad: 0,
+    };
+    let mut worst = [0.0f32; 3];
+    let mut chains = 0;
+    for b in all_batches(params) {
+        let j = b.params.joints as usize;
+        let reach: Vec<f32> = b.lengths.iter().map(|l| l.iter().sum()).collect();
+        let n = b.items.len();
+        let mut seq = vec![FabrikOut::default(); n];
+        run_seq::<Fabrik>(&b.params, &b.links, &b.items, &mut seq).unwrap();
+        let mut par = vec![FabrikOut::default(); n];
+        run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut par).unwrap();
+        assert!(seq == par, "J={j}: rayon differs from seq");
+        let mut simd = vec![FabrikOut::default(); n];
+        fabrik_simd(&b.params, &b.links, &b.items, &mut simd).unwrap();
+        let mut simd_par = vec![FabrikOut::default(); n];
+        fabrik_simd_par(&b.params, &b.links, &b.items, &mut simd_par).unwrap();
+        assert!(simd == simd_par, "J={j}: SIMD rayon differs from SIMD");
+        let mut session = engine.session::<Fabrik>(&b.links).unwrap();
+        let mut gpu = vec![FabrikOut::default(); n];
+        let report = session
+            .run_on(Ran::Vulkan, &b.params, &b.items, &mut gpu)
+            .unwrap();
+        assert_eq!(report.ran, Ran::Vulkan, "forced onto the device");
+        for (k, other) in [&par, &simd, &gpu].into_iter().enumerate() {
+            let (w, iters) = worst_vs(&seq, other, &reach, j);
+            assert_eq!(iters, 0, "J={j} backend {k}: iteration counts differ");
+            assert!(w <= 1e-4, "J={j} backend {k}: {w} × reach apart");
+            worst[k] = worst[k].max(w);
+        }
+        chains += b.reachable.len();
+    }
+    eprintln!(
+        "fabrik agreement over {chains} chains, 10 iterations: max |Δ| / reach vs cpu-seq: rayon {:e}, simd {:e}, vulkan {:e}",
+        worst[0], worst[1], worst[2]
+    );
+    assert_no_validation_messages(&engine);
+}
+
+#[test]
+fn coincident_targets_and_degenerate_chains_stay_finite() {
+    let params = FabrikParams {
+        joints: 4,
+        max_iterations: 64,
+        tolerance: 1e-5,
+        pad: 0,
+    };
+    let links = simple_links(4);
+    let mut items = Vec::new();
+    // Target on the root; target on joint 2; all bones zero; one long bone.
+    let cases: [([f32; 4], [f32; 3]); 4] = [
+        ([0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 0.0]),
+        ([0.0, 1.0, 2.0, 3.0], [2.0, 0.0, 0.0]),
+        ([0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+        ([0.0, 3.0, 3.5, 4.0], [0.5, 0.0, 0.0]),
+    ];
+    for (xs, t) in cases {
+        for x in xs {
+            items.push(FabrikJoint {
+                position: [x, 0.0, 0.0],
+                target: t,
+            });
+        }
+    }
+    let mut out = vec![FabrikOut::default(); items.len()];
+    run_seq::<Fabrik>(&params, &links, &items, &mut out).unwrap();
+    let mut simd = vec![FabrikOut::default(); items.len()];
+    fabrik_simd(&params, &links, &items, &mut simd).unwrap();
+    assert!(out == simd, "SIMD agrees on degenerate chains");
+    for (c, (rows, inp)) in out.chunks_exact(4).zip(items.chunks_exact(4)).enumerate() {
+        assert!(rows.iter().all(|o| pos(o).is_finite()), "case {c}: NaN");
+        for i in 1..4 {
+            let got = (pos(&rows[i]) - pos(&rows[i - 1])).length();
+            let want = inp[i].position[0] - inp[i - 1].position[0];
+            assert!(
+                (got - want).abs() <= 1e-5,
+                "case {c} bone {i}: {got} vs {want}"
+            );
+        }
+    }
+    // The folded chain reaches its own root (lengths 1, 1, 1 can).
+    assert!(
+        pos(&out[3]).length() <= 3e-5,
+        "target on the root reached: {:?}",
+        out[3]
+    );
+}
+
+#[test]
+fn pole_joints_keep_their_bend_plane() {
+    let mut links = simple_links(3);
+    links[1].flags = LINK_POLE;
+    let params = FabrikParams {
+        joints: 3,
+        // Near the fold (target by the root) FABRIK converges slowly.
+        max_iterations: 1000,
+        tolerance: 1e-5,
+        pad: 0,
+    };
+    let mut rng = Pcg32::new(5);
+    for _ in 0..1000 {
+        let root = Vec3::ZERO;
+        let elbow = unit(&mut rng);
+        let hand = elbow + unit(&mut rng);
+        let target = unit(&mut rng) * rng.range(0.2, 1.8);
+        let items = vec![
+            FabrikJoint {
+                position: root.to_array(),
+                target: [0.0; 3],
+            },
+            FabrikJoint {
+                position: elbow.to_array(),
+                target: elbow.to_array(),
+            },
+            FabrikJoint {
+                position: hand.to_array(),
+                target: target.to_array(),
+            },
+        ];
+        let mut out = vec![FabrikOut::default(); 3];
+        run_seq::<Fabrik>(&params, &links, &items, &mut out).unwrap();
+        let (e, h) = (pos(&out[1]), pos(&out[2]));
+        assert!(
+            (h - target).length() <= 2e-5 * 2.0,
+            "target {target} missed: {h} elbow {e} from {elbow}, {} iterations",
+            out[0].iterations
+        );
+        // The solved elbow lies on the pole's side of the root–hand line.
+        let axis = h.normalize();
+        let perp = |v: Vec3| v - axis * v.dot(axis);
+        let (pe, pp) = (perp(e), perp(elbow));
+        if pp.length() > 1e-2 && pe.length() > 1e-2 {
+            let cos = pe.normalize().dot(pp.normalize());
+            assert!(
+                cos > 1.0 - 1e-4,
+                "elbow left its bend half-plane: cos {cos}"
+            );
+        }
+    }
+}
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("CROQUIS_TEST_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"))
+        });
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    assert!(
+        std::env::var("CROQUIS_REQUIRE_DATA").as_deref() != Ok("1"),
+        "CROQUIS_REQUIRE_DATA=1 but {} is missing",
+        dir.display()
+    );
+    eprintln!(
+        "!!!!! SKIPPED: test data folder {} not found (set CROQUIS_TEST_DATA) !!!!!",
+        dir.display()
+    );
+    None
+}
+
+const FIRST: i32 = 200;
+const FRAMES: usize = 60;
+
+/// A target path for `end`: its own position swung up to 35° about the
+/// chain base and pulled in to 90 % of its distance, over 60 frames.
+fn swing(
+    rig: &Rig,
+    clip: &croquis_reference::clip::Clip,
+    base: usize,
+    end: usize,
+    axis: Vec3,
+) -> Vec<Vec3> {
+    (0..FRAMES)
+        .map(|f| {
+            let world = clip
+                .sample(rig, (FIRST + f as i32) as f32)
+                .world_positions(rig);
+            let s = f as f32 / (FRAMES - 1) as f32;
+            let q = Quat::from_axis_angle(axis.normalize(), 0.6 * (std::f32::consts::PI * s).sin());
+            world[base] + q * (world[end] - world[base]) * (1.0 - 0.1 * s)
+        })
+        .collect()
+}
+
+fn world_at(rig: &Rig, clip: &croquis_reference::clip::Clip, f: usize) -> Vec<Vec3> {
+    clip.sample(rig, (FIRST + f as i32) as f32)
+        .world_positions(rig)
+}
+
+/// Runs `problem` on the CPU and the device; checks they agree; returns
+/// the CPU outputs.
+fn run_both(engine: &Engine, problem: &FabrikProblem) -> Vec<FabrikOut> {
+    let mut session = engine.session::<Fabrik>(&problem.links).unwrap();
+    let mut cpu = vec![FabrikOut::default(); problem.output_len()];
+    let mut gpu = cpu.clone();
+    session
+        .run_on(Ran::Cpu, &problem.params, &problem.items, &mut cpu)
+        .unwrap();
+    session
+        .run_on(Ran::Vulkan, &problem.params, &problem.items, &mut gpu)
+        .unwrap();
+    let worst = cpu
+        .iter()
+        .zip(&gpu)
+        .map(|(a, b)| (pos(a) - pos(b)).length())
+        .fold(0.0f32, f32::max);
+    let scale = problem
+        .items
+        .iter()
+        .map(|r| Vec3::from(r.position).length())
+        .fold(1.0, f32::max);
+    assert!(worst <= 1e-4 * scale, "CPU and Vulkan differ by {worst}");
+    cpu
+}
+
+#[test]
+fn cmu_arm_follows_a_sixty_frame_hand_trajectory() {
+    let Some(dir) = data_dir() else { return };
+    let Some(engine) = gpu_engine() else { return };
+    let scene = bvh::load(&dir.join("bvh/cmu_131_01_start_walk_stop.bvh")).unwrap();
+    let (rig, clip) = (&scene.rig, &scene.clips[0]);
+    let (collar, wrist) = (
+        rig.require("LeftCollar").unwrap(),
+        rig.require("LeftWrist").unwrap(),
+    );
+    let opts = ChainOptions {
+        stop: ChainStop::At(collar),
+    };
+    let tree = ChainTree::single(rig, wrist, &opts).unwrap();
+    assert_eq!(tree.len(), 4, "collar, shoulder, elbow, wrist");
+    let targets = swing(rig, clip, collar, wrist, Vec3::new(0.0, 0.3, 1.0));
+    let options = FabrikOptions::default();
+    let problem = FabrikProblem::new(
+        rig,
+        clip,
+        &[],
+        tree.clone(),
+        &[EffectorTargets {
+            controller: wrist,
+            targets: targets.clone(),
+        }],
+        FIRST,
+        &options,
+    )
+    .unwrap();
+    let outs = run_both(&engine, &problem);
+    let edit = problem.finish(rig, &outs).unwrap();
+    let new_clip = edit.to_clip(clip).unwrap();
+    assert!(new_clip.tracks != clip.tracks, "the edit wrote keys");
+    let layer = edit.to_layer("fabrik").unwrap();
+    let arm = tree.controllers();
+    let mut worst_hand = 0.0f32;
+    let mut worst_len = 0.0f32;
+    for (f, target) in targets.iter().enumerate() {
+        let old = world_at(rig, clip, f);
+        let new = world_at(rig, &new_clip, f);
+        let layered = clip
+            .sample_layered(rig, std::slice::from_ref(&layer), (FIRST + f as i32) as f32)
+            .world_positions(rig);
+        let reach: f32 = arm
+            .windows(2)
+            .map(|w| (old[w[1]] - old[w[0]]).length())
+            .sum();
+        for w in arm.windows(2) {
+            let (a, b) = (
+                (old[w[1]] - old[w[0]]).length(),
+                (new[w[1]] - new[w[0]]).length(),
+            );
+            worst_len = worst_len.max((a - b).abs() / a);
+            assert!(
+                (a - b).abs() <= 1e-5 * a,
+                "frame {f}: arm bone length {b} vs {a}"
+            );
+        }
+        let miss = (new[wrist] - *target).length();
+        worst_hand = worst_hand.max(miss / reach);
+        assert!(
+            miss <= 1.01 * options.tolerance * reach,
+            "frame {f}: hand misses by {miss} (reach {reach})"
+        );
+        assert!(
+            new[collar].abs_diff_eq(old[collar], 1e-4),
+            "frame {f}: the chain base moved"
+        );
+        assert!(
+            (layered[wrist] - new[wrist]).length() <= 1e-3,
+            "frame {f}: the layer reproduces the clip"
+        );
+    }
+    eprintln!(
+        "CMU left arm, {FRAMES} frames: hand miss ≤ {worst_hand:e} × reach, bone length rel. err ≤ {worst_len:e}, iterations {:?}",
+        edit.iterations.iter().max()
+    );
+    assert!(
+        edit.iterations.iter().all(|&i| i < options.max_iterations),
+        "every frame converged"
+    );
+    assert_no_validation_messages(&engine);
+}
+
+/// Summed bone lengths of the tree at one frame's world positions.
+fn tree_reach(_rig: &Rig, tree: &ChainTree, world: &[Vec3]) -> f32 {
+    let c = tree.controllers();
+    c.iter()
+        .zip(tree.parents())
+        .filter_map(|(&k, p)| p.map(|p| (world[k] - world[c[p]]).length()))
+        .sum()
+}
+
+#[test]
+fn cmu_both_hands_share_a_spine_sub_base() {
+    let Some(dir) = data_dir() else { return };
+    let Some(engine) = gpu_engine() else { return };
+    let scene = bvh::load(&dir.join("bvh/cmu_131_01_start_walk_stop.bvh")).unwrap();
+    let (rig, clip) = (&scene.rig, &scene.clips[0]);
+    let (lw, rw) = (
+        rig.require("LeftWrist").unwrap(),
+        rig.require("RightWrist").unwrap(),
+    );
+    let (ls, rs) = (
+        rig.require("LeftShoulder").unwrap(),
+        rig.require("RightShoulder").unwrap(),
+    );
+    let opts = ChainOptions {
+        stop: ChainStop::Root,
+    };
+    let tree = ChainTree::new(rig, &[lw, rw], &opts).unwrap();
+    let chest2 = tree
+        .joint_of(rig.require("Chest2").unwrap())
+        .expect("Chest2 is a joint");
+    assert_eq!(
+        tree.children(chest2).count(),
+        2,
+        "Chest2 is the sub-base of both arms"
+    );
+    let hips = rig.require("Hips").unwrap();
+    let targets = [
+        EffectorTargets {
+            controller: lw,
+            targets: swing(rig, clip, ls, lw, Vec3::new(0.0, 0.2, 1.0)),
+        },
+        EffectorTargets {
+            controller: rw,
+            targets: swing(rig, clip, rs, rw, Vec3::new(0.0, -0.2, 1.0)),
+        },
+    ];
+    let options = FabrikOptions {
+        max_iterations: 256,
+        ..FabrikOptions::default()
+    };
+    let problem =
+        FabrikProblem::new(rig, clip, &[], tree.clone(), &targets, FIRST, &options).unwrap();
+    let outs = run_both(&engine, &problem);
+    let edit = problem.finish(rig, &outs).unwrap();
+    let new_clip = edit.to_clip(clip).unwrap();
+    let mut worst = 0.0f32;
+    for f in 0..FRAMES {
+        let old = world_at(rig, clip, f);
+        let new = world_at(rig, &new_clip, f);
+        let reach = tree_reach(rig, &tree, &old);
+        for t in &targets {
+            let miss = (new[t.controller] - t.targets[f]).length();
+            worst = worst.max(miss / reach);
+            assert!(
+                miss <= 1.01 * options.tolerance * reach,
+                "frame {f}: {} misses by {miss}",
+                rig.name(t.controller)
+            );
+        }
+        assert!(
+            new[hips].abs_diff_eq(old[hips], 1e-4),
+            "frame {f}: the root moved"
+        );
+        for side in ["Left", "Right"] {
+            let names =
+                ["Shoulder", "Elbow", "Wrist"].map(|n| rig.require(&format!("{side}{n}")).unwrap());
+            for w in names.windows(2) {
+                let (a, b) = (
+                    (old[w[1]] - old[w[0]]).length(),
+                    (new[w[1]] - new[w[0]]).length(),
+                );
+                assert!(
+                    (a - b).abs() <= 1e-5 * a,
+                    "frame {f}: {side} arm bone {b} vs {a}"
+                );
+            }
+        }
+    }
+    eprintln!(
+        "CMU both hands via Chest2 sub-base: worst miss {worst:e} × reach, iterations ≤ {:?}",
+        edit.iterations.iter().max()
+    );
+
+    // A second edit moving only the right hand keeps the left hand's
+    // (already edited) trajectory: ends without targets are pinned.
+    let second = [EffectorTargets {
+        controller: rw,
+        targets: swing(rig, &new_clip, rs, rw, Vec3::X),
+    }];
+    let problem =
+        FabrikProblem::new(rig, &new_clip, &[], tree.clone(), &second, FIRST, &options).unwrap();
+    let outs = run_both(&engine, &problem);
+    let third = problem
+        .finish(rig, &outs)
+        .unwrap()
+        .to_clip(&new_clip)
+        .unwrap();
+    for f in 0..FRAMES {
+        let before = world_at(rig, &new_clip, f)[lw];
+        let after = world_at(rig, &third, f)[lw];
+        let reach: f32 = tree_reach(rig, &tree, &world_at(rig, &new_clip, f));
+        assert!(
+            (after - before).length() <= 1.01 * options.tolerance * reach,
+            "frame {f}: the first trajectory was undone"
+        );
+    }
+    assert_no_validation_messages(&engine);
+}
+
+#[test]
+fn unchanged_targets_leave_the_rotations_alone() {
+    let Some(dir) = data_dir() else { return };
+    let scene = bvh::load(&dir.join("bvh/cmu_131_03_start_hop_stop.bvh")).unwrap();
+    let (rig, clip) = (&scene.rig, &scene.clips[0]);
+    let wrist = rig.require("RightWrist").unwrap();
+    let tree = ChainTree::single(rig, wrist, &ChainOptions::default()).unwrap();
+    let targets: Vec<Vec3> = (0..FRAMES).map(|f| world_at(rig, clip, f)[wrist]).collect();
+    let edit = croquis_reference::fabrik::solve_cpu(
+        rig,
+        clip,
+        &[],
+        tree,
+        &[EffectorTargets {
+            controller: wrist,
+            targets,
+        }],
+        FIRST,
+        &FabrikOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        edit.iterations.iter().all(|&i| i == 0),
+        "already within tolerance"
+    );
+    for (&c, rots) in edit.controllers.iter().zip(&edit.rotations) {
+        for (f, q) in rots.iter().enumerate() {
+            let old = clip.sample(rig, (FIRST + f as i32) as f32).local[c].rotation;
+            assert!(
+                q.dot(old).abs() > 1.0 - 1e-6,
+                "frame {f}: {} turned (twist must be kept)",
+                rig.name(c)
+            );
+        }
+    }
+}
+
+#[test]
+fn a_single_frame_of_64_chains_stays_on_the_cpu() {
+    let Some(probe) = gpu_engine() else { return };
+    drop(probe);
+    let engine = Engine::new(&EngineOptions {
+        backend: BackendChoice::Auto,
+        validation: Validation::Required,
+        device_filter: std::env::var("CROQUIS_DEVICE").ok(),
+        gpu_min_works: None,
+        ..EngineOptions::default()
+    })
+    .unwrap();
+    let params = FabrikParams {
+        joints: 0,
+        max_iterations: 10,
+        tolerance: 1e-4,
+        pad: 0,
+    };
+    let small = random_batch(4, 64, 9, params);
+    let mut session = engine.session::<Fabrik>(&small.links).unwrap();
+    let mut out = vec![FabrikOut::default(); small.items.len()];
+    let report = session.run(&small.params, &small.items, &mut out).unwrap();
+    assert_eq!(
+        report.ran,
+        Ran::Cpu,
+        "64 chains must not pay a GPU round trip"
+    );
+    let big = random_batch(4, engine.gpu_min_works(), 10, params);
+    let mut out = vec![FabrikOut::default(); big.items.len()];
+    let report = session.run(&big.params, &big.items, &mut out).unwrap();
+    assert_eq!(
+        report.ran,
+        Ran::Vulkan,
+        "a batch at the crossover goes to the device"
+    );
+    assert_no_validation_messages(&engine);
+}
