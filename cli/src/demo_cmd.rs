@@ -8,7 +8,12 @@ use crate::{write_new, CliError};
 use croquis_engine::Engine;
 use croquis_reference::demo;
 use croquis_reference::kernels::project::Project;
+use croquis_reference::kernels::surface::Surface;
+use croquis_reference::layout::SurfacePoint;
 use croquis_reference::layout::{ProjectItem, ProjectParams, ScreenPoint};
+use croquis_reference::loa::{figure_svg, CubicBez2, KeyCurve, KeyLoa, DEFAULT_ALPHA};
+use croquis_reference::stroke::Stroke;
+use croquis_reference::surface::ActionSurface;
 use croquis_reference::svg::{Style, Svg};
 use glam::Vec2;
 use std::path::Path;
@@ -19,7 +24,8 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
     std::fs::create_dir_all(out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
     let (rig, clip) = demo::character();
     let camera = demo::camera();
-    let frames = demo::WALK_FRAMES as usize;
+    // Frame WALK_FRAMES closes the loop (equals frame 0).
+    let frames = demo::WALK_FRAMES as usize + 1;
     let n = rig.len();
     let items: Vec<ProjectItem> = (0..frames)
         .flat_map(|f| {
@@ -90,5 +96,58 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
         report.ran,
         pose_svg.display()
     );
-    Ok(true)
+    walk_surface(engine, out, &rig, frames, &at)?;
+    crate::select_cmd::run(
+        engine,
+        &crate::select_cmd::SelectArgs::builtin(out.join("select.svg")),
+    )
+}
+
+/// Lines of action of the walk: at every 12th frame the projected bodyline
+/// HandL → FootR is turned into a key LOA (§2.6), and the action surface
+/// through those keys (§4.3, kernel 4) gives the line at every frame.
+fn walk_surface(
+    engine: &Engine,
+    out: &Path,
+    rig: &croquis_reference::rig::Rig,
+    frames: usize,
+    at: &dyn Fn(usize, usize) -> Vec2,
+) -> Result<(), CliError> {
+    let bodyline = rig
+        .path(rig.require("HandL")?, rig.require("FootR")?)
+        .unwrap_or_default();
+    let model = |e: croquis_reference::loa::LoaError| CliError::Usage(format!("demo surface: {e}"));
+    let mut keys = Vec::new();
+    let mut worst = 0.0f32;
+    for f in (0..frames).step_by(12) {
+        let points: Vec<Vec2> = bodyline.iter().map(|&c| at(f, c)).collect();
+        let fit = CubicBez2::fit(&points, DEFAULT_ALPHA).map_err(model)?;
+        if let Ok(stroke) = Stroke::from_points(&points) {
+            worst = worst.max(fit.max_deviation(&stroke));
+        }
+        keys.push(KeyLoa {
+            frame: f as f32,
+            curve: KeyCurve::Bezier(fit),
+            intermediate: None,
+        });
+    }
+    let surface = ActionSurface::new(&keys, DEFAULT_ALPHA).map_err(model)?;
+    let last = surface.key_frames().last().copied().unwrap_or(0.0);
+    let times: Vec<f32> = (0..=last as usize).map(|f| f as f32).collect();
+    let u_samples = 32;
+    let (params, items) = surface.batch(&times, u_samples).map_err(model)?;
+    let mut session = engine.session::<Surface>(surface.patches())?;
+    let mut points = vec![SurfacePoint::default(); items.len() * u_samples as usize];
+    let report = session.run(&params, &items, &mut points)?;
+    let lines = surface.frames_from_outputs(&times, &points, u_samples);
+    write_new(&out.join("surface.svg"), &figure_svg(&lines))?;
+    let json = serde_json::json!({ "bodyline": bodyline.iter().map(|&c| rig.name(c)).collect::<Vec<_>>(), "frames": lines });
+    write_new(&out.join("surface.json"), &json.to_string())?;
+    println!(
+        "demo: {} key LOAs fitted to the walk (max deviation {worst:.1} px), {} frames of action surface on {:?}; wrote surface.svg",
+        keys.len(),
+        times.len(),
+        report.ran
+    );
+    Ok(())
 }

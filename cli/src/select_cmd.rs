@@ -55,6 +55,19 @@ pub(crate) struct SelectArgs {
     svg: PathBuf,
 }
 
+impl SelectArgs {
+    /// The built-in scene and stroke, drawn to `svg` (used by `croquis demo`).
+    pub(crate) fn builtin(svg: PathBuf) -> Self {
+        Self {
+            scene: None,
+            stroke: Vec::new(),
+            mode: None,
+            all: false,
+            svg,
+        }
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CameraJson {

@@ -39,6 +39,25 @@ fn demo_writes_its_files_and_never_overwrites_them() {
         "an SVG document"
     );
     assert!(svg.contains("HandL"), "controllers are labelled");
+    for pic in ["select.svg", "surface.svg"] {
+        let text = std::fs::read_to_string(dir.join(pic)).unwrap();
+        assert!(
+            text.contains("<svg") && (text.contains("<path") || text.contains("<polyline")),
+            "{pic} draws something"
+        );
+    }
+    let surface: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("surface.json")).unwrap()).unwrap();
+    assert_eq!(
+        surface["frames"].as_array().map(Vec::len),
+        Some(49),
+        "a line of action at every frame 0..=48"
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("bodyline: "),
+        "the selection is printed: {stdout}"
+    );
     let again = croquis()
         .args(["demo", "--out"])
         .arg(&dir)

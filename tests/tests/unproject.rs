@@ -1061,3 +1061,44 @@ fn bad_input_is_a_typed_error() {
         "frames 10..=28 recorded"
     );
 }
+
+#[test]
+fn demo_edit_lifts_the_hand() {
+    let (rig, clip) = demo::character();
+    let d = croquis_reference::trajectory::demo_edit(&rig, &clip, &demo::camera()).unwrap();
+    assert_eq!(d.old_trail.len(), 37, "frames 4..=40");
+    assert!(
+        d.keys >= 2 && d.keys < 37,
+        "RDP reduced the keys: {}",
+        d.keys
+    );
+    let lift: Vec<f32> = d
+        .old_trail
+        .iter()
+        .zip(&d.new_trail)
+        .map(|(o, n)| o.y - n.y)
+        .collect();
+    let off = d
+        .new_trail
+        .iter()
+        .zip(&d.stroke)
+        .map(|(n, s)| n.distance(*s))
+        .fold(0.0f32, f32::max);
+    eprintln!(
+        "demo edit: {} keys, new trail within {off:.2} px of the stroke",
+        d.keys
+    );
+    assert!(
+        lift.iter().all(|&l| l > 30.0),
+        "the hand is drawn higher everywhere"
+    );
+    assert!(off < 5.0, "RDP 5 % stays near the stroke: {off} px");
+    assert!(
+        d.svg.matches("<polyline").count() >= 3,
+        "three curves drawn"
+    );
+    assert!(
+        matches!(d.animation, EditedAnimation::Clip(_)),
+        "a new clip"
+    );
+}

@@ -104,6 +104,98 @@ impl Topology {
     }
 }
 
+/// The chain shape as the solver reads it: the checked [`Topology`] of any
+/// table, or [`SimpleChain`], the same answers known at compile time so that
+/// the block driver's loops unroll and its state stays in registers.
+trait Shape: Copy {
+    fn joints(&self) -> usize;
+    fn parent(&self, i: usize) -> usize;
+    fn effector(&self, i: usize) -> bool;
+    fn pulls(&self, i: usize) -> u32;
+    fn contributes(&self, i: usize) -> bool;
+    fn pole_child(&self, i: usize) -> usize;
+    fn simple(&self) -> bool;
+}
+
+impl Shape for Topology {
+    #[inline(always)]
+    fn joints(&self) -> usize {
+        self.joints
+    }
+    #[inline(always)]
+    fn parent(&self, i: usize) -> usize {
+        self.parent[i]
+    }
+    #[inline(always)]
+    fn effector(&self, i: usize) -> bool {
+        self.effector[i]
+    }
+    #[inline(always)]
+    fn pulls(&self, i: usize) -> u32 {
+        self.pulls[i]
+    }
+    #[inline(always)]
+    fn contributes(&self, i: usize) -> bool {
+        self.contributes[i]
+    }
+    #[inline(always)]
+    fn pole_child(&self, i: usize) -> usize {
+        self.pole_child[i]
+    }
+    #[inline(always)]
+    fn simple(&self) -> bool {
+        self.simple
+    }
+}
+
+impl Topology {
+    /// A simple chain without bend-plane joints: exactly what
+    /// [`SimpleChain`] answers for its joint count.
+    fn is_plain_chain(&self) -> bool {
+        self.simple && self.pole_child[..self.joints].iter().all(|&c| c == NONE)
+    }
+}
+
+/// Joint 0 → 1 → … → J−1, the only effector at the end, no bend plane:
+/// what [`Topology::new`] derives for such a table, as constants.
+#[derive(Clone, Copy, Debug)]
+struct SimpleChain<const J: usize>;
+
+impl<const J: usize> Shape for SimpleChain<J> {
+    #[inline(always)]
+    fn joints(&self) -> usize {
+        J
+    }
+    #[inline(always)]
+    fn parent(&self, i: usize) -> usize {
+        if i == 0 {
+            NONE
+        } else {
+            i - 1
+        }
+    }
+    #[inline(always)]
+    fn effector(&self, i: usize) -> bool {
+        i == J - 1
+    }
+    #[inline(always)]
+    fn pulls(&self, i: usize) -> u32 {
+        u32::from(i + 1 < J)
+    }
+    #[inline(always)]
+    fn contributes(&self, _i: usize) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn pole_child(&self, _i: usize) -> usize {
+        NONE
+    }
+    #[inline(always)]
+    fn simple(&self) -> bool {
+        J >= 2
+    }
+}
+
 /// What the solver needs of a lane: IEEE arithmetic (no fused multiply-add,
 /// so every lane type rounds alike), comparisons and selects.
 trait Lane:

@@ -120,7 +120,9 @@ pub fn pixel_ray(cam: &CameraGpu, pixel: Vec2) -> (Vec3, Vec3) {
 pub fn ray_plane(origin: Vec3, dir: Vec3, point: Vec3, normal: Vec3) -> Option<(Vec3, f32)> {
     let denom = dot3(normal, dir);
     let scale = dot3(normal, normal) * dot3(dir, dir);
-    if !(denom * denom >= PARALLEL_EPS * PARALLEL_EPS * scale) || scale == 0.0 {
+    let (lhs, rhs) = (denom * denom, PARALLEL_EPS * PARALLEL_EPS * scale);
+    // NaN compares false: parallel, and so is a zero-length normal or ray.
+    if lhs < rhs || lhs.is_nan() || rhs.is_nan() || scale == 0.0 {
         return None;
     }
     let t = dot3(normal, point - origin) / denom;
@@ -154,7 +156,7 @@ pub fn unproject(frame: &UnprojectFrame, item: &UnprojectItem) -> UnprojectOut {
         MODE_AXIS_LINE => {
             line = mul_dir(&frame.to_space, axis);
             let aa = dot3(line, line);
-            if !(aa > 0.0) {
+            if aa <= 0.0 || aa.is_nan() {
                 return kept(item, UNPROJECT_PARALLEL);
             }
             forward - line * (dot3(forward, line) / aa)

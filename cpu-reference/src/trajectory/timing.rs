@@ -52,7 +52,7 @@ impl RhythmMap {
         let s = stroke.samples();
         let (t0, t1) = (s[0].t, s[s.len() - 1].t);
         let span = t1 - t0;
-        if !(span > 0.0) {
+        if span <= 0.0 || span.is_nan() {
             return Err(TrajectoryError::StrokeWithoutDuration);
         }
         let total = stroke.length();
