@@ -254,36 +254,37 @@ impl Lane for f32 {
     }
 }
 
-/// Eight `f32` lanes; element-wise loops that LLVM turns into one AVX2
-/// instruction each (two SSE ones without AVX2).
+/// `W` `f32` lanes; element-wise loops that LLVM turns into `W / 8` AVX2
+/// instructions each (twice as many SSE ones without AVX2).
 #[derive(Clone, Copy, Debug)]
-struct F8([f32; SIMD_LANES]);
+#[repr(C, align(32))]
+struct Lanes<const W: usize>([f32; W]);
 
-macro_rules! f8_op {
+macro_rules! lanes_op {
     ($tr:ident, $f:ident, $op:tt) => {
-        impl $tr for F8 {
-            type Output = F8;
+        impl<const W: usize> $tr for Lanes<W> {
+            type Output = Lanes<W>;
             #[inline(always)]
-            fn $f(self, o: F8) -> F8 {
-                F8(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+            fn $f(self, o: Lanes<W>) -> Lanes<W> {
+                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
             }
         }
     };
 }
-f8_op!(Add, add, +);
-f8_op!(Sub, sub, -);
-f8_op!(Mul, mul, *);
-f8_op!(Div, div, /);
+lanes_op!(Add, add, +);
+lanes_op!(Sub, sub, -);
+lanes_op!(Mul, mul, *);
+lanes_op!(Div, div, /);
 
-impl Lane for F8 {
-    type Mask = [u32; SIMD_LANES];
+impl<const W: usize> Lane for Lanes<W> {
+    type Mask = [u32; W];
     #[inline(always)]
     fn splat(v: f32) -> Self {
-        F8([v; SIMD_LANES])
+        Lanes([v; W])
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        F8(std::array::from_fn(|l| self.0[l].sqrt()))
+        Lanes(std::array::from_fn(|l| self.0[l].sqrt()))
     }
     #[inline(always)]
     fn le(self, o: Self) -> Self::Mask {
@@ -295,7 +296,7 @@ impl Lane for F8 {
     }
     #[inline(always)]
     fn select(m: Self::Mask, a: Self, b: Self) -> Self {
-        F8(std::array::from_fn(|l| {
+        Lanes(std::array::from_fn(|l| {
             f32::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]))
         }))
     }
@@ -313,23 +314,29 @@ impl Lane for F8 {
     }
 }
 
-/// Per-joint state of one item (or one block of lanes), structure of arrays.
-struct Work<L> {
-    px: [L; MAXJ],
-    py: [L; MAXJ],
-    pz: [L; MAXJ],
-    tx: [L; MAXJ],
-    ty: [L; MAXJ],
-    tz: [L; MAXJ],
-    len: [L; MAXJ],
-    ax: [L; MAXJ],
-    ay: [L; MAXJ],
-    az: [L; MAXJ],
+/// The block driver's lane type.
+type Block = Lanes<SIMD_LANES>;
+
+/// Per-joint state of one item (or one block of lanes), structure of
+/// arrays; `N` is the joint capacity (the joint count itself for
+/// [`SimpleChain`], so nothing is zeroed or carried beyond it).
+struct Work<L, const N: usize> {
+    px: [L; N],
+    py: [L; N],
+    pz: [L; N],
+    tx: [L; N],
+    ty: [L; N],
+    tz: [L; N],
+    len: [L; N],
+    ax: [L; N],
+    ay: [L; N],
+    az: [L; N],
 }
 
-impl<L: Lane> Work<L> {
+impl<L: Lane, const N: usize> Work<L, N> {
+    #[inline(always)]
     fn new() -> Self {
-        let z = [L::splat(0.0); MAXJ];
+        let z = [L::splat(0.0); N];
         Self {
             px: z,
             py: z,
@@ -367,10 +374,10 @@ fn toward<L: Lane>(q: (L, L, L), p: (L, L, L), d: L) -> (L, L, L) {
 
 /// Every effector within `tol2` (squared absolute tolerance) of its target.
 #[inline(always)]
-fn converged<L: Lane>(t: &Topology, w: &Work<L>, tol2: L) -> L::Mask {
+fn converged<L: Lane, S: Shape, const N: usize>(t: &S, w: &Work<L, N>, tol2: L) -> L::Mask {
     let mut ok = L::le(L::splat(0.0), L::splat(0.0));
-    for i in 0..t.joints {
-        if t.effector[i] {
+    for i in 0..t.joints() {
+        if t.effector(i) {
             let (dx, dy, dz) = (w.px[i] - w.tx[i], w.py[i] - w.ty[i], w.pz[i] - w.tz[i]);
             ok = L::and(ok, (dx * dx + dy * dy + dz * dz).le(tol2));
         }
@@ -381,13 +388,13 @@ fn converged<L: Lane>(t: &Topology, w: &Work<L>, tol2: L) -> L::Mask {
 /// Solves the item(s) held in `w.p*` / `w.t*` in place; returns the
 /// iterations each lane ran.
 #[inline(always)]
-fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
-    let j = t.joints;
+fn solve<L: Lane, S: Shape, const N: usize>(t: &S, params: &FabrikParams, w: &mut Work<L, N>) -> L {
+    let j = t.joints();
     let zero = L::splat(0.0);
     let one = L::splat(1.0);
     let mut reach = zero;
     for i in 1..j {
-        let p = t.parent[i];
+        let p = t.parent(i);
         if p != NONE {
             w.len[i] = length(w.px[i] - w.px[p], w.py[i] - w.py[p], w.pz[i] - w.pz[p]);
             reach = reach + w.len[i];
@@ -398,7 +405,7 @@ fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
 
     // Unreachable simple chain: straight from the root towards the target.
     let mut straight = L::le(one, zero);
-    if t.simple {
+    if t.simple() {
         let e = j - 1;
         let (dx, dy, dz) = (w.tx[e] - w.px[0], w.ty[e] - w.py[0], w.tz[e] - w.pz[0]);
         let dist = length(dx, dy, dz);
@@ -426,26 +433,26 @@ fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
             w.az[i] = zero;
         }
         for i in (1..j).rev() {
-            let p = t.parent[i];
+            let p = t.parent(i);
             if p == NONE {
                 continue;
             }
-            if t.effector[i] {
+            if t.effector(i) {
                 w.px[i] = L::select(active, w.tx[i], w.px[i]);
                 w.py[i] = L::select(active, w.ty[i], w.py[i]);
                 w.pz[i] = L::select(active, w.tz[i], w.pz[i]);
-            } else if t.pulls[i] > 0 {
-                let (qx, qy, qz) = if t.pulls[i] == 1 {
+            } else if t.pulls(i) > 0 {
+                let (qx, qy, qz) = if t.pulls(i) == 1 {
                     (w.ax[i], w.ay[i], w.az[i])
                 } else {
-                    let n = L::splat(t.pulls[i] as f32);
+                    let n = L::splat(t.pulls(i) as f32);
                     (w.ax[i] / n, w.ay[i] / n, w.az[i] / n)
                 };
                 w.px[i] = L::select(active, qx, w.px[i]);
                 w.py[i] = L::select(active, qy, w.py[i]);
                 w.pz[i] = L::select(active, qz, w.pz[i]);
             }
-            if t.contributes[i] && t.parent[p] != NONE {
+            if t.contributes(i) && t.parent(p) != NONE {
                 let c = toward(
                     (w.px[i], w.py[i], w.pz[i]),
                     (w.px[p], w.py[p], w.pz[p]),
@@ -458,7 +465,7 @@ fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
         }
         // Backward: roots stay, every other joint follows its parent.
         for i in 1..j {
-            let p = t.parent[i];
+            let p = t.parent(i);
             if p == NONE {
                 continue;
             }
@@ -470,7 +477,7 @@ fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
             w.px[i] = L::select(active, c.0, w.px[i]);
             w.py[i] = L::select(active, c.1, w.py[i]);
             w.pz[i] = L::select(active, c.2, w.pz[i]);
-            if t.pole_child[p] == i {
+            if t.pole_child(p) == i {
                 bend_plane(t, w, p, active);
             }
         }
@@ -484,8 +491,13 @@ fn solve<L: Lane>(t: &Topology, params: &FabrikParams, w: &mut Work<L>) -> L {
 /// pole point (`w.t*[k]`); both bone lengths are kept. Run once the child
 /// has been placed by the backward pass.
 #[inline(always)]
-fn bend_plane<L: Lane>(t: &Topology, w: &mut Work<L>, k: usize, active: L::Mask) {
-    let (p, c) = (t.parent[k], t.pole_child[k]);
+fn bend_plane<L: Lane, S: Shape, const N: usize>(
+    t: &S,
+    w: &mut Work<L, N>,
+    k: usize,
+    active: L::Mask,
+) {
+    let (p, c) = (t.parent(k), t.pole_child(k));
     let (ax, ay, az) = (w.px[c] - w.px[p], w.py[c] - w.py[p], w.pz[c] - w.pz[p]);
     let a2 = ax * ax + ay * ay + az * az;
     let (ux, uy, uz) = (w.px[k] - w.px[p], w.py[k] - w.py[p], w.pz[k] - w.pz[p]);
@@ -567,7 +579,7 @@ impl Kernel for Fabrik {
         let Some(t) = Topology::new(params, table) else {
             return reject(input, out);
         };
-        let mut w = Work::<f32>::new();
+        let mut w = Work::<f32, MAXJ>::new();
         for (i, row) in input.iter().take(t.joints).enumerate() {
             [w.px[i], w.py[i], w.pz[i]] = row.position;
             [w.tx[i], w.ty[i], w.tz[i]] = row.target;
@@ -582,12 +594,19 @@ impl Kernel for Fabrik {
     }
 }
 
-/// Solves consecutive items `SIMD_LANES` at a time (a short last block
+/// Solves consecutive items [`SIMD_LANES`] at a time (a short last block
 /// repeats its last item in the spare lanes and drops their results).
+/// `N` is the joint capacity of the state: `S::joints()` for
+/// [`SimpleChain`], [`FABRIK_MAX_JOINTS`] for a [`Topology`].
 #[inline(always)]
-fn simd_blocks(t: &Topology, params: &FabrikParams, items: &[FabrikJoint], out: &mut [FabrikOut]) {
-    let j = t.joints;
-    let mut w = Work::<F8>::new();
+fn simd_blocks<S: Shape, const N: usize>(
+    t: &S,
+    params: &FabrikParams,
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) {
+    let j = t.joints();
+    let mut w = Work::<Block, N>::new();
     for (ib, ob) in items
         .chunks(SIMD_LANES * j)
         .zip(out.chunks_mut(SIMD_LANES * j))
@@ -627,17 +646,18 @@ fn simd_blocks(t: &Topology, params: &FabrikParams, items: &[FabrikJoint], out: 
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn simd_blocks_avx2(
-    t: &Topology,
+unsafe fn simd_blocks_avx2<S: Shape, const N: usize>(
+    t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
-    simd_blocks(t, params, items, out);
+    simd_blocks::<S, N>(t, params, items, out);
 }
 
-fn simd_dispatch(
-    t: &Topology,
+/// [`simd_blocks`] for one shape, in its AVX2 build when the CPU has it.
+fn simd_shape<S: Shape, const N: usize>(
+    t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
@@ -645,10 +665,48 @@ fn simd_dispatch(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 support was just detected at run time.
-        unsafe { simd_blocks_avx2(t, params, items, out) };
+        unsafe { simd_blocks_avx2::<S, N>(t, params, items, out) };
         return;
     }
-    simd_blocks(t, params, items, out);
+    simd_blocks::<S, N>(t, params, items, out);
+}
+
+/// Calls `$f::<SimpleChain<J>, J>($args)` for `$j` = J in 2..=32, else
+/// evaluates `$other`.
+macro_rules! by_joint_count {
+    ($j:expr, $f:ident($($arg:expr),*), $other:expr) => {
+        by_joint_count!(@arms $j, $f($($arg),*), $other;
+            2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
+    };
+    (@arms $j:expr, $f:ident($($arg:expr),*), $other:expr; $($n:literal)*) => {
+        match $j {
+            $($n => $f::<SimpleChain<$n>, $n>(&SimpleChain::<$n>, $($arg),*),)*
+            _ => $other,
+        }
+    };
+}
+
+/// The dispatch rule of the SIMD drivers: a plain simple chain (joint
+/// `i`'s parent is `i − 1`, one effector at the end, no bend-plane joint)
+/// runs the block kernel specialised for its joint count, so its loops
+/// unroll and its state stays in registers; any other shape (trees with
+/// sub-bases, bend planes) runs the same solver reading the topology
+/// tables at run time.
+fn simd_dispatch(
+    t: &Topology,
+    params: &FabrikParams,
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) {
+    if t.is_plain_chain() {
+        by_joint_count!(
+            t.joints,
+            simd_shape(params, items, out),
+            simd_shape::<Topology, MAXJ>(t, params, items, out)
+        )
+    } else {
+        simd_shape::<Topology, MAXJ>(t, params, items, out)
+    }
 }
 
 /// Whether [`fabrik_simd`] runs its AVX2 build on this CPU (else the
@@ -664,8 +722,9 @@ pub fn simd_uses_avx2() -> bool {
     }
 }
 
-/// The FABRIK batch on one thread, eight chains per step (lanes across
-/// chains, blocked structure of arrays); bit-identical to
+/// The FABRIK batch on one thread, [`SIMD_LANES`] chains per step (lanes
+/// across chains, blocked structure of arrays; see [`simd_dispatch`] for
+/// which shapes get the specialised block kernel); bit-identical to
 /// `run_seq::<Fabrik>`.
 pub fn fabrik_simd(
     params: &FabrikParams,
