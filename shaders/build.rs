@@ -2,6 +2,12 @@
 //! naga, and writes `OUT_DIR/shaders.rs` (a deterministic table, sorted by
 //! name). Any compile or validation error fails the build with the shader's
 //! own message.
+//!
+//! A shader may declare compile-time variants with a line
+//! `// croquis:variants NAME=v,a..=b,…` (unsigned values): besides its
+//! plain entry it is then compiled once per value with `#define NAME v`,
+//! as entries named `<stem>@NAME=v` (so a kernel can pick, say, a fully
+//! unrolled shader for its joint count).
 
 extern crate croquis_glslang_link;
 
@@ -31,13 +37,32 @@ fn run() -> Result<(), String> {
     );
     for path in &comps {
         println!("cargo:rerun-if-changed={}", path.display());
-        let words = compile(&compiler, path, &dir.join("common"))?;
-        let name = path
+        let stem = path
             .file_stem()
             .and_then(|s| s.to_str())
             .ok_or("bad shader name")?;
-        let module = validate(&words, name)?;
-        write_entry(&mut table, name, &words, &module)?;
+        let source =
+            std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut builds = vec![(stem.to_string(), None)];
+        if let Some((define, values)) =
+            variants(&source).map_err(|e| format!("{stem}.comp: {e}"))?
+        {
+            for v in values {
+                builds.push((format!("{stem}@{define}={v}"), Some((define.clone(), v))));
+            }
+        }
+        for (name, define) in &builds {
+            let words = compile(
+                &compiler,
+                path,
+                &source,
+                &dir.join("common"),
+                define.as_ref(),
+            )?;
+            let module = validate(&words, name)?;
+            let variant = define.as_ref().map(|(d, v)| (d.as_str(), *v));
+            write_entry(&mut table, name, stem, variant, &words, &module)?;
+        }
     }
     table.push_str("];\n");
     let out = PathBuf::from(env("OUT_DIR")?).join("shaders.rs");
@@ -48,14 +73,47 @@ fn env(key: &str) -> Result<String, String> {
     std::env::var(key).map_err(|_| format!("{key} is not set"))
 }
 
+/// The `// croquis:variants NAME=v,a..=b` line of a shader, if any.
+fn variants(source: &str) -> Result<Option<(String, Vec<u32>)>, String> {
+    let Some(spec) = source
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("// croquis:variants "))
+    else {
+        return Ok(None);
+    };
+    let (define, list) = spec
+        .trim()
+        .split_once('=')
+        .ok_or(format!("variants `{spec}`: expected NAME=values"))?;
+    let bad = |v: &str| format!("variants `{spec}`: `{v}` is not a value or a..=b range");
+    let mut values = Vec::new();
+    for item in list.split(',').map(str::trim) {
+        match item.split_once("..=") {
+            Some((a, b)) => {
+                let a: u32 = a.parse().map_err(|_| bad(item))?;
+                let b: u32 = b.parse().map_err(|_| bad(item))?;
+                values.extend(a..=b);
+            }
+            None => values.push(item.parse().map_err(|_| bad(item))?),
+        }
+    }
+    values.sort_unstable();
+    values.dedup();
+    Ok(Some((define.trim().to_string(), values)))
+}
+
 fn compile(
     compiler: &shaderc::Compiler,
     path: &Path,
+    source: &str,
     include_dir: &Path,
+    define: Option<&(String, u32)>,
 ) -> Result<Vec<u32>, String> {
-    let source = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut options =
         shaderc::CompileOptions::new().map_err(|e| format!("shaderc options: {e}"))?;
+    if let Some((name, value)) = define {
+        options.add_macro_definition(name, Some(&value.to_string()));
+    }
     // SPIR-V 1.3: glslang emits OpCopyLogical for 1.4+, which naga cannot read.
     options.set_target_env(
         shaderc::TargetEnv::Vulkan,
@@ -75,13 +133,16 @@ fn compile(
     let file = path.display().to_string();
     let artifact = compiler
         .compile_into_spirv(
-            &source,
+            source,
             shaderc::ShaderKind::Compute,
             &file,
             "main",
             Some(&options),
         )
-        .map_err(|e| format!("shader compile failed:\n{e}"))?;
+        .map_err(|e| match define {
+            Some((name, value)) => format!("shader compile failed ({name}={value}):\n{e}"),
+            None => format!("shader compile failed:\n{e}"),
+        })?;
     Ok(artifact.as_binary().to_vec())
 }
 
@@ -124,7 +185,14 @@ fn struct_layout(
     Ok(s)
 }
 
-fn write_entry(out: &mut String, name: &str, words: &[u32], module: &Module) -> Result<(), String> {
+fn write_entry(
+    out: &mut String,
+    name: &str,
+    stem: &str,
+    variant: Option<(&str, u32)>,
+    words: &[u32],
+    module: &Module,
+) -> Result<(), String> {
     let entry = module
         .entry_points
         .first()
@@ -150,7 +218,19 @@ fn write_entry(out: &mut String, name: &str, words: &[u32], module: &Module) -> 
     let push_ty = push.ok_or(format!("{name}.comp has no push-constant block"))?;
     let (push_size, params) =
         push_params(module, push_ty).map_err(|e| format!("{name}: push constants: {e}"))?;
-    let _ = writeln!(out, "    Shader {{\n        name: {name:?},");
+    let _ = writeln!(
+        out,
+        "    Shader {{\n        name: {name:?},\n        stem: {stem:?},"
+    );
+    match variant {
+        Some((define, value)) => {
+            let _ = writeln!(
+                out,
+                "        variant: Some(Variant {{ define: {define:?}, value: {value} }}),"
+            );
+        }
+        None => out.push_str("        variant: None,\n"),
+    }
     let _ = write!(out, "        spirv: &[");
     for (i, w) in words.iter().enumerate() {
         if i % 8 == 0 {

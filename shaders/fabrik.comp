@@ -1,4 +1,8 @@
 #version 450
+// croquis:variants JOINTS=2..=32
+#ifdef JOINTS
+#extension GL_EXT_control_flow_attributes : require
+#endif
 // Batched FABRIK: one invocation = one chain (tree) at one frame, reading
 // params.joints item rows and writing as many output rows; the table is the
 // batch's chain shape. Reference twin: cpu-reference/src/kernels/fabrik.rs.
@@ -32,6 +36,23 @@ void main() {
         }
         return;
     }
+#ifdef JOINTS
+    // Built for this joint count (see fabrik_solve_chain).
+    if (fabrik_is_plain_chain(j)) {
+        vec3 cp[JOINTS];
+        [[unroll]] for (int i = 0; i < JOINTS; i++) {
+            FabrikJoint row = items[base + uint(i)];
+            cp[i] = vec3(row.position[0], row.position[1], row.position[2]);
+        }
+        FabrikJoint last = items[base + uint(JOINTS - 1)];
+        vec3 te = vec3(last.target[0], last.target[1], last.target[2]);
+        uint chain_iters = fabrik_solve_chain(cp, te, pc.params);
+        [[unroll]] for (int i = 0; i < JOINTS; i++) {
+            outs[base + uint(i)] = FabrikOut(cp[i], chain_iters);
+        }
+        return;
+    }
+#endif
     for (uint i = 0u; i < j; i++) {
         FabrikJoint row = items[base + i];
         f_p[i] = vec3(row.position[0], row.position[1], row.position[2]);

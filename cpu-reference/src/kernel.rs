@@ -40,6 +40,15 @@ pub trait Kernel: 'static {
         1
     }
 
+    /// The compile-time variant of the shader this batch should run, if
+    /// the shader declares variants (`// croquis:variants NAME=…`, see
+    /// `shaders/build.rs`): the GPU backend then runs the build with
+    /// `#define NAME value`, falling back to the plain build when no such
+    /// variant was compiled. `None` (the default) runs the plain build.
+    fn variant(_params: &Self::Params) -> Option<u32> {
+        None
+    }
+
     /// Largest absolute difference per output scalar that CPU and GPU may
     /// show on the same batch (used by `croquis kernel --compare`).
     fn tolerance() -> f32;

@@ -223,4 +223,76 @@ uint fabrik_solve(uint j, FabrikParams params) {
     return iters;
 }
 
+#ifdef JOINTS
+// The plain simple chain (joint i's parent is i - 1, one effector at the
+// end, no bend plane) with its joint count JOINTS fixed at compile time:
+// the same passes as fabrik_solve, every loop unrolled so the state lives
+// in registers (lavapipe moves dynamically indexed arrays to memory), and
+// branch-free segment placement. Reference twin: the `SimpleChain` block
+// kernel of cpu-reference/src/kernels/fabrik.rs. Needs
+// GL_EXT_control_flow_attributes (enabled by the entry point).
+
+// The point at distance d from q towards p (+Y when they coincide).
+vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
+    precise vec3 v = p - q;
+    float len = fabrik_length(v);
+    bool bad = len <= MIN_SEGMENT;
+    precise float s = d / (bad ? 1.0 : len);
+    precise vec3 r = q + (bad ? vec3(0.0, d, 0.0) : v * s);
+    return r;
+}
+
+// Solves one chain held in cp (positions, in place) with effector target
+// te; returns the iterations it ran.
+uint fabrik_solve_chain(inout vec3 cp[JOINTS], vec3 te, FabrikParams params) {
+    float cl[JOINTS];
+    cl[0] = 0.0;
+    precise float reach = 0.0;
+    [[unroll]] for (int i = 1; i < JOINTS; i++) {
+        cl[i] = fabrik_length(cp[i] - cp[i - 1]);
+        reach = reach + cl[i];
+    }
+    precise float tol = params.tolerance * reach;
+    precise float tol2 = tol * tol;
+    precise vec3 d = te - cp[0];
+    float dist = fabrik_length(d);
+    if (dist > reach) {
+        precise float s = 1.0 / dist;
+        precise vec3 u = d * s;
+        [[unroll]] for (int i = 1; i < JOINTS; i++) {
+            precise vec3 r = cp[i - 1] + u * cl[i];
+            cp[i] = r;
+        }
+        return 0u;
+    }
+    uint iters = 0u;
+    precise vec3 m = cp[JOINTS - 1] - te;
+    precise float m2 = m.x * m.x + m.y * m.y + m.z * m.z;
+    bool running = !(m2 <= tol2);
+    for (uint it = 0u; it < params.max_iterations && running; it++) {
+        cp[JOINTS - 1] = te;
+        [[unroll]] for (int i = JOINTS - 1; i >= 2; i--) {
+            cp[i - 1] = fabrik_toward_sel(cp[i], cp[i - 1], cl[i]);
+        }
+        [[unroll]] for (int i = 1; i < JOINTS; i++) {
+            cp[i] = fabrik_toward_sel(cp[i - 1], cp[i], cl[i]);
+        }
+        iters += 1u;
+        precise vec3 e = cp[JOINTS - 1] - te;
+        precise float e2 = e.x * e.x + e.y * e.y + e.z * e.z;
+        running = !(e2 <= tol2);
+    }
+    return iters;
+}
+
+// Whether the derived shape is the plain simple chain of JOINTS joints.
+bool fabrik_is_plain_chain(uint j) {
+    bool plain = f_simple && j == uint(JOINTS);
+    for (uint i = 0u; i < j; i++) {
+        plain = plain && f_pole_child[i] == FABRIK_NONE;
+    }
+    return plain;
+}
+#endif
+
 #endif

@@ -34,11 +34,26 @@ pub struct Binding {
     pub row: StructLayout,
 }
 
+/// The `#define` a shader variant was compiled with (declared in the
+/// shader by a `// croquis:variants NAME=…` line).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Variant {
+    /// Macro name, e.g. `JOINTS`.
+    pub define: &'static str,
+    /// Its value.
+    pub value: u32,
+}
+
 /// A compiled, validated compute shader.
 #[derive(Clone, Copy, Debug)]
 pub struct Shader {
-    /// File stem (`shaders/<name>.comp`).
+    /// Table key: the file stem (`shaders/<name>.comp`) for the plain
+    /// build, `<stem>@<DEFINE>=<value>` for a variant.
     pub name: &'static str,
+    /// File stem of the source.
+    pub stem: &'static str,
+    /// The define of a variant build; `None` for the plain build.
+    pub variant: Option<Variant>,
     /// SPIR-V words.
     pub spirv: &'static [u32],
     /// `local_size_x/y/z`.
@@ -56,4 +71,12 @@ include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
 /// The shader with this name, if the crate has one.
 pub fn shader(name: &str) -> Option<&'static Shader> {
     SHADERS.iter().find(|s| s.name == name)
+}
+
+/// The variant of shader `stem` compiled with its variant define set to
+/// `value`, if the shader declares one.
+pub fn shader_variant(stem: &str, value: u32) -> Option<&'static Shader> {
+    SHADERS
+        .iter()
+        .find(|s| s.stem == stem && s.variant.is_some_and(|v| v.value == value))
 }

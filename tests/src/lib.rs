@@ -117,3 +117,25 @@ pub fn assert_close(label: &str, a: &[f32], b: &[f32], abs_tol: f32, rel_tol: f3
     );
     worst
 }
+
+/// The shared real-data folder (`CROQUIS_TEST_DATA`, default
+/// `../shared/data`). `None` (after a loud line on stderr) when it is
+/// missing, unless `CROQUIS_REQUIRE_DATA=1`, which makes that a failure.
+pub fn data_dir() -> Option<std::path::PathBuf> {
+    let dir = std::env::var_os("CROQUIS_TEST_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data").into());
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    assert!(
+        std::env::var("CROQUIS_REQUIRE_DATA").as_deref() != Ok("1"),
+        "CROQUIS_REQUIRE_DATA=1 but {} is missing",
+        dir.display()
+    );
+    eprintln!(
+        "!!!!! SKIPPED: test data folder {} not found (set CROQUIS_TEST_DATA) !!!!!",
+        dir.display()
+    );
+    None
+}

@@ -16,9 +16,8 @@ use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams
 use croquis_reference::multi_select::{self, Scene, ScoreBatch};
 use croquis_reference::rig::{ControllerSpec, Rig};
 use croquis_reference::stroke::{Stroke, StrokeError};
-use croquis_tests::{assert_no_validation_messages, gpu_engine, Pcg32};
+use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Vec2, Vec3};
-use std::path::PathBuf;
 
 /// Stated tolerance between backends on scores (pixels).
 const SCORE_TOL: f32 = 1e-3;
@@ -294,28 +293,6 @@ fn tie_rule_is_the_same_on_both_backends() {
         );
     }
     assert_no_validation_messages(&engine);
-}
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("CROQUIS_TEST_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"))
-        });
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var("CROQUIS_REQUIRE_DATA").as_deref() != Ok("1"),
-        "CROQUIS_REQUIRE_DATA=1 but {} is missing",
-        dir.display()
-    );
-    let line = format!(
-        "!!!!! SKIPPED: test data folder {} not found (set CROQUIS_TEST_DATA) !!!!!\n",
-        dir.display()
-    );
-    let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
-    None
 }
 
 /// A camera framing every position from the front-right.

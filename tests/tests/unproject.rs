@@ -22,9 +22,8 @@ use croquis_reference::trajectory::{
     apply_edit, framing_camera, AxisLock, EditOptions, EditOutput, EditRequest, EditedAnimation,
     Space, TrajectoryError,
 };
-use croquis_tests::{assert_close, assert_no_validation_messages, gpu_engine, Pcg32};
+use croquis_tests::{assert_close, assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Mat4, Quat, Vec2, Vec3, Vec4Swizzles};
-use std::path::PathBuf;
 
 const VIEWPORT: Vec2 = Vec2::new(1280.0, 720.0);
 
@@ -428,28 +427,6 @@ fn camera_space_new_trail_projects_onto_the_stroke() {
         "camera space: new trail within {worst:e} px of the stroke over {frames_checked} frames"
     );
     assert!(worst <= 0.01, "new trail {worst} px off the stroke");
-}
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("CROQUIS_TEST_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"))
-        });
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var("CROQUIS_REQUIRE_DATA").as_deref() != Ok("1"),
-        "CROQUIS_REQUIRE_DATA=1 but {} is missing",
-        dir.display()
-    );
-    let line = format!(
-        "!!!!! SKIPPED: test data folder {} not found (set CROQUIS_TEST_DATA) !!!!!\n",
-        dir.display()
-    );
-    let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
-    None
 }
 
 fn curve_error(curves: [&Curve; 3], first: i32, constraints: &[Vec3]) -> f32 {

@@ -548,6 +548,12 @@ impl Kernel for Fabrik {
         params.joints as usize
     }
 
+    /// `fabrik.comp` is built for every joint count (`JOINTS` = 2…32):
+    /// that build solves plain simple chains fully unrolled.
+    fn variant(params: &FabrikParams) -> Option<u32> {
+        Some(params.joints)
+    }
+
     /// Relative to the coordinates' magnitude (at least 1): floats carry a
     /// relative error, and rigs come in metres or centimetres.
     fn tolerance() -> f32 {
@@ -671,16 +677,15 @@ fn simd_shape<S: Shape, const N: usize>(
     simd_blocks::<S, N>(t, params, items, out);
 }
 
-/// Calls `$f::<SimpleChain<J>, J>($args)` for `$j` = J in 2..=32, else
-/// evaluates `$other`.
-macro_rules! by_joint_count {
-    ($j:expr, $f:ident($($arg:expr),*), $other:expr) => {
-        by_joint_count!(@arms $j, $f($($arg),*), $other;
+/// `simd_shape::<SimpleChain<J>, J>` for `$j` = J in 2..=32, else `$other`.
+macro_rules! simple_chain_blocks {
+    ($j:expr, $other:expr, $params:ident, $items:ident, $out:ident) => {
+        simple_chain_blocks!(@arms $j, $other, $params, $items, $out;
             2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
     };
-    (@arms $j:expr, $f:ident($($arg:expr),*), $other:expr; $($n:literal)*) => {
+    (@arms $j:expr, $other:expr, $params:ident, $items:ident, $out:ident; $($n:literal)*) => {
         match $j {
-            $($n => $f::<SimpleChain<$n>, $n>(&SimpleChain::<$n>, $($arg),*),)*
+            $($n => simd_shape::<SimpleChain<$n>, $n>(&SimpleChain::<$n>, $params, $items, $out),)*
             _ => $other,
         }
     };
@@ -699,10 +704,12 @@ fn simd_dispatch(
     out: &mut [FabrikOut],
 ) {
     if t.is_plain_chain() {
-        by_joint_count!(
+        simple_chain_blocks!(
             t.joints,
-            simd_shape(params, items, out),
-            simd_shape::<Topology, MAXJ>(t, params, items, out)
+            simd_shape::<Topology, MAXJ>(t, params, items, out),
+            params,
+            items,
+            out
         )
     } else {
         simd_shape::<Topology, MAXJ>(t, params, items, out)

@@ -5,6 +5,7 @@
 //! options that contradict each other.
 
 use crate::error::ModelError;
+use crate::fabrik::FabrikError;
 use crate::kernel::BatchError;
 use crate::stroke::StrokeError;
 
@@ -129,4 +130,7 @@ pub enum TrajectoryError {
     /// The kernel batch was malformed.
     #[error("unprojection batch: {0}")]
     Batch(#[from] BatchError),
+    /// The chain of an FK end could not follow its trajectory (§5.5).
+    #[error("chain follow: {0}")]
+    ChainFollow(#[from] FabrikError),
 }

@@ -19,6 +19,7 @@
 //! follows.
 
 pub mod error;
+pub mod follow;
 pub mod keys;
 pub mod space;
 pub mod timing;

@@ -9,23 +9,23 @@ pub mod session;
 use crate::error::EngineError;
 use croquis_reference::kernel::Kernel;
 use device::Device;
-use pipeline::Pipeline;
+use pipeline::PipelineCache;
 use session::VulkanSession;
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// An open device and the pipelines built on it so far.
 pub struct VulkanBackend {
     device: Arc<Device>,
-    pipelines: Mutex<HashMap<&'static str, Arc<Pipeline>>>,
+    pipelines: Arc<PipelineCache>,
 }
 
 impl VulkanBackend {
     /// Wraps an open device.
     pub fn new(device: Device) -> Self {
+        let device = Arc::new(device);
         Self {
-            device: Arc::new(device),
-            pipelines: Mutex::default(),
+            pipelines: Arc::new(PipelineCache::new(&device)),
+            device,
         }
     }
 
@@ -34,23 +34,12 @@ impl VulkanBackend {
         &self.device
     }
 
-    /// A resident session for kernel `K`, its pipeline built (once) and warmed.
+    /// A resident session for kernel `K`, its pipeline built (once) and
+    /// warmed; the session builds and warms the shader variants its runs
+    /// ask for ([`Kernel::variant`]) on first use, through the same cache.
     pub fn session<K: Kernel>(&self, table: &[K::Table]) -> Result<VulkanSession<K>, EngineError> {
-        let pipeline = self.pipeline(K::NAME)?;
-        VulkanSession::new(&self.device, pipeline, table)
-    }
-
-    fn pipeline(&self, name: &'static str) -> Result<Arc<Pipeline>, EngineError> {
-        let shader = croquis_shaders::shader(name).ok_or(EngineError::NoShader(name))?;
-        let mut cache = self
-            .pipelines
-            .lock()
-            .map_err(|_| EngineError::Unavailable("pipeline cache poisoned".into()))?;
-        if let Some(p) = cache.get(name) {
-            return Ok(p.clone());
-        }
-        let p = Arc::new(Pipeline::new(&self.device, shader)?);
-        cache.insert(name, p.clone());
-        Ok(p)
+        let shader = croquis_shaders::shader(K::NAME).ok_or(EngineError::NoShader(K::NAME))?;
+        let pipeline = self.pipelines.get(shader)?;
+        VulkanSession::new(&self.device, &self.pipelines, pipeline, table)
     }
 }

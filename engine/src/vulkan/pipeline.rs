@@ -4,7 +4,8 @@ use crate::error::{vk_call, EngineError};
 use crate::vulkan::device::Device;
 use ash::vk;
 use croquis_shaders::Shader;
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// A compute pipeline and the layouts its descriptor sets and push
 /// constants need, all derived from naga's reflection of the shader.
@@ -111,5 +112,37 @@ impl Drop for Pipeline {
                 .raw
                 .destroy_descriptor_set_layout(self.set_layout, None);
         }
+    }
+}
+
+/// The pipelines built so far on one device, by shader table name (plain
+/// builds and variants alike), shared by the backend and its sessions so
+/// that each shader is built once however many sessions use it.
+pub struct PipelineCache {
+    device: Arc<Device>,
+    built: Mutex<HashMap<&'static str, Arc<Pipeline>>>,
+}
+
+impl PipelineCache {
+    /// An empty cache for `device`.
+    pub fn new(device: &Arc<Device>) -> Self {
+        Self {
+            device: device.clone(),
+            built: Mutex::default(),
+        }
+    }
+
+    /// The pipeline of `shader`, built on first request.
+    pub fn get(&self, shader: &'static Shader) -> Result<Arc<Pipeline>, EngineError> {
+        let mut built = self
+            .built
+            .lock()
+            .map_err(|_| EngineError::Unavailable("pipeline cache poisoned".into()))?;
+        if let Some(p) = built.get(shader.name) {
+            return Ok(p.clone());
+        }
+        let p = Arc::new(Pipeline::new(&self.device, shader)?);
+        built.insert(shader.name, p.clone());
+        Ok(p)
     }
 }

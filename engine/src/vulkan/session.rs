@@ -9,7 +9,7 @@ use crate::layout_check::check_kernel_layout;
 use crate::vulkan::buffer::{Buffer, Direction};
 use crate::vulkan::chunks::{plan, Chunk, ChunkLimits};
 use crate::vulkan::device::Device;
-use crate::vulkan::pipeline::Pipeline;
+use crate::vulkan::pipeline::{Pipeline, PipelineCache};
 use ash::vk;
 use croquis_reference::kernel::{work_count, Kernel};
 use std::marker::PhantomData;
@@ -27,7 +27,12 @@ pub struct GpuRunStats {
 /// Resident state of one kernel on the device.
 pub struct VulkanSession<K: Kernel> {
     device: Arc<Device>,
+    /// The plain build of the kernel's shader.
     pipeline: Arc<Pipeline>,
+    /// Where variant pipelines come from.
+    cache: Arc<PipelineCache>,
+    /// Variants this session has used (and warmed), by value.
+    variants: Vec<(u32, Arc<Pipeline>)>,
     table: Buffer,
     items: Buffer,
     outs: Buffer,
@@ -46,6 +51,7 @@ impl<K: Kernel> VulkanSession<K> {
     /// (lavapipe compiles a shader at its first dispatch).
     pub fn new(
         device: &Arc<Device>,
+        cache: &Arc<PipelineCache>,
         pipeline: Arc<Pipeline>,
         table: &[K::Table],
     ) -> Result<Self, EngineError> {
@@ -68,6 +74,8 @@ impl<K: Kernel> VulkanSession<K> {
         let mut session = Self {
             device: device.clone(),
             pipeline,
+            cache: cache.clone(),
+            variants: Vec::new(),
             table: Buffer::new(device, &format!("{name}.table"), 16, Direction::Upload)?,
             items: Buffer::new(device, &format!("{name}.items"), 16, Direction::Upload)?,
             outs: Buffer::new(device, &format!("{name}.outs"), 16, Direction::Readback)?,
@@ -107,7 +115,8 @@ impl<K: Kernel> VulkanSession<K> {
         device.name(session.command, name);
         device.name(session.fence, name);
         session.set_table(table)?;
-        session.dispatch(&[], &bytemuck::Zeroable::zeroed())?;
+        let plain = session.pipeline.clone();
+        session.dispatch(&plain, &[], &bytemuck::Zeroable::zeroed())?;
         Ok(session)
     }
 
@@ -148,13 +157,45 @@ impl<K: Kernel> VulkanSession<K> {
         out: &mut [K::Out],
     ) -> Result<GpuRunStats, EngineError> {
         work_count::<K>(params, items, out.len())?;
-        let stats = self.dispatch(bytemuck::cast_slice(items), params)?;
+        let pipeline = self.pipeline_for(params)?;
+        let stats = self.dispatch(&pipeline, bytemuck::cast_slice(items), params)?;
         let out_bytes: &mut [u8] = bytemuck::cast_slice_mut(out);
         out_bytes.copy_from_slice(&self.outs.bytes()[..out_bytes.len()]);
         Ok(stats)
     }
 
-    fn dispatch(&mut self, items: &[u8], params: &K::Params) -> Result<GpuRunStats, EngineError> {
+    /// The pipeline a run with `params` uses: the variant named by
+    /// [`Kernel::variant`] when the shader table has it (built, checked and
+    /// warmed with an empty dispatch on first use), else the plain build.
+    fn pipeline_for(&mut self, params: &K::Params) -> Result<Arc<Pipeline>, EngineError> {
+        let Some(value) = K::variant(params) else {
+            return Ok(self.pipeline.clone());
+        };
+        if let Some((_, p)) = self.variants.iter().find(|(v, _)| *v == value) {
+            return Ok(p.clone());
+        }
+        let Some(shader) = croquis_shaders::shader_variant(K::NAME, value) else {
+            return Ok(self.pipeline.clone());
+        };
+        check_kernel_layout::<K>(shader).map_err(|detail| EngineError::LayoutMismatch {
+            kernel: K::NAME,
+            detail,
+        })?;
+        let pipeline = self.cache.get(shader)?;
+        self.dispatch(&pipeline, &[], &bytemuck::Zeroable::zeroed())?;
+        self.variants.push((value, pipeline.clone()));
+        Ok(pipeline)
+    }
+
+    /// Runs `pipeline` over `items`. Descriptor sets are allocated with the
+    /// plain build's set layout; every variant is reflected from the same
+    /// source, so its layouts are identically defined (compatible).
+    fn dispatch(
+        &mut self,
+        pipeline: &Pipeline,
+        items: &[u8],
+        params: &K::Params,
+    ) -> Result<GpuRunStats, EngineError> {
         let per_in = (K::inputs_per_work(params) * size_of::<K::Item>()) as u64;
         let per_out = (K::outputs_per_work(params) * size_of::<K::Out>()) as u64;
         let works = (items.len() as u64).checked_div(per_in).unwrap_or(0);
@@ -163,7 +204,7 @@ impl<K: Kernel> VulkanSession<K> {
             max_range: info.max_storage_buffer_range,
             alignment: info.storage_offset_alignment,
             max_groups: u64::from(info.max_workgroup_count_x),
-            workgroup: u64::from(self.pipeline.workgroup_size()),
+            workgroup: u64::from(pipeline.workgroup_size()),
         };
         let chunks = plan(works, per_in, per_out, &limits).ok_or(EngineError::TooLarge {
             kernel: K::NAME,
@@ -180,7 +221,7 @@ impl<K: Kernel> VulkanSession<K> {
         self.reserve(items.len() as u64, works * per_out)?;
         self.items.bytes_mut()[..items.len()].copy_from_slice(items);
         self.write_sets(&chunks, per_in, per_out)?;
-        self.record(&chunks, params)?;
+        self.record(pipeline, &chunks, params)?;
         self.submit_and_wait()?;
         Ok(GpuRunStats {
             kernel_ns: self.read_timestamps(),
@@ -272,7 +313,12 @@ impl<K: Kernel> VulkanSession<K> {
         Ok(())
     }
 
-    fn record(&self, chunks: &[Chunk], params: &K::Params) -> Result<(), EngineError> {
+    fn record(
+        &self,
+        pipeline: &Pipeline,
+        chunks: &[Chunk],
+        params: &K::Params,
+    ) -> Result<(), EngineError> {
         let raw = &self.device.raw;
         let cmd = self.command;
         let begin = vk::CommandBufferBeginInfo::default()
@@ -292,19 +338,19 @@ impl<K: Kernel> VulkanSession<K> {
                 raw.cmd_reset_query_pool(cmd, q, 0, 2);
                 raw.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
             }
-            raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline.raw);
-            let wg = u64::from(self.pipeline.workgroup_size());
+            raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.raw);
+            let wg = u64::from(pipeline.workgroup_size());
             for (chunk, &set) in chunks.iter().zip(&self.sets) {
                 raw.cmd_bind_descriptor_sets(
                     cmd,
                     vk::PipelineBindPoint::COMPUTE,
-                    self.pipeline.layout,
+                    pipeline.layout,
                     0,
                     &[set],
                     &[],
                 );
                 let header = [chunk.count as u32, 0, 0, 0];
-                let layout = self.pipeline.layout;
+                let layout = pipeline.layout;
                 raw.cmd_push_constants(
                     cmd,
                     layout,
