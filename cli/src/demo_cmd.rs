@@ -7,14 +7,17 @@
 use crate::{write_new, CliError};
 use croquis_engine::Engine;
 use croquis_reference::demo;
+use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::kernels::project::Project;
 use croquis_reference::kernels::surface::Surface;
+use croquis_reference::layout::FabrikOut;
 use croquis_reference::layout::SurfacePoint;
 use croquis_reference::layout::{ProjectItem, ProjectParams, ScreenPoint};
 use croquis_reference::loa::{figure_svg, CubicBez2, KeyCurve, KeyLoa, DEFAULT_ALPHA};
 use croquis_reference::stroke::Stroke;
 use croquis_reference::surface::ActionSurface;
 use croquis_reference::svg::{Style, Svg};
+use croquis_reference::trajectory::follow::{FollowOptions, FollowPlan};
 use glam::Vec2;
 use std::path::Path;
 
@@ -97,6 +100,7 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
         pose_svg.display()
     );
     walk_surface(engine, out, &rig, frames, &at)?;
+    hand_trajectory(engine, out, &rig, &clip)?;
     crate::select_cmd::run(
         engine,
         &crate::select_cmd::SelectArgs::builtin(out.join("select.svg")),
@@ -148,6 +152,78 @@ fn walk_surface(
         keys.len(),
         times.len(),
         report.ran
+    );
+    Ok(())
+}
+
+/// The left hand's trail redrawn higher over frames 4–40 (§5, kernel 1),
+/// then the arm carried along by FABRIK at every frame (§5.5, kernel 2),
+/// its rotations re-keyed by RDP at 5 %.
+fn hand_trajectory(
+    engine: &Engine,
+    out: &Path,
+    rig: &croquis_reference::rig::Rig,
+    clip: &croquis_reference::clip::Clip,
+) -> Result<(), CliError> {
+    let camera = demo::camera();
+    let traj = |e: croquis_reference::trajectory::TrajectoryError| {
+        CliError::Usage(format!("demo trajectory: {e}"))
+    };
+    let edit = croquis_reference::trajectory::demo_edit(rig, clip, &camera).map_err(traj)?;
+    write_new(&out.join("trajectory.svg"), &edit.svg)?;
+    let options = FollowOptions {
+        rdp_percent: 5.0,
+        ..Default::default()
+    };
+    let plan = FollowPlan::new(rig, clip, &[], &edit.edit, &options).map_err(traj)?;
+    let p = &plan.problem;
+    let mut session = engine.session::<Fabrik>(&p.links)?;
+    let mut solved = vec![FabrikOut::default(); p.output_len()];
+    let report = session.run(&p.params, &p.items, &mut solved)?;
+    let followed = plan.finish(&solved).map_err(traj)?;
+    let gpu = camera.to_gpu();
+    let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
+    svg.background("#fbfaf7");
+    let first = edit.edit.first_frame;
+    for (k, target) in edit.edit.controllers[0]
+        .targets
+        .iter()
+        .enumerate()
+        .step_by(6)
+    {
+        let world = followed
+            .clip
+            .sample(rig, (first + k as i32) as f32)
+            .world_positions(rig);
+        let px: Vec<Vec2> = world
+            .iter()
+            .map(|p| Vec2::from(croquis_reference::kernels::project::project_point(&gpu, *p).pixel))
+            .collect();
+        svg.skeleton(
+            rig.parents(),
+            &px,
+            &Style::stroke("#3d405b", 1.5),
+            &Style::fill("#3d405b"),
+            2.5,
+        );
+        let t = Vec2::from(croquis_reference::kernels::project::project_point(&gpu, *target).pixel);
+        svg.circle(t, 5.0, &Style::stroke("#e07a5f", 1.5));
+    }
+    svg.polyline(&edit.stroke, &Style::stroke("#e07a5f", 2.0));
+    svg.text(
+        Vec2::new(12.0, 24.0),
+        "Trajectory edit of HandL, arm carried by FABRIK (every 6th frame)",
+        14.0,
+        "#3d405b",
+    );
+    write_new(&out.join("arm_follow.svg"), &svg.finish())?;
+    let keys: usize = followed.keys.iter().map(|k| k.1).sum();
+    println!(
+        "demo: HandL trajectory over {} frames ({} translation keys); arm follows by FABRIK on {:?}: hand within {:.2e} m of the stroke, {keys} rotation keys; wrote trajectory.svg, arm_follow.svg",
+        edit.new_trail.len(),
+        edit.keys,
+        report.ran,
+        followed.max_end_error
     );
     Ok(())
 }

@@ -675,6 +675,8 @@ pub struct DemoEdit {
     pub keys: usize,
     /// The SVG of old trail, stroke and new trail.
     pub svg: String,
+    /// The whole edit (per-frame targets for a chain to follow).
+    pub edit: EditResult,
 }
 
 /// A trajectory edit on the demo character (`demo::character`): the left
@@ -733,5 +735,6 @@ pub fn demo_edit(rig: &Rig, clip: &Clip, camera: &Camera) -> Result<DemoEdit, Tr
         new_trail,
         keys: hand.keys.interval_keys.len(),
         svg,
+        edit: result.clone(),
     })
 }
