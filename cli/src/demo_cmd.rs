@@ -101,6 +101,7 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
     );
     walk_surface(engine, out, &rig, frames, &at)?;
     hand_trajectory(engine, out, &rig, &clip)?;
+    println!("demo: {}; wrote loa_pose.svg", crate::pose_cmd::demo(out)?);
     crate::select_cmd::run(
         engine,
         &crate::select_cmd::SelectArgs::builtin(out.join("select.svg")),

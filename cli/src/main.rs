@@ -2,6 +2,7 @@
 
 mod demo_cmd;
 mod kernel_cmd;
+mod pose_cmd;
 mod select_cmd;
 mod surface_cmd;
 mod trajectory_cmd;
@@ -46,6 +47,8 @@ enum Command {
     /// Apply one trajectory edit (a drawn path) to a glTF or BVH clip and
     /// write the edited clip plus an SVG of the trails (docs/trajectory.md).
     Trajectory(trajectory_cmd::TrajectoryArgs),
+    /// Pose the demo character with a drawn line of action (§2).
+    Pose(pose_cmd::PoseArgs),
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
         /// Kernel name (e.g. `project`).
@@ -149,6 +152,10 @@ pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliErr
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
         Command::Info { json } => info(json),
+        Command::Pose(args) => {
+            println!("{}", pose_cmd::run(&args)?);
+            Ok(true)
+        }
         Command::Surface(args) => surface_cmd::run(&args),
         Command::Demo { out } => {
             let engine = Engine::from_env()?;

@@ -39,7 +39,13 @@ fn demo_writes_its_files_and_never_overwrites_them() {
         "an SVG document"
     );
     assert!(svg.contains("HandL"), "controllers are labelled");
-    for pic in ["select.svg", "surface.svg"] {
+    for pic in [
+        "select.svg",
+        "surface.svg",
+        "trajectory.svg",
+        "arm_follow.svg",
+        "loa_pose.svg",
+    ] {
         let text = std::fs::read_to_string(dir.join(pic)).unwrap();
         assert!(
             text.contains("<svg") && (text.contains("<path") || text.contains("<polyline")),
@@ -187,4 +193,49 @@ fn kernel_rejects_malformed_batches_with_the_position() {
         String::from_utf8_lossy(&unknown.stderr).contains("unknown kernel"),
         "unknown kernels are named"
     );
+}
+
+#[test]
+fn pose_with_a_line_of_action_writes_its_picture_and_rejects_bad_strokes() {
+    let dir = scratch("pose");
+    let svg = dir.join("pose.svg");
+    let out = croquis()
+        .args(["pose", "--fit", "--svg"])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "pose: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("FootL -> "),
+        "the bodyline is printed"
+    );
+    assert!(
+        std::fs::read_to_string(&svg).unwrap().contains("<svg"),
+        "an SVG"
+    );
+    let bad = croquis()
+        .args(["pose", "--stroke", "10,10", "--svg"])
+        .arg(dir.join("b.svg"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        bad.status.code(),
+        Some(1),
+        "a one-point line of action is refused"
+    );
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("single sample"),
+        "and says why: {}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+    let nan = croquis()
+        .args(["pose", "--stroke", "10,10 x,3", "--svg"])
+        .arg(dir.join("c.svg"))
+        .output()
+        .unwrap();
+    assert_eq!(nan.status.code(), Some(1), "a malformed point is refused");
 }

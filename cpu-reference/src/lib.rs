@@ -22,6 +22,7 @@ pub mod layout;
 pub mod loa;
 pub mod multi_select;
 pub mod pose;
+pub mod posing;
 pub mod rig;
 pub mod stroke;
 pub mod surface;

@@ -2,7 +2,7 @@
 
 use crate::rig::Rig;
 use crate::transform::Transform;
-use glam::{Mat4, Vec3};
+use glam::{Mat3, Mat4, Quat, Vec3};
 
 /// Local transforms of a rig's controllers at one instant, by controller
 /// index (relative to each parent, as animation curves are).
@@ -55,6 +55,21 @@ impl Pose {
         world
     }
 
+    /// Turns controller `c` by `delta`, a world-space rotation about the
+    /// controller's own origin (what posing tools apply), by changing its
+    /// local rotation; `world` is this pose's [`Pose::world_matrices`].
+    pub fn rotate_world(&mut self, rig: &Rig, world: &[Mat4], c: usize, delta: Quat) {
+        let parent = match rig.parent(c) {
+            Some(p) => rotation_of(&world[p]),
+            None => rotation_of(&rig.root_parent()),
+        };
+        let mut local = self.local_of(rig, c);
+        local.rotation = (parent.inverse() * delta * parent * local.rotation).normalize();
+        if let Some(slot) = self.local.get_mut(c) {
+            *slot = local;
+        }
+    }
+
     /// World position of every controller.
     pub fn world_positions(&self, rig: &Rig) -> Vec<Vec3> {
         self.world_matrices(rig)
@@ -62,6 +77,12 @@ impl Pose {
             .map(|m| m.w_axis.truncate())
             .collect()
     }
+}
+
+/// The rotation part of a world matrix (rigid or uniformly scaled).
+pub fn rotation_of(m: &Mat4) -> Quat {
+    let cols = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.truncate().normalize_or_zero());
+    Quat::from_mat3(&Mat3::from_cols(cols[0], cols[1], cols[2])).normalize()
 }
 
 #[cfg(test)]

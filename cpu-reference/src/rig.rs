@@ -498,6 +498,14 @@ impl Rig {
         self.flags[i]
     }
 
+    /// Replaces controller `i`'s posing flags (a tool's per-controller
+    /// settings); out-of-range indices are ignored.
+    pub fn set_flags(&mut self, i: usize, flags: ControllerFlags) {
+        if let Some(f) = self.flags.get_mut(i) {
+            *f = flags;
+        }
+    }
+
     /// Rest transform of controller `i`, relative to its parent.
     pub fn rest(&self, i: usize) -> &Transform {
         &self.rest[i]

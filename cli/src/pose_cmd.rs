@@ -1,0 +1,221 @@
+//! `croquis pose`: pose the demo character (or a rig) with a drawn line of
+//! action (§2): the stroke's ends select the bodyline (§2.2), the stroke
+//! (optionally replaced by its §2.3.1 cubic fit) poses it in the plane of
+//! action, and a picture shows the pose before and after.
+
+use crate::{write_new, CliError};
+use clap::Args;
+use croquis_reference::bodyline::{select, EndSet};
+use croquis_reference::camera::Camera;
+use croquis_reference::demo;
+use croquis_reference::kernels::project::project_point;
+use croquis_reference::loa::{CubicBez2, DEFAULT_ALPHA};
+use croquis_reference::pose::Pose;
+use croquis_reference::posing::{pose_with_loa, LoaPoseOptions, RootTranslation};
+use croquis_reference::rig::Rig;
+use croquis_reference::stroke::Stroke;
+use croquis_reference::svg::{Style, Svg};
+use glam::Vec2;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `croquis pose`.
+#[derive(Args)]
+pub(crate) struct PoseArgs {
+    /// The line of action as `x,y x,y ...` pixels in the demo camera's view
+    /// (default: a C-curve from the left foot, leaning right).
+    #[arg(long)]
+    stroke: Option<String>,
+    /// Replace the stroke by the cubic Bézier that fits it (§2.3.1).
+    #[arg(long)]
+    fit: bool,
+    /// Squash & stretch (controllers whose `stretch` flag is set).
+    #[arg(long)]
+    stretch: bool,
+    /// Keep the root in place.
+    #[arg(long)]
+    in_place: bool,
+    /// Two-cans twist: start and end angles in degrees, e.g. `0,45`.
+    #[arg(long)]
+    twist: Option<String>,
+    /// Any controller may end the bodyline, not only maximal ends.
+    #[arg(long)]
+    all: bool,
+    /// Frame of the demo walk to pose.
+    #[arg(long, default_value_t = 6.0)]
+    frame: f32,
+    /// Where to write the picture (never overwritten).
+    #[arg(long)]
+    svg: PathBuf,
+}
+
+/// The default stroke: a "C" from the left foot leaning right, as long as
+/// the projected foot-to-head bodyline, so the whole body arches.
+fn default_stroke(rig: &Rig, pose: &Pose, camera: &Camera) -> Result<Vec<Vec2>, CliError> {
+    let cam = camera.to_gpu();
+    let w = pose.world_positions(rig);
+    let px = |c: usize| Vec2::from(project_point(&cam, w[c]).pixel);
+    let (foot, head) = (rig.require("FootL")?, rig.require("Head")?);
+    let path = rig.path(foot, head).unwrap_or_default();
+    let length: f32 = path.windows(2).map(|p| px(p[0]).distance(px(p[1]))).sum();
+    let a = px(foot);
+    let up = Vec2::new(0.3, -1.0).normalize();
+    let b = a + up * length * 0.9;
+    let side = up.perp() * length * 0.2;
+    let c = CubicBez2 {
+        p0: a,
+        p1: a.lerp(b, 0.33) + side,
+        p2: a.lerp(b, 0.66) + side,
+        p3: b,
+    };
+    Ok(c.flatten(32))
+}
+
+/// Parses `x,y x,y ...` pixels.
+pub(crate) fn parse_points(text: &str) -> Result<Vec<Vec2>, CliError> {
+    text.split_whitespace()
+        .map(|pair| {
+            let (x, y) = pair
+                .split_once(',')
+                .ok_or_else(|| CliError::Usage(format!("stroke point `{pair}` is not `x,y`")))?;
+            let num = |v: &str| {
+                v.trim().parse::<f32>().map_err(|_| {
+                    CliError::Usage(format!("stroke point `{pair}`: `{v}` is not a number"))
+                })
+            };
+            Ok(Vec2::new(num(x)?, num(y)?))
+        })
+        .collect()
+}
+
+/// Runs the tool; returns the printed summary.
+pub(crate) fn run(args: &PoseArgs) -> Result<String, CliError> {
+    let (rig, clip) = demo::character();
+    let camera = demo::camera();
+    let pose = clip.sample(&rig, args.frame);
+    let mut loa = match &args.stroke {
+        Some(text) => parse_points(text)?,
+        None => default_stroke(&rig, &pose, &camera)?,
+    };
+    let usage = |e: &dyn std::fmt::Display| CliError::Usage(format!("pose: {e}"));
+    let stroke = Stroke::from_points(&loa).map_err(|e| usage(&e))?;
+    if args.fit {
+        loa = CubicBez2::fit_stroke(&stroke, DEFAULT_ALPHA)
+            .map_err(|e| usage(&e))?
+            .flatten(64);
+    }
+    let set = if args.all {
+        EndSet::All
+    } else {
+        EndSet::Maximal
+    };
+    let world = pose.world_positions(&rig);
+    let selection =
+        select(&rig, &world, &camera, Vec2::ZERO, &stroke, set).map_err(|e| usage(&e))?;
+    let twist = match &args.twist {
+        Some(t) => {
+            let p = parse_points(t)?;
+            let [a] = p.as_slice() else {
+                return Err(CliError::Usage("--twist takes `start,end` degrees".into()));
+            };
+            Some([a.x.to_radians(), a.y.to_radians()])
+        }
+        None => None,
+    };
+    let options = LoaPoseOptions {
+        squash_stretch: args.stretch,
+        root: if args.in_place {
+            RootTranslation::None
+        } else {
+            RootTranslation::Starts
+        },
+        lock_axis: None,
+        twist,
+    };
+    let posed = pose_with_loa(&rig, &pose, &camera, &selection.bodyline, &loa, &options)
+        .map_err(|e| usage(&e))?;
+    write_new(
+        &args.svg,
+        &picture(
+            &rig,
+            &pose,
+            &posed.pose,
+            &camera,
+            &loa,
+            selection.bodyline.controllers(),
+        ),
+    )?;
+    Ok(format!(
+        "posed bodyline {} ({} sub-bodylines) with a {}-point line of action; IK handles: {}",
+        selection.bodyline.names(&rig).join(" -> "),
+        selection.bodyline.sub_bodylines().len(),
+        loa.len(),
+        posed
+            .ik
+            .iter()
+            .map(|h| h.ik_controller.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    ))
+}
+
+/// Before (grey), after (dark, bodyline in red) and the LOA.
+pub(crate) fn picture(
+    rig: &Rig,
+    before: &Pose,
+    after: &Pose,
+    camera: &Camera,
+    loa: &[Vec2],
+    chain: &[usize],
+) -> String {
+    let cam = camera.to_gpu();
+    let px = |p: &Pose| -> Vec<Vec2> {
+        p.world_positions(rig)
+            .iter()
+            .map(|w| Vec2::from(project_point(&cam, *w).pixel))
+            .collect()
+    };
+    let mut svg = Svg::new(camera.viewport.x, camera.viewport.y);
+    svg.background("#fbfaf7");
+    svg.skeleton(
+        rig.parents(),
+        &px(before),
+        &Style::stroke("#c8c3b8", 2.0),
+        &Style::fill("#c8c3b8"),
+        3.0,
+    );
+    let now = px(after);
+    svg.skeleton(
+        rig.parents(),
+        &now,
+        &Style::stroke("#3d405b", 3.0),
+        &Style::fill("#3d405b"),
+        4.0,
+    );
+    let line: Vec<Vec2> = chain.iter().map(|&c| now[c]).collect();
+    svg.polyline(&line, &Style::stroke("#d62828", 2.0));
+    svg.polyline(loa, &Style::stroke("#e07a5f", 2.5));
+    if let [.., a, b] = loa {
+        svg.arrow(*a, *b, 10.0, &Style::stroke("#e07a5f", 2.5));
+    }
+    svg.text(
+        Vec2::new(12.0, 24.0),
+        "Line of action (orange) poses the selected bodyline (red); grey: before",
+        14.0,
+        "#3d405b",
+    );
+    svg.finish()
+}
+
+/// `croquis demo`'s posing step.
+pub(crate) fn demo(out: &Path) -> Result<String, CliError> {
+    run(&PoseArgs {
+        stroke: None,
+        fit: true,
+        stretch: false,
+        in_place: false,
+        twist: None,
+        all: false,
+        frame: 6.0,
+        svg: out.join("loa_pose.svg"),
+    })
+}
