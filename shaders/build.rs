@@ -7,7 +7,11 @@
 //! `// croquis:variants NAME=v,a..=b,…` (unsigned values): besides its
 //! plain entry it is then compiled once per value with `#define NAME v`,
 //! as entries named `<stem>@NAME=v` (so a kernel can pick, say, a fully
-//! unrolled shader for its joint count).
+//! unrolled shader for its joint count). A line
+//! `// croquis:works_per_invocation N` makes each variant invocation handle
+//! `N` consecutive work items (compiled with `#define WORKS_PER_INVOCATION N`,
+//! recorded in the table so the engine dispatches `N` times fewer
+//! invocations); the plain build always handles one.
 
 extern crate croquis_glslang_link;
 
@@ -43,6 +47,7 @@ fn run() -> Result<(), String> {
             .ok_or("bad shader name")?;
         let source =
             std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let works = works_per_invocation(&source).map_err(|e| format!("{stem}.comp: {e}"))?;
         let mut builds = vec![(stem.to_string(), None)];
         if let Some((define, values)) =
             variants(&source).map_err(|e| format!("{stem}.comp: {e}"))?
@@ -58,10 +63,12 @@ fn run() -> Result<(), String> {
                 &source,
                 &dir.join("common"),
                 define.as_ref(),
+                if define.is_some() { works } else { 1 },
             )?;
             let module = validate(&words, name)?;
             let variant = define.as_ref().map(|(d, v)| (d.as_str(), *v));
-            write_entry(&mut table, name, stem, variant, &words, &module)?;
+            let works = if define.is_some() { works } else { 1 };
+            write_entry(&mut table, name, stem, variant, works, &words, &module)?;
         }
     }
     table.push_str("];\n");
@@ -102,17 +109,35 @@ fn variants(source: &str) -> Result<Option<(String, Vec<u32>)>, String> {
     Ok(Some((define.trim().to_string(), values)))
 }
 
+/// The `// croquis:works_per_invocation N` line of a shader (1 without).
+fn works_per_invocation(source: &str) -> Result<u32, String> {
+    match source
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("// croquis:works_per_invocation "))
+    {
+        None => Ok(1),
+        Some(n) => match n.trim().parse() {
+            Ok(n) if n >= 1 => Ok(n),
+            _ => Err(format!(
+                "works_per_invocation `{n}` is not a positive integer"
+            )),
+        },
+    }
+}
+
 fn compile(
     compiler: &shaderc::Compiler,
     path: &Path,
     source: &str,
     include_dir: &Path,
     define: Option<&(String, u32)>,
+    works: u32,
 ) -> Result<Vec<u32>, String> {
     let mut options =
         shaderc::CompileOptions::new().map_err(|e| format!("shaderc options: {e}"))?;
     if let Some((name, value)) = define {
         options.add_macro_definition(name, Some(&value.to_string()));
+        options.add_macro_definition("WORKS_PER_INVOCATION", Some(&works.to_string()));
     }
     // SPIR-V 1.3: glslang emits OpCopyLogical for 1.4+, which naga cannot read.
     options.set_target_env(
@@ -190,6 +215,7 @@ fn write_entry(
     name: &str,
     stem: &str,
     variant: Option<(&str, u32)>,
+    works: u32,
     words: &[u32],
     module: &Module,
 ) -> Result<(), String> {
@@ -231,6 +257,7 @@ fn write_entry(
         }
         None => out.push_str("        variant: None,\n"),
     }
+    let _ = writeln!(out, "        works_per_invocation: {works},");
     let _ = write!(out, "        spirv: &[");
     for (i, w) in words.iter().enumerate() {
         if i % 8 == 0 {

@@ -1,11 +1,15 @@
 #version 450
-// croquis:variants JOINTS=2..=32
+// croquis:variants JOINTS=2..=16
+// croquis:works_per_invocation 4
 #ifdef JOINTS
 #extension GL_EXT_control_flow_attributes : require
 #endif
 // Batched FABRIK: one invocation = one chain (tree) at one frame, reading
 // params.joints item rows and writing as many output rows; the table is the
 // batch's chain shape. Reference twin: cpu-reference/src/kernels/fabrik.rs.
+// The JOINTS variants (chosen by the engine from params.joints) handle
+// WORKS_PER_INVOCATION consecutive chains per invocation, plain simple
+// chains through the unrolled fabrik_solve_chains.
 #include "kernel.glsl"
 
 layout(local_size_x = WG_SIZE) in;
@@ -17,10 +21,8 @@ layout(std430, binding = 1) readonly buffer Items { FabrikJoint items[]; };
 layout(std430, binding = 2) writeonly buffer Outs { FabrikOut outs[]; };
 DECLARE_PUSH(FabrikParams)
 
-void main() {
-    WORK_INDEX(work)
-    uint j = pc.params.joints;
-    uint base = work * j;
+// Reads the table and derives the shape; false when the batch is malformed.
+bool fabrik_read_shape(uint j) {
     bool ok = j > 0u && j <= FABRIK_MAX_JOINTS && uint(links.length()) >= j;
     if (ok) {
         for (uint i = 0u; i < j; i++) {
@@ -28,7 +30,13 @@ void main() {
             f_link_flags[i] = links[i].flags;
         }
     }
-    if (!ok || !fabrik_topology(j)) {
+    return ok && fabrik_topology(j);
+}
+
+// One work item through the general solver (or flagged when `ok` is false).
+void fabrik_general(uint work, uint j, bool ok) {
+    uint base = work * j;
+    if (!ok) {
         for (uint i = 0u; i < j; i++) {
             FabrikJoint row = items[base + i];
             outs[base + i] = FabrikOut(
@@ -36,23 +44,6 @@ void main() {
         }
         return;
     }
-#ifdef JOINTS
-    // Built for this joint count (see fabrik_solve_chain).
-    if (fabrik_is_plain_chain(j)) {
-        vec3 cp[JOINTS];
-        [[unroll]] for (int i = 0; i < JOINTS; i++) {
-            FabrikJoint row = items[base + uint(i)];
-            cp[i] = vec3(row.position[0], row.position[1], row.position[2]);
-        }
-        FabrikJoint last = items[base + uint(JOINTS - 1)];
-        vec3 te = vec3(last.target[0], last.target[1], last.target[2]);
-        uint chain_iters = fabrik_solve_chain(cp, te, pc.params);
-        [[unroll]] for (int i = 0; i < JOINTS; i++) {
-            outs[base + uint(i)] = FabrikOut(cp[i], chain_iters);
-        }
-        return;
-    }
-#endif
     for (uint i = 0u; i < j; i++) {
         FabrikJoint row = items[base + i];
         f_p[i] = vec3(row.position[0], row.position[1], row.position[2]);
@@ -62,4 +53,49 @@ void main() {
     for (uint i = 0u; i < j; i++) {
         outs[base + i] = FabrikOut(f_p[i], iters);
     }
+}
+
+void main() {
+    uint j = pc.params.joints;
+#ifdef JOINTS
+    uint first = gl_GlobalInvocationID.x * uint(FABRIK_WORKS);
+    uint count = pc.dispatch.x;
+    if (first >= count) {
+        return;
+    }
+    bool ok = fabrik_read_shape(j);
+    if (ok && fabrik_is_plain_chain(j)) {
+        // Past the chunk's end a slot repeats the last item; it is not written.
+        vec3 cp[FABRIK_WORKS][JOINTS];
+        vec3 te[FABRIK_WORKS];
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            uint base = min(first + uint(w), count - 1u) * uint(JOINTS);
+            [[unroll]] for (int i = 0; i < JOINTS; i++) {
+                FabrikJoint row = items[base + uint(i)];
+                cp[w][i] = vec3(row.position[0], row.position[1], row.position[2]);
+            }
+            FabrikJoint last = items[base + uint(JOINTS - 1)];
+            te[w] = vec3(last.target[0], last.target[1], last.target[2]);
+        }
+        uint iters[FABRIK_WORKS];
+        fabrik_solve_chains(cp, te, pc.params, iters);
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            uint work = first + uint(w);
+            if (work < count) {
+                [[unroll]] for (int i = 0; i < JOINTS; i++) {
+                    outs[work * uint(JOINTS) + uint(i)] = FabrikOut(cp[w][i], iters[w]);
+                }
+            }
+        }
+        return;
+    }
+    for (uint w = 0u; w < uint(FABRIK_WORKS); w++) {
+        if (first + w < count) {
+            fabrik_general(first + w, j, ok);
+        }
+    }
+#else
+    WORK_INDEX(work)
+    fabrik_general(work, j, fabrik_read_shape(j));
+#endif
 }

@@ -225,12 +225,15 @@ uint fabrik_solve(uint j, FabrikParams params) {
 
 #ifdef JOINTS
 // The plain simple chain (joint i's parent is i - 1, one effector at the
-// end, no bend plane) with its joint count JOINTS fixed at compile time:
-// the same passes as fabrik_solve, every loop unrolled so the state lives
-// in registers (lavapipe moves dynamically indexed arrays to memory), and
-// branch-free segment placement. Reference twin: the `SimpleChain` block
-// kernel of cpu-reference/src/kernels/fabrik.rs. Needs
+// end, no bend plane) with its joint count JOINTS fixed at compile time,
+// WORKS_PER_INVOCATION chains at once: the same passes as fabrik_solve,
+// every loop unrolled so the state lives in registers (lavapipe moves
+// dynamically indexed arrays to memory), branch-free, the chains
+// interleaved so that their square root → division chains overlap, and a
+// converged chain frozen by a select. Reference twin: the `SimpleChain`
+// block kernel of cpu-reference/src/kernels/fabrik.rs. Needs
 // GL_EXT_control_flow_attributes (enabled by the entry point).
+#define FABRIK_WORKS WORKS_PER_INVOCATION
 
 // The point at distance d from q towards p (+Y when they coincide).
 vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
@@ -242,47 +245,67 @@ vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
     return r;
 }
 
-// Solves one chain held in cp (positions, in place) with effector target
-// te; returns the iterations it ran.
-uint fabrik_solve_chain(inout vec3 cp[JOINTS], vec3 te, FabrikParams params) {
-    float cl[JOINTS];
-    cl[0] = 0.0;
-    precise float reach = 0.0;
-    [[unroll]] for (int i = 1; i < JOINTS; i++) {
-        cl[i] = fabrik_length(cp[i] - cp[i - 1]);
-        reach = reach + cl[i];
-    }
-    precise float tol = params.tolerance * reach;
-    precise float tol2 = tol * tol;
-    precise vec3 d = te - cp[0];
-    float dist = fabrik_length(d);
-    if (dist > reach) {
-        precise float s = 1.0 / dist;
+// Solves the chains held in cp (positions, in place) with effector
+// targets te; writes the iterations each ran.
+void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][JOINTS], vec3 te[FABRIK_WORKS],
+                         FabrikParams params, out uint iters[FABRIK_WORKS]) {
+    float cl[FABRIK_WORKS][JOINTS];
+    float tol2[FABRIK_WORKS];
+    bool running[FABRIK_WORKS];
+    [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+        cl[w][0] = 0.0;
+        precise float reach = 0.0;
+        [[unroll]] for (int i = 1; i < JOINTS; i++) {
+            cl[w][i] = fabrik_length(cp[w][i] - cp[w][i - 1]);
+            reach = reach + cl[w][i];
+        }
+        precise float tol = params.tolerance * reach;
+        precise float t2 = tol * tol;
+        tol2[w] = t2;
+        precise vec3 d = te[w] - cp[w][0];
+        float dist = fabrik_length(d);
+        bool straight = dist > reach;
+        precise float s = 1.0 / (straight ? dist : 1.0);
         precise vec3 u = d * s;
         [[unroll]] for (int i = 1; i < JOINTS; i++) {
-            precise vec3 r = cp[i - 1] + u * cl[i];
-            cp[i] = r;
+            precise vec3 r = cp[w][i - 1] + u * cl[w][i];
+            cp[w][i] = straight ? r : cp[w][i];
         }
-        return 0u;
+        precise vec3 m = cp[w][JOINTS - 1] - te[w];
+        precise float m2 = m.x * m.x + m.y * m.y + m.z * m.z;
+        running[w] = !straight && !(m2 <= t2);
+        iters[w] = 0u;
     }
-    uint iters = 0u;
-    precise vec3 m = cp[JOINTS - 1] - te;
-    precise float m2 = m.x * m.x + m.y * m.y + m.z * m.z;
-    bool running = !(m2 <= tol2);
-    for (uint it = 0u; it < params.max_iterations && running; it++) {
-        cp[JOINTS - 1] = te;
+    for (uint it = 0u; it < params.max_iterations; it++) {
+        bool any_running = false;
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            any_running = any_running || running[w];
+        }
+        if (!any_running) {
+            break;
+        }
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            cp[w][JOINTS - 1] = running[w] ? te[w] : cp[w][JOINTS - 1];
+        }
         [[unroll]] for (int i = JOINTS - 1; i >= 2; i--) {
-            cp[i - 1] = fabrik_toward_sel(cp[i], cp[i - 1], cl[i]);
+            [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+                vec3 r = fabrik_toward_sel(cp[w][i], cp[w][i - 1], cl[w][i]);
+                cp[w][i - 1] = running[w] ? r : cp[w][i - 1];
+            }
         }
         [[unroll]] for (int i = 1; i < JOINTS; i++) {
-            cp[i] = fabrik_toward_sel(cp[i - 1], cp[i], cl[i]);
+            [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+                vec3 r = fabrik_toward_sel(cp[w][i - 1], cp[w][i], cl[w][i]);
+                cp[w][i] = running[w] ? r : cp[w][i];
+            }
         }
-        iters += 1u;
-        precise vec3 e = cp[JOINTS - 1] - te;
-        precise float e2 = e.x * e.x + e.y * e.y + e.z * e.z;
-        running = !(e2 <= tol2);
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            iters[w] += running[w] ? 1u : 0u;
+            precise vec3 e = cp[w][JOINTS - 1] - te[w];
+            precise float e2 = e.x * e.x + e.y * e.y + e.z * e.z;
+            running[w] = running[w] && !(e2 <= tol2[w]);
+        }
     }
-    return iters;
 }
 
 // Whether the derived shape is the plain simple chain of JOINTS joints.

@@ -54,6 +54,9 @@ pub struct Shader {
     pub stem: &'static str,
     /// The define of a variant build; `None` for the plain build.
     pub variant: Option<Variant>,
+    /// Consecutive work items one invocation handles (1 for plain builds;
+    /// see `// croquis:works_per_invocation` in `build.rs`).
+    pub works_per_invocation: u32,
     /// SPIR-V words.
     pub spirv: &'static [u32],
     /// `local_size_x/y/z`.

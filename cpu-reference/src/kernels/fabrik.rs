@@ -36,8 +36,11 @@ use std::ops::{Add, Div, Mul, Sub};
 
 const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
 const NONE: usize = usize::MAX;
-/// Lanes of the SIMD driver (one AVX2 register of `f32`).
-pub const SIMD_LANES: usize = 8;
+/// Chains per block of the SIMD driver: four AVX2 registers of `f32` per
+/// value. A chain's passes are one long dependency chain of square roots
+/// and divisions, so one register's worth of lanes leaves the divider
+/// waiting on latency; four independent registers keep it busy.
+pub const SIMD_LANES: usize = 32;
 /// Segments shorter than this have no direction of their own: +Y is used.
 pub const MIN_SEGMENT: f32 = 1e-12;
 
@@ -266,7 +269,11 @@ macro_rules! lanes_op {
             type Output = Lanes<W>;
             #[inline(always)]
             fn $f(self, o: Lanes<W>) -> Lanes<W> {
-                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+                let mut r = self;
+                for l in 0..W {
+                    r.0[l] = self.0[l] $op o.0[l];
+                }
+                r
             }
         }
     };
@@ -276,6 +283,10 @@ lanes_op!(Sub, sub, -);
 lanes_op!(Mul, mul, *);
 lanes_op!(Div, div, /);
 
+#[allow(
+    clippy::needless_range_loop,
+    reason = "one indexed loop over lanes compiles to one vector instruction"
+)]
 impl<const W: usize> Lane for Lanes<W> {
     type Mask = [u32; W];
     #[inline(always)]
@@ -284,29 +295,51 @@ impl<const W: usize> Lane for Lanes<W> {
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        Lanes(std::array::from_fn(|l| self.0[l].sqrt()))
+        let mut r = self;
+        for l in 0..W {
+            r.0[l] = self.0[l].sqrt();
+        }
+        r
     }
     #[inline(always)]
     fn le(self, o: Self) -> Self::Mask {
-        std::array::from_fn(|l| if self.0[l] <= o.0[l] { !0 } else { 0 })
+        let mut m = [0; W];
+        for l in 0..W {
+            m[l] = if self.0[l] <= o.0[l] { !0 } else { 0 };
+        }
+        m
     }
     #[inline(always)]
     fn gt(self, o: Self) -> Self::Mask {
-        std::array::from_fn(|l| if self.0[l] > o.0[l] { !0 } else { 0 })
+        let mut m = [0; W];
+        for l in 0..W {
+            m[l] = if self.0[l] > o.0[l] { !0 } else { 0 };
+        }
+        m
     }
     #[inline(always)]
     fn select(m: Self::Mask, a: Self, b: Self) -> Self {
-        Lanes(std::array::from_fn(|l| {
-            f32::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]))
-        }))
+        let mut r = a;
+        for l in 0..W {
+            r.0[l] = f32::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]));
+        }
+        r
     }
     #[inline(always)]
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        std::array::from_fn(|l| a[l] & b[l])
+        let mut m = a;
+        for l in 0..W {
+            m[l] = a[l] & b[l];
+        }
+        m
     }
     #[inline(always)]
     fn not(a: Self::Mask) -> Self::Mask {
-        std::array::from_fn(|l| !a[l])
+        let mut m = a;
+        for l in 0..W {
+            m[l] = !a[l];
+        }
+        m
     }
     #[inline(always)]
     fn any(a: Self::Mask) -> bool {
@@ -314,8 +347,116 @@ impl<const W: usize> Lane for Lanes<W> {
     }
 }
 
-/// The block driver's lane type.
-type Block = Lanes<SIMD_LANES>;
+/// `K` independent lane groups side by side: each operation is issued once
+/// per group, so the groups' dependency chains (square root → division →
+/// next joint) overlap in the pipeline. Built from one-register groups so
+/// that every operation stays a register operation.
+#[derive(Clone, Copy, Debug)]
+struct Multi<L, const K: usize>([L; K]);
+
+macro_rules! multi_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<L: Lane, const K: usize> $tr for Multi<L, K> {
+            type Output = Multi<L, K>;
+            #[inline(always)]
+            fn $f(self, o: Multi<L, K>) -> Multi<L, K> {
+                let mut r = self;
+                for k in 0..K {
+                    r.0[k] = self.0[k] $op o.0[k];
+                }
+                r
+            }
+        }
+    };
+}
+multi_op!(Add, add, +);
+multi_op!(Sub, sub, -);
+multi_op!(Mul, mul, *);
+multi_op!(Div, div, /);
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "one indexed loop over lanes compiles to one vector instruction"
+)]
+impl<L: Lane, const K: usize> Lane for Multi<L, K> {
+    type Mask = [L::Mask; K];
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Multi([L::splat(v); K])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        let mut r = self;
+        for k in 0..K {
+            r.0[k] = self.0[k].sqrt();
+        }
+        r
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self::Mask {
+        let mut m = [self.0[0].le(o.0[0]); K];
+        for k in 1..K {
+            m[k] = self.0[k].le(o.0[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        let mut m = [self.0[0].gt(o.0[0]); K];
+        for k in 1..K {
+            m[k] = self.0[k].gt(o.0[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        let mut r = a;
+        for k in 0..K {
+            r.0[k] = L::select(m[k], a.0[k], b.0[k]);
+        }
+        r
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for k in 0..K {
+            m[k] = L::and(a[k], b[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn not(a: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for k in 0..K {
+            m[k] = L::not(a[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn any(a: Self::Mask) -> bool {
+        a.iter().any(|&m| L::any(m))
+    }
+}
+
+/// Lanes per register group of a block.
+const GROUP: usize = 8;
+
+/// The block driver's lane type: [`SIMD_LANES`] chains.
+type Block = Multi<Lanes<GROUP>, { SIMD_LANES / GROUP }>;
+
+impl Block {
+    /// Lane `l` of the block.
+    #[inline(always)]
+    fn lane(&self, l: usize) -> f32 {
+        self.0[l / GROUP].0[l % GROUP]
+    }
+
+    /// Sets lane `l` of the block.
+    #[inline(always)]
+    fn set_lane(&mut self, l: usize, v: f32) {
+        self.0[l / GROUP].0[l % GROUP] = v;
+    }
+}
 
 /// Per-joint state of one item (or one block of lanes), structure of
 /// arrays; `N` is the joint capacity (the joint count itself for
@@ -624,20 +765,20 @@ fn simd_blocks<S: Shape, const N: usize>(
         for l in 0..SIMD_LANES {
             let src = &ib[l.min(n - 1) * j..][..j];
             for (i, row) in src.iter().enumerate() {
-                w.px[i].0[l] = row.position[0];
-                w.py[i].0[l] = row.position[1];
-                w.pz[i].0[l] = row.position[2];
-                w.tx[i].0[l] = row.target[0];
-                w.ty[i].0[l] = row.target[1];
-                w.tz[i].0[l] = row.target[2];
+                w.px[i].set_lane(l, row.position[0]);
+                w.py[i].set_lane(l, row.position[1]);
+                w.pz[i].set_lane(l, row.position[2]);
+                w.tx[i].set_lane(l, row.target[0]);
+                w.ty[i].set_lane(l, row.target[1]);
+                w.tz[i].set_lane(l, row.target[2]);
             }
         }
         let iters = solve(t, params, &mut w);
         for (l, dst) in ob.chunks_exact_mut(j).enumerate() {
-            let iterations = iters.0[l] as u32;
+            let iterations = iters.lane(l) as u32;
             for (i, o) in dst.iter_mut().enumerate() {
                 *o = FabrikOut {
-                    position: [w.px[i].0[l], w.py[i].0[l], w.pz[i].0[l]],
+                    position: [w.px[i].lane(l), w.py[i].lane(l), w.pz[i].lane(l)],
                     iterations,
                 };
             }

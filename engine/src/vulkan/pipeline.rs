@@ -99,6 +99,11 @@ impl Pipeline {
     pub fn workgroup_size(&self) -> u32 {
         self.shader.workgroup_size[0].max(1)
     }
+
+    /// Work items one workgroup covers: threads × works per invocation.
+    pub fn works_per_group(&self) -> u64 {
+        u64::from(self.workgroup_size()) * u64::from(self.shader.works_per_invocation.max(1))
+    }
 }
 
 impl Drop for Pipeline {

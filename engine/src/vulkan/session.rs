@@ -204,7 +204,7 @@ impl<K: Kernel> VulkanSession<K> {
             max_range: info.max_storage_buffer_range,
             alignment: info.storage_offset_alignment,
             max_groups: u64::from(info.max_workgroup_count_x),
-            workgroup: u64::from(pipeline.workgroup_size()),
+            workgroup: pipeline.works_per_group(),
         };
         let chunks = plan(works, per_in, per_out, &limits).ok_or(EngineError::TooLarge {
             kernel: K::NAME,
@@ -339,7 +339,7 @@ impl<K: Kernel> VulkanSession<K> {
                 raw.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
             }
             raw.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.raw);
-            let wg = u64::from(pipeline.workgroup_size());
+            let wg = pipeline.works_per_group();
             for (chunk, &set) in chunks.iter().zip(&self.sets) {
                 raw.cmd_bind_descriptor_sets(
                     cmd,
