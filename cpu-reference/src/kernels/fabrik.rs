@@ -438,23 +438,20 @@ impl<L: Lane, const K: usize> Lane for Multi<L, K> {
     }
 }
 
-/// Lanes per register group of a block.
-const GROUP: usize = 8;
+/// A block of [`SIMD_LANES`] chains: `K` register groups of `W` lanes.
+type Block<const W: usize, const K: usize> = Multi<Lanes<W>, K>;
 
-/// The block driver's lane type: [`SIMD_LANES`] chains.
-type Block = Multi<Lanes<GROUP>, { SIMD_LANES / GROUP }>;
-
-impl Block {
+impl<const W: usize, const K: usize> Block<W, K> {
     /// Lane `l` of the block.
     #[inline(always)]
     fn lane(&self, l: usize) -> f32 {
-        self.0[l / GROUP].0[l % GROUP]
+        self.0[l / W].0[l % W]
     }
 
     /// Sets lane `l` of the block.
     #[inline(always)]
     fn set_lane(&mut self, l: usize, v: f32) {
-        self.0[l / GROUP].0[l % GROUP] = v;
+        self.0[l / W].0[l % W] = v;
     }
 }
 
@@ -746,14 +743,14 @@ impl Kernel for Fabrik {
 /// `N` is the joint capacity of the state: `S::joints()` for
 /// [`SimpleChain`], [`FABRIK_MAX_JOINTS`] for a [`Topology`].
 #[inline(always)]
-fn simd_blocks<S: Shape, const N: usize>(
+fn simd_blocks<S: Shape, const N: usize, const W: usize, const K: usize>(
     t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
     let j = t.joints();
-    let mut w = Work::<Block, N>::new();
+    let mut w = Work::<Block<W, K>, N>::new();
     for (ib, ob) in items
         .chunks(SIMD_LANES * j)
         .zip(out.chunks_mut(SIMD_LANES * j))
@@ -786,8 +783,8 @@ fn simd_blocks<S: Shape, const N: usize>(
     }
 }
 
-/// [`simd_blocks`] compiled for AVX2 (no FMA: rounding stays that of the
-/// scalar path).
+/// [`simd_blocks`] compiled for AVX2: four 8-lane registers per value (no
+/// FMA in either build: rounding stays that of the scalar path).
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -799,34 +796,104 @@ unsafe fn simd_blocks_avx2<S: Shape, const N: usize>(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
-    simd_blocks::<S, N>(t, params, items, out);
+    simd_blocks::<S, N, 8, { SIMD_LANES / 8 }>(t, params, items, out);
 }
 
-/// [`simd_blocks`] for one shape, in its AVX2 build when the CPU has it.
-fn simd_shape<S: Shape, const N: usize>(
+/// [`simd_blocks`] compiled for AVX-512: two 16-lane registers per value.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn simd_blocks_avx512<S: Shape, const N: usize>(
     t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 support was just detected at run time.
-        unsafe { simd_blocks_avx2::<S, N>(t, params, items, out) };
-        return;
+    simd_blocks::<S, N, 16, { SIMD_LANES / 16 }>(t, params, items, out);
+}
+
+/// The widest build of [`simd_blocks`] this CPU runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimdBuild {
+    /// 16-lane registers.
+    Avx512,
+    /// 8-lane registers.
+    Avx2,
+    /// The baseline target's code for the same 32-lane blocks.
+    Baseline,
+}
+
+/// Which build [`fabrik_simd`] runs here; `CROQUIS_SIMD=avx2|baseline`
+/// (read once per process) caps it, to compare builds or to rule one out.
+pub fn simd_build() -> SimdBuild {
+    static BUILD: std::sync::OnceLock<SimdBuild> = std::sync::OnceLock::new();
+    *BUILD.get_or_init(|| {
+        let cap = std::env::var("CROQUIS_SIMD").unwrap_or_default();
+        let allowed = match cap.as_str() {
+            "baseline" => &[SimdBuild::Baseline][..],
+            "avx2" => &[SimdBuild::Avx2, SimdBuild::Baseline],
+            _ => &[SimdBuild::Avx512, SimdBuild::Avx2, SimdBuild::Baseline],
+        };
+        allowed
+            .iter()
+            .copied()
+            .find(|b| b.supported())
+            .unwrap_or(SimdBuild::Baseline)
+    })
+}
+
+impl SimdBuild {
+    /// Whether this CPU can run the build.
+    pub fn supported(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            SimdBuild::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            SimdBuild::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            SimdBuild::Baseline => true,
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
     }
-    simd_blocks::<S, N>(t, params, items, out);
+}
+
+/// [`simd_blocks`] for one shape in `build`, which must be
+/// [supported](SimdBuild::supported) (an unsupported one runs the baseline).
+fn simd_shape<S: Shape, const N: usize>(
+    t: &S,
+    params: &FabrikParams,
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+    build: SimdBuild,
+) {
+    match build {
+        // SAFETY: AVX-512F support is checked at run time.
+        #[cfg(target_arch = "x86_64")]
+        SimdBuild::Avx512 if build.supported() => unsafe {
+            simd_blocks_avx512::<S, N>(t, params, items, out)
+        },
+        // SAFETY: AVX2 support is checked at run time.
+        #[cfg(target_arch = "x86_64")]
+        SimdBuild::Avx2 if build.supported() => unsafe {
+            simd_blocks_avx2::<S, N>(t, params, items, out)
+        },
+        _ => simd_blocks::<S, N, 8, { SIMD_LANES / 8 }>(t, params, items, out),
+    }
 }
 
 /// `simd_shape::<SimpleChain<J>, J>` for `$j` = J in 2..=32, else `$other`.
 macro_rules! simple_chain_blocks {
-    ($j:expr, $other:expr, $params:ident, $items:ident, $out:ident) => {
-        simple_chain_blocks!(@arms $j, $other, $params, $items, $out;
+    ($j:expr, $other:expr, $params:ident, $items:ident, $out:ident, $build:ident) => {
+        simple_chain_blocks!(@arms $j, $other, $params, $items, $out, $build;
             2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
     };
-    (@arms $j:expr, $other:expr, $params:ident, $items:ident, $out:ident; $($n:literal)*) => {
+    (@arms $j:expr, $other:expr, $params:ident, $items:ident, $out:ident, $build:ident;
+     $($n:literal)*) => {
         match $j {
-            $($n => simd_shape::<SimpleChain<$n>, $n>(&SimpleChain::<$n>, $params, $items, $out),)*
+            $($n => simd_shape::<SimpleChain<$n>, $n>(
+                &SimpleChain::<$n>, $params, $items, $out, $build),)*
             _ => $other,
         }
     };
@@ -843,30 +910,19 @@ fn simd_dispatch(
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
+    build: SimdBuild,
 ) {
     if t.is_plain_chain() {
         simple_chain_blocks!(
             t.joints,
-            simd_shape::<Topology, MAXJ>(t, params, items, out),
+            simd_shape::<Topology, MAXJ>(t, params, items, out, build),
             params,
             items,
-            out
+            out,
+            build
         )
     } else {
-        simd_shape::<Topology, MAXJ>(t, params, items, out)
-    }
-}
-
-/// Whether [`fabrik_simd`] runs its AVX2 build on this CPU (else the
-/// baseline build of the same code).
-pub fn simd_uses_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+        simd_shape::<Topology, MAXJ>(t, params, items, out, build)
     }
 }
 
@@ -882,7 +938,7 @@ pub fn fabrik_simd(
 ) -> Result<(), BatchError> {
     work_count::<Fabrik>(params, items, out.len())?;
     match Topology::new(params, table) {
-        Some(t) => simd_dispatch(&t, params, items, out),
+        Some(t) => simd_dispatch(&t, params, items, out, simd_build()),
         None => reject(items, out),
     }
     Ok(())
@@ -905,10 +961,11 @@ pub fn fabrik_simd_par(
         return Ok(());
     };
     let rows = PAR_ITEMS * t.joints;
+    let build = simd_build();
     items
         .par_chunks(rows)
         .zip(out.par_chunks_mut(rows))
-        .for_each(|(i, o)| simd_dispatch(&t, params, i, o));
+        .for_each(|(i, o)| simd_dispatch(&t, params, i, o, build));
     Ok(())
 }
 
@@ -986,6 +1043,14 @@ mod tests {
         run_seq::<Fabrik>(&p, &links, &items, &mut a).unwrap();
         fabrik_simd(&p, &links, &items, &mut b).unwrap();
         assert!(a == b, "SIMD differs from scalar");
+        let t = Topology::new(&p, &links).unwrap();
+        for build in [SimdBuild::Avx512, SimdBuild::Avx2, SimdBuild::Baseline] {
+            if build.supported() {
+                b.fill(FabrikOut::default());
+                simd_dispatch(&t, &p, &items, &mut b, build);
+                assert!(a == b, "{build:?} build differs from scalar");
+            }
+        }
     }
 
     #[test]
