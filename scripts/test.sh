@@ -6,5 +6,7 @@ cd "$(dirname "$0")/.."
 . scripts/setup.sh
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
-cargo test --workspace --locked
+# --nocapture: the tests print what they measured (errors, counts, device)
+# so that the log carries the evidence, not only pass/fail.
+cargo test --workspace --locked -- --nocapture
 cargo bench --workspace --no-run --locked
