@@ -82,10 +82,10 @@ fn fabrik(c: &mut Criterion) {
             );
             group.throughput(Throughput::Elements(elements));
             let mut out = vec![FabrikOut::default(); items.len()];
-            group.bench_function(format!("{id}/cpu-simd"), |b| {
+            group.bench_function(format!("cpu-simd/{id}"), |b| {
                 b.iter(|| fabrik_simd(&params, &links, &items, &mut out).expect("run"))
             });
-            group.bench_function(format!("{id}/cpu-simd-rayon"), |b| {
+            group.bench_function(format!("cpu-simd-rayon/{id}"), |b| {
                 b.iter(|| fabrik_simd_par(&params, &links, &items, &mut out).expect("run"))
             });
         }

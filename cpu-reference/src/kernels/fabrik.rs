@@ -215,6 +215,7 @@ trait Lane:
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     fn not(a: Self::Mask) -> Self::Mask;
     fn any(a: Self::Mask) -> bool;
+    fn all(a: Self::Mask) -> bool;
 }
 
 impl Lane for f32 {
@@ -253,6 +254,10 @@ impl Lane for f32 {
     }
     #[inline(always)]
     fn any(a: bool) -> bool {
+        a
+    }
+    #[inline(always)]
+    fn all(a: bool) -> bool {
         a
     }
 }
@@ -345,6 +350,10 @@ impl<const W: usize> Lane for Lanes<W> {
     fn any(a: Self::Mask) -> bool {
         a.iter().fold(0, |m, &x| m | x) != 0
     }
+    #[inline(always)]
+    fn all(a: Self::Mask) -> bool {
+        a.iter().fold(!0, |m, &x| m & x) == !0
+    }
 }
 
 /// `K` independent lane groups side by side: each operation is issued once
@@ -435,6 +444,10 @@ impl<L: Lane, const K: usize> Lane for Multi<L, K> {
     #[inline(always)]
     fn any(a: Self::Mask) -> bool {
         a.iter().any(|&m| L::any(m))
+    }
+    #[inline(always)]
+    fn all(a: Self::Mask) -> bool {
+        a.iter().all(|&m| L::all(m))
     }
 }
 
@@ -564,65 +577,101 @@ fn solve<L: Lane, S: Shape, const N: usize>(t: &S, params: &FabrikParams, w: &mu
         if !L::any(active) {
             break;
         }
-        // Forward: leaves → roots (children have larger indices).
-        for i in 0..j {
-            w.ax[i] = zero;
-            w.ay[i] = zero;
-            w.az[i] = zero;
-        }
-        for i in (1..j).rev() {
-            let p = t.parent(i);
-            if p == NONE {
-                continue;
-            }
-            if t.effector(i) {
-                w.px[i] = L::select(active, w.tx[i], w.px[i]);
-                w.py[i] = L::select(active, w.ty[i], w.py[i]);
-                w.pz[i] = L::select(active, w.tz[i], w.pz[i]);
-            } else if t.pulls(i) > 0 {
-                let (qx, qy, qz) = if t.pulls(i) == 1 {
-                    (w.ax[i], w.ay[i], w.az[i])
-                } else {
-                    let n = L::splat(t.pulls(i) as f32);
-                    (w.ax[i] / n, w.ay[i] / n, w.az[i] / n)
-                };
-                w.px[i] = L::select(active, qx, w.px[i]);
-                w.py[i] = L::select(active, qy, w.py[i]);
-                w.pz[i] = L::select(active, qz, w.pz[i]);
-            }
-            if t.contributes(i) && t.parent(p) != NONE {
-                let c = toward(
-                    (w.px[i], w.py[i], w.pz[i]),
-                    (w.px[p], w.py[p], w.pz[p]),
-                    w.len[i],
-                );
-                w.ax[p] = w.ax[p] + c.0;
-                w.ay[p] = w.ay[p] + c.1;
-                w.az[p] = w.az[p] + c.2;
-            }
-        }
-        // Backward: roots stay, every other joint follows its parent.
-        for i in 1..j {
-            let p = t.parent(i);
-            if p == NONE {
-                continue;
-            }
-            let c = toward(
-                (w.px[p], w.py[p], w.pz[p]),
-                (w.px[i], w.py[i], w.pz[i]),
-                w.len[i],
-            );
-            w.px[i] = L::select(active, c.0, w.px[i]);
-            w.py[i] = L::select(active, c.1, w.py[i]);
-            w.pz[i] = L::select(active, c.2, w.pz[i]);
-            if t.pole_child(p) == i {
-                bend_plane(t, w, p, active);
-            }
+        if L::all(active) {
+            pass::<L, S, N, true>(t, w, active);
+        } else {
+            pass::<L, S, N, false>(t, w, active);
         }
         iters = iters + L::select(active, one, zero);
         active = L::and(active, L::not(converged(t, w, tol2)));
     }
     iters
+}
+
+/// `new` in the active lanes, `old` in the others; `ALL`: every lane is
+/// active, so no select is issued (the common case until lanes converge).
+#[inline(always)]
+fn keep<L: Lane, const ALL: bool>(active: L::Mask, new: L, old: L) -> L {
+    if ALL {
+        new
+    } else {
+        L::select(active, new, old)
+    }
+}
+
+/// One FABRIK iteration on the active lanes: the forward pass (effectors to
+/// their targets, leaves → roots, a sub-base at the centroid of its pulling
+/// children's proposals) then the backward pass (roots stay, every other
+/// joint follows its parent at its bone length).
+#[inline(always)]
+fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool>(
+    t: &S,
+    w: &mut Work<L, N>,
+    active: L::Mask,
+) {
+    let j = t.joints();
+    let zero = L::splat(0.0);
+    // Children have larger indices, so a joint's pulls are all in before it
+    // is placed; one pull is stored, several are summed from zero.
+    for i in 0..j {
+        if t.pulls(i) > 1 {
+            w.ax[i] = zero;
+            w.ay[i] = zero;
+            w.az[i] = zero;
+        }
+    }
+    for i in (1..j).rev() {
+        let p = t.parent(i);
+        if p == NONE {
+            continue;
+        }
+        if t.effector(i) {
+            w.px[i] = keep::<L, ALL>(active, w.tx[i], w.px[i]);
+            w.py[i] = keep::<L, ALL>(active, w.ty[i], w.py[i]);
+            w.pz[i] = keep::<L, ALL>(active, w.tz[i], w.pz[i]);
+        } else if t.pulls(i) > 0 {
+            let (qx, qy, qz) = if t.pulls(i) == 1 {
+                (w.ax[i], w.ay[i], w.az[i])
+            } else {
+                let n = L::splat(t.pulls(i) as f32);
+                (w.ax[i] / n, w.ay[i] / n, w.az[i] / n)
+            };
+            w.px[i] = keep::<L, ALL>(active, qx, w.px[i]);
+            w.py[i] = keep::<L, ALL>(active, qy, w.py[i]);
+            w.pz[i] = keep::<L, ALL>(active, qz, w.pz[i]);
+        }
+        if t.contributes(i) && t.parent(p) != NONE {
+            let c = toward(
+                (w.px[i], w.py[i], w.pz[i]),
+                (w.px[p], w.py[p], w.pz[p]),
+                w.len[i],
+            );
+            if t.pulls(p) == 1 {
+                (w.ax[p], w.ay[p], w.az[p]) = c;
+            } else {
+                w.ax[p] = w.ax[p] + c.0;
+                w.ay[p] = w.ay[p] + c.1;
+                w.az[p] = w.az[p] + c.2;
+            }
+        }
+    }
+    for i in 1..j {
+        let p = t.parent(i);
+        if p == NONE {
+            continue;
+        }
+        let c = toward(
+            (w.px[p], w.py[p], w.pz[p]),
+            (w.px[i], w.py[i], w.pz[i]),
+            w.len[i],
+        );
+        w.px[i] = keep::<L, ALL>(active, c.0, w.px[i]);
+        w.py[i] = keep::<L, ALL>(active, c.1, w.py[i]);
+        w.pz[i] = keep::<L, ALL>(active, c.2, w.pz[i]);
+        if t.pole_child(p) == i {
+            bend_plane(t, w, p, active);
+        }
+    }
 }
 
 /// Turns joint `k` about the line parent → child onto the half-plane of its
