@@ -25,7 +25,7 @@ use crate::kernels::fabrik::fabrik_simd_par;
 use crate::layout::{FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH};
 use crate::pose::Pose;
 use crate::rig::Rig;
-use glam::{Mat3, Mat4, Quat, Vec3};
+use glam::{Mat3, Quat, Vec3};
 
 /// Default tolerance, relative to the chain's reach (summed bone lengths):
 /// 0.1 mm on a 1 m arm.
@@ -344,12 +344,6 @@ pub fn solve_cpu(
     problem.finish(rig, &outs)
 }
 
-/// The pure rotation part of a world matrix (rigid or uniformly scaled).
-fn rotation_of(m: &Mat4) -> Quat {
-    let cols = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.truncate().normalize_or_zero());
-    Quat::from_mat3(&Mat3::from_cols(cols[0], cols[1], cols[2])).normalize()
-}
-
 /// The rotation that best takes each `from` vector onto its `to` vector:
 /// the minimal arc for one pair (no twist about the bone); for several
 /// (a sub-base whose children are rigid to it) the least-squares fit,
@@ -424,13 +418,7 @@ pub fn pose_from_positions(rig: &Rig, pose: &Pose, tree: &ChainTree, positions: 
                 Some((now - origin, want - origin))
             })
             .collect();
-        let delta = best_rotation(&pairs);
-        let parent_rot = match rig.parent(c) {
-            Some(p) => rotation_of(&world[p]),
-            None => rotation_of(&rig.root_parent()),
-        };
-        let local = &mut out.local[c].rotation;
-        *local = (parent_rot.inverse() * delta * parent_rot * *local).normalize();
+        out.rotate_world(rig, &world, c, best_rotation(&pairs));
     }
     out
 }

@@ -14,9 +14,8 @@ use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
 };
 use croquis_reference::rig::Rig;
-use croquis_tests::{assert_no_validation_messages, gpu_engine, Pcg32};
+use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Quat, Vec3};
-use std::path::PathBuf;
 
 /// One batch of random simple chains sharing a joint count.
 struct Batch {
@@ -372,27 +371,6 @@ fn pole_joints_keep_their_bend_plane() {
             );
         }
     }
-}
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("CROQUIS_TEST_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"))
-        });
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var("CROQUIS_REQUIRE_DATA").as_deref() != Ok("1"),
-        "CROQUIS_REQUIRE_DATA=1 but {} is missing",
-        dir.display()
-    );
-    eprintln!(
-        "!!!!! SKIPPED: test data folder {} not found (set CROQUIS_TEST_DATA) !!!!!",
-        dir.display()
-    );
-    None
 }
 
 const FIRST: i32 = 200;
