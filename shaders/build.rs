@@ -57,17 +57,18 @@ fn run() -> Result<(), String> {
             }
         }
         for (name, define) in &builds {
+            // Only variant builds take several works per invocation.
+            let works = if define.is_some() { works } else { 1 };
             let words = compile(
                 &compiler,
                 path,
                 &source,
                 &dir.join("common"),
                 define.as_ref(),
-                if define.is_some() { works } else { 1 },
+                works,
             )?;
             let module = validate(&words, name)?;
             let variant = define.as_ref().map(|(d, v)| (d.as_str(), *v));
-            let works = if define.is_some() { works } else { 1 };
             write_entry(&mut table, name, stem, variant, works, &words, &module)?;
         }
     }

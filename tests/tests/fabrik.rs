@@ -146,6 +146,10 @@ fn properties_on_a_hundred_thousand_random_chains() {
         let mut again = vec![FabrikOut::default(); b.items.len()];
         run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut again).unwrap();
         assert!(out == again, "J={j}: rerun is not bit-identical");
+        // Lanes converge at different iterations here: the SIMD driver's
+        // masked passes must still match the per-item reference exactly.
+        fabrik_simd_par(&b.params, &b.links, &b.items, &mut again).unwrap();
+        assert!(out == again, "J={j}: SIMD differs from the per-item solver");
         for (c, (rows, inp)) in out.chunks_exact(j).zip(b.items.chunks_exact(j)).enumerate() {
             chains += 1;
             let lens = &b.lengths[c];

@@ -268,25 +268,29 @@ impl Lane for f32 {
 #[repr(C, align(32))]
 struct Lanes<const W: usize>([f32; W]);
 
-macro_rules! lanes_op {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl<const W: usize> $tr for Lanes<W> {
-            type Output = Lanes<W>;
+/// `+ − × ÷` part by part over the `$n` parts (`.0[i]`) of `$ty`.
+macro_rules! elementwise_ops {
+    ([$($gen:tt)*] $ty:ty, $n:ident) => {
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Add, add, +);
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Sub, sub, -);
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Mul, mul, *);
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Div, div, /);
+    };
+    (@op [$($gen:tt)*] $ty:ty, $n:ident, $tr:ident, $f:ident, $op:tt) => {
+        impl<$($gen)*> $tr for $ty {
+            type Output = $ty;
             #[inline(always)]
-            fn $f(self, o: Lanes<W>) -> Lanes<W> {
+            fn $f(self, o: $ty) -> $ty {
                 let mut r = self;
-                for l in 0..W {
-                    r.0[l] = self.0[l] $op o.0[l];
+                for i in 0..$n {
+                    r.0[i] = self.0[i] $op o.0[i];
                 }
                 r
             }
         }
     };
 }
-lanes_op!(Add, add, +);
-lanes_op!(Sub, sub, -);
-lanes_op!(Mul, mul, *);
-lanes_op!(Div, div, /);
+elementwise_ops!([const W: usize] Lanes<W>, W);
 
 #[allow(
     clippy::needless_range_loop,
@@ -363,25 +367,7 @@ impl<const W: usize> Lane for Lanes<W> {
 #[derive(Clone, Copy, Debug)]
 struct Multi<L, const K: usize>([L; K]);
 
-macro_rules! multi_op {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl<L: Lane, const K: usize> $tr for Multi<L, K> {
-            type Output = Multi<L, K>;
-            #[inline(always)]
-            fn $f(self, o: Multi<L, K>) -> Multi<L, K> {
-                let mut r = self;
-                for k in 0..K {
-                    r.0[k] = self.0[k] $op o.0[k];
-                }
-                r
-            }
-        }
-    };
-}
-multi_op!(Add, add, +);
-multi_op!(Sub, sub, -);
-multi_op!(Mul, mul, *);
-multi_op!(Div, div, /);
+elementwise_ops!([L: Lane, const K: usize] Multi<L, K>, K);
 
 #[allow(
     clippy::needless_range_loop,
