@@ -6,7 +6,9 @@
 
 use criterion::{Criterion, Throughput};
 use croquis_benches::{bench_backends, engine};
-use croquis_reference::kernels::fabrik::{fabrik_simd, fabrik_simd_par, Fabrik};
+use croquis_engine::{BackendChoice, Engine, EngineOptions};
+use croquis_reference::kernel::{CpuRunner, Runner};
+use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR,
 };
@@ -57,6 +59,11 @@ fn batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
 
 fn fabrik(c: &mut Criterion) {
     let engine = engine();
+    let mut cpu_engine = Engine::new(&EngineOptions {
+        backend: BackendChoice::Cpu,
+        ..EngineOptions::default()
+    })
+    .expect("CPU engine");
     let mut group = c.benchmark_group("fabrik");
     group.sample_size(10);
     for (label, chains) in [("240x64", 240 * 64), ("100000", 100_000)] {
@@ -86,7 +93,19 @@ fn fabrik(c: &mut Criterion) {
                 b.iter(|| fabrik_simd(&params, &links, &items, &mut out).expect("run"))
             });
             group.bench_function(format!("cpu-simd-rayon/{id}"), |b| {
-                b.iter(|| fabrik_simd_par(&params, &links, &items, &mut out).expect("run"))
+                b.iter(|| {
+                    CpuRunner::Fast
+                        .run::<Fabrik>(&params, &links, &items, &mut out)
+                        .expect("run")
+                })
+            });
+            // The route every tool takes: the engine's Runner on the CPU.
+            group.bench_function(format!("engine-cpu/{id}"), |b| {
+                b.iter(|| {
+                    cpu_engine
+                        .run::<Fabrik>(&params, &links, &items, &mut out)
+                        .expect("run")
+                })
             });
         }
     }

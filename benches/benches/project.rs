@@ -2,7 +2,7 @@
 
 use criterion::Criterion;
 use croquis_benches::{bench_backends, engine};
-use croquis_reference::camera::Camera;
+use croquis_engine::model::camera::Camera;
 use croquis_reference::kernels::project::Project;
 use croquis_reference::layout::{ProjectItem, ProjectParams};
 use croquis_tests::Pcg32;

@@ -4,7 +4,7 @@
 
 use criterion::Criterion;
 use croquis_benches::{bench_backends, engine};
-use croquis_reference::camera::Camera;
+use croquis_engine::model::camera::Camera;
 use croquis_reference::kernels::score::Score;
 use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreParams};
 use croquis_tests::Pcg32;

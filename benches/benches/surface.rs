@@ -3,10 +3,10 @@
 
 use criterion::Criterion;
 use croquis_benches::{bench_backends, engine};
+use croquis_engine::tools::loa::CubicBez2;
+use croquis_engine::tools::surface::patch_from_curves;
 use croquis_reference::kernels::surface::Surface;
 use croquis_reference::layout::{SurfaceItem, SurfaceParams};
-use croquis_reference::loa::CubicBez2;
-use croquis_reference::surface::patch_from_curves;
 use croquis_tests::Pcg32;
 use glam::Vec2;
 

@@ -3,7 +3,7 @@
 
 use criterion::Criterion;
 use croquis_benches::{bench_backends, engine};
-use croquis_reference::camera::Camera;
+use croquis_engine::model::camera::Camera;
 use croquis_reference::kernels::unproject::Unproject;
 use croquis_reference::layout::{UnprojectFrame, UnprojectItem, UnprojectParams};
 use croquis_tests::Pcg32;

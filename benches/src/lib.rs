@@ -4,7 +4,7 @@
 #![allow(clippy::expect_used, clippy::unwrap_used, missing_docs)]
 
 use criterion::{BenchmarkGroup, BenchmarkId, Throughput};
-use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Session};
+use croquis_engine::{BackendChoice, Engine, EngineOptions, KernelSession, Ran};
 use croquis_reference::kernel::Kernel;
 use std::time::{Duration, Instant};
 
@@ -24,7 +24,7 @@ pub fn engine() -> Engine {
 /// (device timestamps only, via `iter_custom`).
 pub fn bench_backends<K: Kernel>(
     group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
-    session: &mut Session<K>,
+    session: &mut KernelSession<K>,
     id: &str,
     params: &K::Params,
     items: &[K::Item],
@@ -33,7 +33,7 @@ pub fn bench_backends<K: Kernel>(
 ) {
     group.throughput(Throughput::Elements(elements));
     let mut out = vec![bytemuck::Zeroable::zeroed(); out_len];
-    let mut runs = vec![(Ran::CpuSeq, "cpu-seq"), (Ran::Cpu, "cpu-rayon")];
+    let mut runs = vec![(Ran::CpuSeq, "cpu-seq"), (Ran::CpuRayon, "cpu-rayon")];
     if session.has_gpu() {
         runs.push((Ran::Vulkan, "vulkan"));
     }

@@ -4,26 +4,23 @@
 //! projection kernel (frames × controllers in one batch, on whatever backend
 //! the engine picked) and draws what a host would show.
 
-use crate::{write_new, CliError};
-use croquis_engine::Engine;
-use croquis_reference::demo;
-use croquis_reference::kernels::fabrik::Fabrik;
-use croquis_reference::kernels::project::Project;
-use croquis_reference::kernels::surface::Surface;
-use croquis_reference::layout::FabrikOut;
-use croquis_reference::layout::SurfacePoint;
-use croquis_reference::layout::{ProjectItem, ProjectParams, ScreenPoint};
-use croquis_reference::loa::{figure_svg, CubicBez2, KeyCurve, KeyLoa, DEFAULT_ALPHA};
-use croquis_reference::stroke::Stroke;
-use croquis_reference::surface::ActionSurface;
-use croquis_reference::svg::{Style, Svg};
-use croquis_reference::trajectory::follow::{FollowOptions, FollowPlan};
+use crate::pictures::{edit_svg, figure_svg};
+use crate::svg::{Style, Svg};
+use crate::{print_steps, write_new, CliError};
+use croquis_engine::demo;
+use croquis_engine::kernels::project::Project;
+use croquis_engine::layout::{ProjectItem, ProjectParams, ScreenPoint};
+use croquis_engine::model::stroke::Stroke;
+use croquis_engine::tools::loa::{CubicBez2, KeyCurve, KeyLoa, DEFAULT_ALPHA};
+use croquis_engine::tools::surface::ActionSurface;
+use croquis_engine::tools::trajectory::{edit_following, FollowOptions};
+use croquis_engine::{Engine, Runner};
 use glam::Vec2;
 use std::path::Path;
 
 /// Runs the demo, writing its files into `out` (created if needed; files
 /// already there are never overwritten).
-pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
+pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
     std::fs::create_dir_all(out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
     let (rig, clip) = demo::character();
     let camera = demo::camera();
@@ -39,16 +36,14 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
             })
         })
         .collect();
-    let mut session = engine.session::<Project>(&[camera.to_gpu()])?;
     let mut screen = vec![ScreenPoint::default(); items.len()];
-    let report = session.run(
-        &ProjectParams {
-            camera_count: 1,
-            ..Default::default()
-        },
-        &items,
-        &mut screen,
-    )?;
+    let params = ProjectParams {
+        camera_count: 1,
+        ..Default::default()
+    };
+    engine
+        .run::<Project>(&params, &[camera.to_gpu()], &items, &mut screen)
+        .map_err(CliError::Run)?;
     let at = |f: usize, c: usize| Vec2::from(screen[f * n + c].pixel);
 
     let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
@@ -94,14 +89,18 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
     let json = serde_json::json!({ "controllers": rig.names(), "frames": projected });
     write_new(&out.join("projected.json"), &json.to_string())?;
     println!(
-        "demo: {} controllers × {frames} frames projected on {:?}; wrote {}",
+        "demo: {} controllers × {frames} frames projected; wrote {}",
         n,
-        report.ran,
         pose_svg.display()
     );
+    print_steps("demo", engine);
     walk_surface(engine, out, &rig, frames, &at)?;
     hand_trajectory(engine, out, &rig, &clip)?;
-    println!("demo: {}; wrote loa_pose.svg", crate::pose_cmd::demo(out)?);
+    println!(
+        "demo: {}; wrote loa_pose.svg",
+        crate::pose_cmd::demo(engine, out)?
+    );
+    print_steps("demo", engine);
     crate::select_cmd::run(
         engine,
         &crate::select_cmd::SelectArgs::builtin(out.join("select.svg")),
@@ -112,16 +111,17 @@ pub(crate) fn run(engine: &Engine, out: &Path) -> Result<bool, CliError> {
 /// HandL → FootR is turned into a key LOA (§2.6), and the action surface
 /// through those keys (§4.3, kernel 4) gives the line at every frame.
 fn walk_surface(
-    engine: &Engine,
+    engine: &mut Engine,
     out: &Path,
-    rig: &croquis_reference::rig::Rig,
+    rig: &croquis_engine::model::rig::Rig,
     frames: usize,
     at: &dyn Fn(usize, usize) -> Vec2,
 ) -> Result<(), CliError> {
     let bodyline = rig
         .path(rig.require("HandL")?, rig.require("FootR")?)
         .unwrap_or_default();
-    let model = |e: croquis_reference::loa::LoaError| CliError::Usage(format!("demo surface: {e}"));
+    let model =
+        |e: croquis_engine::tools::loa::LoaError| CliError::Usage(format!("demo surface: {e}"));
     let mut keys = Vec::new();
     let mut worst = 0.0f32;
     for f in (0..frames).step_by(12) {
@@ -139,21 +139,16 @@ fn walk_surface(
     let surface = ActionSurface::new(&keys, DEFAULT_ALPHA).map_err(model)?;
     let last = surface.key_frames().last().copied().unwrap_or(0.0);
     let times: Vec<f32> = (0..=last as usize).map(|f| f as f32).collect();
-    let u_samples = 32;
-    let (params, items) = surface.batch(&times, u_samples).map_err(model)?;
-    let mut session = engine.session::<Surface>(surface.patches())?;
-    let mut points = vec![SurfacePoint::default(); items.len() * u_samples as usize];
-    let report = session.run(&params, &items, &mut points)?;
-    let lines = surface.frames_from_outputs(&times, &points, u_samples);
+    let lines = surface.evaluate(engine, &times, 32).map_err(model)?;
     write_new(&out.join("surface.svg"), &figure_svg(&lines))?;
     let json = serde_json::json!({ "bodyline": bodyline.iter().map(|&c| rig.name(c)).collect::<Vec<_>>(), "frames": lines });
     write_new(&out.join("surface.json"), &json.to_string())?;
     println!(
-        "demo: {} key LOAs fitted to the walk (max deviation {worst:.1} px), {} frames of action surface on {:?}; wrote surface.svg",
+        "demo: {} key LOAs fitted to the walk (max deviation {worst:.1} px), {} frames of action surface; wrote surface.svg",
         keys.len(),
         times.len(),
-        report.ran
     );
+    print_steps("demo", engine);
     Ok(())
 }
 
@@ -161,44 +156,42 @@ fn walk_surface(
 /// then the arm carried along by FABRIK at every frame (§5.5, kernel 2),
 /// its rotations re-keyed by RDP at 5 %.
 fn hand_trajectory(
-    engine: &Engine,
+    engine: &mut Engine,
     out: &Path,
-    rig: &croquis_reference::rig::Rig,
-    clip: &croquis_reference::clip::Clip,
+    rig: &croquis_engine::model::rig::Rig,
+    clip: &croquis_engine::model::clip::Clip,
 ) -> Result<(), CliError> {
     let camera = demo::camera();
-    let traj = |e: croquis_reference::trajectory::TrajectoryError| {
+    let traj = |e: croquis_engine::tools::trajectory::TrajectoryError| {
         CliError::Usage(format!("demo trajectory: {e}"))
     };
-    let edit = croquis_reference::trajectory::demo_edit(rig, clip, &camera).map_err(traj)?;
-    write_new(&out.join("trajectory.svg"), &edit.svg)?;
+    let request = demo::hand_request(rig, clip, &camera).map_err(traj)?;
     let options = FollowOptions {
         rdp_percent: 5.0,
         ..Default::default()
     };
-    let plan = FollowPlan::new(rig, clip, &[], &edit.edit, &options).map_err(traj)?;
-    let p = &plan.problem;
-    let mut session = engine.session::<Fabrik>(&p.links)?;
-    let mut solved = vec![FabrikOut::default(); p.output_len()];
-    let report = session.run(&p.params, &p.items, &mut solved)?;
-    let followed = plan.finish(&solved).map_err(traj)?;
-    let gpu = camera.to_gpu();
+    let done = edit_following(engine, rig, clip, &[], &request, &options).map_err(traj)?;
+    let (edit, followed) = (&done.edit, &done.follow);
+    let hand = &edit.controllers[0];
+    write_new(
+        &out.join("trajectory.svg"),
+        &edit_svg(
+            camera.viewport,
+            &hand.old_trail.pixels(),
+            &hand.stroke,
+            &hand.new_trail.pixels(),
+        ),
+    )?;
     let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
     svg.background("#fbfaf7");
-    let first = edit.edit.first_frame;
-    for (k, target) in edit.edit.controllers[0]
-        .targets
-        .iter()
-        .enumerate()
-        .step_by(6)
-    {
+    for (k, target) in hand.targets.iter().enumerate().step_by(6) {
         let world = followed
             .clip
-            .sample(rig, (first + k as i32) as f32)
+            .sample(rig, (edit.first_frame + k as i32) as f32)
             .world_positions(rig);
         let px: Vec<Vec2> = world
             .iter()
-            .map(|p| Vec2::from(croquis_reference::kernels::project::project_point(&gpu, *p).pixel))
+            .map(|p| Vec2::from(camera.world_to_screen(*p).pixel))
             .collect();
         svg.skeleton(
             rig.parents(),
@@ -207,10 +200,10 @@ fn hand_trajectory(
             &Style::fill("#3d405b"),
             2.5,
         );
-        let t = Vec2::from(croquis_reference::kernels::project::project_point(&gpu, *target).pixel);
+        let t = Vec2::from(camera.world_to_screen(*target).pixel);
         svg.circle(t, 5.0, &Style::stroke("#e07a5f", 1.5));
     }
-    svg.polyline(&edit.stroke, &Style::stroke("#e07a5f", 2.0));
+    svg.polyline(&hand.stroke, &Style::stroke("#e07a5f", 2.0));
     svg.text(
         Vec2::new(12.0, 24.0),
         "Trajectory edit of HandL, arm carried by FABRIK (every 6th frame)",
@@ -220,11 +213,10 @@ fn hand_trajectory(
     write_new(&out.join("arm_follow.svg"), &svg.finish())?;
     let keys: usize = followed.keys.iter().map(|k| k.1).sum();
     println!(
-        "demo: HandL trajectory over {} frames ({} translation keys); arm follows by FABRIK on {:?}: hand within {:.2e} m of the stroke, {keys} rotation keys; wrote trajectory.svg, arm_follow.svg",
-        edit.new_trail.len(),
-        edit.keys,
-        report.ran,
+        "demo: HandL trajectory over {} frames; arm follows by FABRIK: hand within {:.2e} m of the stroke, {keys} rotation keys; wrote trajectory.svg, arm_follow.svg",
+        hand.targets.len(),
         followed.max_end_error
     );
+    print_steps("demo", engine);
     Ok(())
 }

@@ -7,9 +7,9 @@
 //! Output JSON: `{"backend": "..", "outputs": [{..}, ..]}`.
 
 use crate::CliError;
+use croquis_engine::kernels;
+use croquis_engine::Kernel;
 use croquis_engine::{Engine, Ran};
-use croquis_reference::kernel::Kernel;
-use croquis_reference::kernels;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -87,7 +87,7 @@ fn run_kernel<K: Kernel>(
             let seq = run_on(Ran::CpuSeq)?;
             let mut report = serde_json::Map::new();
             let mut pass = true;
-            let mut others = vec![Ran::Cpu];
+            let mut others = vec![Ran::CpuRayon, Ran::Cpu];
             if has_gpu {
                 others.push(Ran::Vulkan);
             } else {

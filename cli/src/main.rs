@@ -2,13 +2,15 @@
 
 mod demo_cmd;
 mod kernel_cmd;
+mod pictures;
 mod pose_cmd;
 mod select_cmd;
 mod surface_cmd;
+mod svg;
 mod trajectory_cmd;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use croquis_engine::{BackendChoice, Engine, EngineError, EngineOptions, Ran};
+use croquis_engine::{BackendChoice, Engine, EngineError, EngineOptions, Ran, RunError};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -16,8 +18,40 @@ use std::process::ExitCode;
 #[derive(Parser)]
 #[command(name = "croquis", version)]
 struct Cli {
+    /// Where kernels run: auto (Vulkan for large batches when a device
+    /// opens, else the CPU), cpu-seq, cpu-rayon, cpu (fastest CPU driver),
+    /// vulkan. Default: `CROQUIS_BACKEND`, else auto.
+    #[arg(long, global = true, value_enum)]
+    backend: Option<BackendFlag>,
     #[command(subcommand)]
     command: Command,
+}
+
+/// `--backend` values.
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendFlag {
+    /// Vulkan for batches past the routing threshold, else the CPU.
+    Auto,
+    /// CPU reference, one thread.
+    CpuSeq,
+    /// CPU reference under rayon.
+    CpuRayon,
+    /// Each kernel's fastest CPU driver (FABRIK: SIMD).
+    Cpu,
+    /// Every batch on the Vulkan device.
+    Vulkan,
+}
+
+impl From<BackendFlag> for BackendChoice {
+    fn from(b: BackendFlag) -> Self {
+        match b {
+            BackendFlag::Auto => Self::Auto,
+            BackendFlag::CpuSeq => Self::CpuSeq,
+            BackendFlag::CpuRayon => Self::CpuRayon,
+            BackendFlag::Cpu => Self::Cpu,
+            BackendFlag::Vulkan => Self::Vulkan,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -56,9 +90,6 @@ enum Command {
         /// Batch JSON (see docs/batches.md).
         #[arg(long)]
         input: PathBuf,
-        /// Backend to run on.
-        #[arg(long, value_enum, default_value_t = BackendArg::Cpu)]
-        backend: BackendArg,
         /// Run every backend and compare; exit 1 past the kernel's tolerance.
         #[arg(long)]
         compare: bool,
@@ -77,16 +108,6 @@ enum RigCommand {
     },
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum BackendArg {
-    /// CPU reference, one thread.
-    CpuSeq,
-    /// CPU reference, rayon.
-    Cpu,
-    /// Vulkan compute.
-    Vulkan,
-}
-
 /// What a command can fail with.
 #[derive(Debug)]
 pub(crate) enum CliError {
@@ -96,10 +117,12 @@ pub(crate) enum CliError {
     Io(String, std::io::Error),
     /// A JSON file is malformed.
     Json(String, serde_json::Error),
-    /// The engine failed.
+    /// The engine failed to open.
     Engine(EngineError),
+    /// A kernel run failed.
+    Run(RunError),
     /// A model error (rig, clip, import).
-    Model(croquis_reference::error::ModelError),
+    Model(croquis_engine::model::error::ModelError),
 }
 
 impl std::fmt::Display for CliError {
@@ -109,6 +132,7 @@ impl std::fmt::Display for CliError {
             Self::Io(path, e) => write!(f, "{path}: {e}"),
             Self::Json(path, e) => write!(f, "{path}: {e}"),
             Self::Engine(e) => write!(f, "{e}"),
+            Self::Run(e) => write!(f, "{e}"),
             Self::Model(e) => write!(f, "{e}"),
         }
     }
@@ -120,8 +144,8 @@ impl From<EngineError> for CliError {
     }
 }
 
-impl From<croquis_reference::error::ModelError> for CliError {
-    fn from(e: croquis_reference::error::ModelError) -> Self {
+impl From<croquis_engine::model::error::ModelError> for CliError {
+    fn from(e: croquis_engine::model::error::ModelError) -> Self {
         Self::Model(e)
     }
 }
@@ -149,22 +173,43 @@ pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliErr
         .map_err(|e| CliError::Io(path.display().to_string(), e))
 }
 
+/// Prints where each kernel step of `tool` ran since the last call.
+pub(crate) fn print_steps(tool: &str, engine: &mut Engine) {
+    for step in engine.take_steps() {
+        println!("{tool}: kernel {step}");
+    }
+}
+
+/// The engine the command line asks for: `--backend`, else the environment.
+fn open_engine(backend: Option<BackendFlag>) -> Result<Engine, CliError> {
+    let mut options = EngineOptions::from_env()?;
+    if let Some(b) = backend {
+        options.backend = b.into();
+    }
+    Ok(Engine::new(&options)?)
+}
+
 fn run(cli: Cli) -> Result<bool, CliError> {
+    let backend = cli.backend;
     match cli.command {
-        Command::Info { json } => info(json),
+        Command::Info { json } => info(&open_engine(backend)?, json),
         Command::Pose(args) => {
-            println!("{}", pose_cmd::run(&args)?);
-            Ok(true)
+            let mut engine = open_engine(backend)?;
+            println!("{}", pose_cmd::run(&mut engine, &args)?);
+            Ok(validation_clean(&engine))
         }
-        Command::Surface(args) => surface_cmd::run(&args),
+        Command::Surface(args) => {
+            let mut engine = open_engine(backend)?;
+            Ok(surface_cmd::run(&mut engine, &args)? & validation_clean(&engine))
+        }
         Command::Demo { out } => {
-            let engine = Engine::from_env()?;
-            Ok(demo_cmd::run(&engine, &out)? & validation_clean(&engine))
+            let mut engine = open_engine(backend)?;
+            Ok(demo_cmd::run(&mut engine, &out)? & validation_clean(&engine))
         }
         Command::Rig {
             command: RigCommand::Check { file },
         } => {
-            let rig = croquis_reference::rig::Rig::from_json_file(&file)?;
+            let rig = croquis_engine::model::rig::Rig::from_json_file(&file)?;
             println!(
                 "{}: ok, {} controllers, {} roots, {} leaves, {} fabrik effectors",
                 file.display(),
@@ -176,26 +221,30 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             Ok(true)
         }
         Command::Trajectory(args) => {
-            let engine = Engine::from_env()?;
-            Ok(trajectory_cmd::run(&engine, &args)? & validation_clean(&engine))
+            let mut engine = open_engine(backend)?;
+            Ok(trajectory_cmd::run(&mut engine, &args)? & validation_clean(&engine))
         }
         Command::Select(args) => {
-            let engine = Engine::from_env()?;
-            Ok(select_cmd::run(&engine, &args)? & validation_clean(&engine))
+            let mut engine = open_engine(backend)?;
+            Ok(select_cmd::run(&mut engine, &args)? & validation_clean(&engine))
         }
         Command::Kernel {
             name,
             input,
-            backend,
             compare,
             output,
         } => {
             let mut options = EngineOptions::from_env()?;
-            let (mode, needs_gpu) = match (compare, backend) {
-                (true, _) => (kernel_cmd::Mode::Compare, false),
-                (false, BackendArg::CpuSeq) => (kernel_cmd::Mode::Run(Ran::CpuSeq), false),
-                (false, BackendArg::Cpu) => (kernel_cmd::Mode::Run(Ran::Cpu), false),
-                (false, BackendArg::Vulkan) => (kernel_cmd::Mode::Run(Ran::Vulkan), true),
+            // One named backend (default: the fastest CPU driver), or all.
+            let ran = match backend {
+                Some(BackendFlag::CpuSeq) => Ran::CpuSeq,
+                Some(BackendFlag::CpuRayon) => Ran::CpuRayon,
+                Some(BackendFlag::Vulkan) => Ran::Vulkan,
+                Some(BackendFlag::Cpu | BackendFlag::Auto) | None => Ran::Cpu,
+            };
+            let (mode, needs_gpu) = match compare {
+                true => (kernel_cmd::Mode::Compare, false),
+                false => (kernel_cmd::Mode::Run(ran), ran == Ran::Vulkan),
             };
             options.backend = if needs_gpu {
                 BackendChoice::Vulkan
@@ -222,8 +271,7 @@ fn validation_clean(engine: &Engine) -> bool {
     messages.is_empty()
 }
 
-fn info(json: bool) -> Result<bool, CliError> {
-    let engine = Engine::from_env()?;
+fn info(engine: &Engine, json: bool) -> Result<bool, CliError> {
     let kernels = kernel_cmd::KERNELS;
     match (engine.device_info(), json) {
         (Some(d), true) => {

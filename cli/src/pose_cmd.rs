@@ -3,18 +3,19 @@
 //! (optionally replaced by its §2.3.1 cubic fit) poses it in the plane of
 //! action, and a picture shows the pose before and after.
 
+use crate::svg::{Style, Svg};
 use crate::{write_new, CliError};
 use clap::Args;
-use croquis_reference::bodyline::{select, EndSet};
-use croquis_reference::camera::Camera;
-use croquis_reference::demo;
-use croquis_reference::kernels::project::project_point;
-use croquis_reference::loa::{CubicBez2, DEFAULT_ALPHA};
-use croquis_reference::pose::Pose;
-use croquis_reference::posing::{pose_with_loa, LoaPoseOptions, RootTranslation};
-use croquis_reference::rig::Rig;
-use croquis_reference::stroke::Stroke;
-use croquis_reference::svg::{Style, Svg};
+use croquis_engine::demo;
+use croquis_engine::kernels::project::project_point;
+use croquis_engine::model::camera::Camera;
+use croquis_engine::model::pose::Pose;
+use croquis_engine::model::rig::Rig;
+use croquis_engine::model::stroke::Stroke;
+use croquis_engine::tools::bodyline::{select, EndSet};
+use croquis_engine::tools::loa::{CubicBez2, DEFAULT_ALPHA};
+use croquis_engine::tools::posing::{pose_with_loa, LoaPoseOptions, RootTranslation};
+use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
 
@@ -88,7 +89,7 @@ pub(crate) fn parse_points(text: &str) -> Result<Vec<Vec2>, CliError> {
 }
 
 /// Runs the tool; returns the printed summary.
-pub(crate) fn run(args: &PoseArgs) -> Result<String, CliError> {
+pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliError> {
     let (rig, clip) = demo::character();
     let camera = demo::camera();
     let pose = clip.sample(&rig, args.frame);
@@ -110,7 +111,7 @@ pub(crate) fn run(args: &PoseArgs) -> Result<String, CliError> {
     };
     let world = pose.world_positions(&rig);
     let selection =
-        select(&rig, &world, &camera, Vec2::ZERO, &stroke, set).map_err(|e| usage(&e))?;
+        select(engine, &rig, &world, &camera, Vec2::ZERO, &stroke, set).map_err(|e| usage(&e))?;
     let twist = match &args.twist {
         Some(t) => {
             let p = parse_points(t)?;
@@ -207,15 +208,18 @@ pub(crate) fn picture(
 }
 
 /// `croquis demo`'s posing step.
-pub(crate) fn demo(out: &Path) -> Result<String, CliError> {
-    run(&PoseArgs {
-        stroke: None,
-        fit: true,
-        stretch: false,
-        in_place: false,
-        twist: None,
-        all: false,
-        frame: 6.0,
-        svg: out.join("loa_pose.svg"),
-    })
+pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> {
+    run(
+        engine,
+        &PoseArgs {
+            stroke: None,
+            fit: true,
+            stretch: false,
+            in_place: false,
+            twist: None,
+            all: false,
+            frame: 6.0,
+            svg: out.join("loa_pose.svg"),
+        },
+    )
 }

@@ -5,18 +5,16 @@
 //! `docs/select.md`; without `--scene` a built-in one is used (the demo
 //! character three times, with two ghosts each).
 
+use crate::svg::{Style, Svg};
 use crate::{write_new, CliError};
 use clap::{Args, ValueEnum};
-use croquis_engine::{Engine, EngineError, Ran, Session};
-use croquis_reference::bodyline::{EndSet, SelectError};
-use croquis_reference::camera::Camera;
-use croquis_reference::ghost::{instances, ScreenSpaceOffset};
-use croquis_reference::import::{self, ImportOptions};
-use croquis_reference::kernels::score::Score;
-use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams};
-use croquis_reference::multi_select::{self, Pick, Scene, SceneCharacter};
-use croquis_reference::stroke::Stroke;
-use croquis_reference::svg::{Style, Svg};
+use croquis_engine::import::{self, ImportOptions};
+use croquis_engine::model::camera::Camera;
+use croquis_engine::model::stroke::Stroke;
+use croquis_engine::tools::bodyline::{EndSet, SelectError};
+use croquis_engine::tools::ghost::{instances, ScreenSpaceOffset};
+use croquis_engine::tools::select::{self, Pick, Scene, SceneCharacter};
+use croquis_engine::Engine;
 use glam::{Mat4, Vec2, Vec3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -84,7 +82,7 @@ fn default_fov() -> f32 {
 }
 
 fn default_viewport() -> [f32; 2] {
-    croquis_reference::demo::VIEWPORT.to_array()
+    croquis_engine::demo::VIEWPORT.to_array()
 }
 
 #[derive(Deserialize)]
@@ -140,7 +138,7 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
     let mut characters = Vec::new();
     for c in &json.characters {
         let (mut rig, clip) = if c.source == "demo" {
-            croquis_reference::demo::character()
+            croquis_engine::demo::character()
         } else {
             let mut scene = import::load(&base.join(&c.source), &ImportOptions::default())?;
             if c.clip >= scene.clips.len() {
@@ -172,7 +170,7 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
             c.fov_y_deg.to_radians(),
             Vec2::from(c.viewport),
         ),
-        None => croquis_reference::demo::camera(),
+        None => croquis_engine::demo::camera(),
     };
     Ok((Scene { camera, characters }, json))
 }
@@ -181,7 +179,8 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
 /// and a stroke from the middle character's frame-12 ghost's left foot to
 /// its right hand.
 fn builtin() -> (Scene, Vec<Vec<Vec2>>) {
-    let scene = multi_select::demo_scene(3, 1.2, 0.0, &[12.0, 24.0], ScreenSpaceOffset::default());
+    let scene =
+        croquis_engine::demo::scene(3, 1.2, 0.0, &[12.0, 24.0], ScreenSpaceOffset::default());
     let ch = &scene.characters[1];
     let drawn = ch.instances[1].screen(&scene.camera);
     let at = |n: &str| {
@@ -221,7 +220,7 @@ fn parse_stroke(text: &str) -> Result<Vec<Vec2>, CliError> {
 }
 
 /// Runs `croquis select`; returns whether something was selected.
-pub(crate) fn run(engine: &Engine, args: &SelectArgs) -> Result<bool, CliError> {
+pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliError> {
     let (scene, file_strokes, file_mode, file_all) = match &args.scene {
         Some(path) => {
             let (scene, json) = load_scene(path)?;
@@ -255,32 +254,30 @@ pub(crate) fn run(engine: &Engine, args: &SelectArgs) -> Result<bool, CliError> 
     } else {
         EndSet::Maximal
     };
-    let mut session: Session<Score> = engine.session::<Score>(&[])?;
-    let mut ran = Vec::new();
-    let runner = |p: &ScoreParams, t: &[ScoreCandidate], i: &[ScoreItem], o: &mut [ScoreOut]| {
-        session.set_table(t)?;
-        ran.push(session.run(p, i, o)?.ran);
-        Ok::<(), EngineError>(())
-    };
     let first = strokes.first().ok_or_else(|| {
         CliError::Usage("no stroke: give --stroke or a scene with strokes".into())
     })?;
     let picks = match mode {
         SelectMode::Pick => {
-            vec![multi_select::pick(&scene, first, set, runner).map_err(select_error)?]
+            vec![select::pick(engine, &scene, first, set).map_err(select_error)?]
         }
         SelectMode::Split => {
-            multi_select::select_one_stroke(&scene, first, set, runner).map_err(select_error)?
+            select::select_one_stroke(engine, &scene, first, set).map_err(select_error)?
         }
         SelectMode::Strokes => {
-            multi_select::select_strokes(&scene, &strokes, set, runner).map_err(select_error)?
+            select::select_strokes(engine, &scene, &strokes, set).map_err(select_error)?
         }
     };
-    let backend = ran.first().map_or(Ran::Cpu, |r| *r);
+    crate::print_steps("select", engine);
     println!(
-        "{} characters, {} instances each at most, mode {mode:?}, {set:?} bodylines, scored on {backend:?}",
+        "{} characters, {} instances each at most, mode {mode:?}, {set:?} bodylines",
         scene.characters.len(),
-        scene.characters.iter().map(|c| c.instances.len()).max().unwrap_or(0)
+        scene
+            .characters
+            .iter()
+            .map(|c| c.instances.len())
+            .max()
+            .unwrap_or(0)
     );
     for p in &picks {
         let ch = &scene.characters[p.character];

@@ -2,17 +2,18 @@
 //! per-frame lines of action as JSON plus a picture like the report's
 //! figures 14/16. Input format: `docs/surface.md`.
 //!
-//! The bicubic-surface method runs kernel 4 through an engine session, so
+//! The bicubic-surface method runs kernel 4 through the engine's runner, so
 //! the engine routes it (CPU for a short shot, the device for many frames);
-//! the angle–length method runs on the CPU reference.
+//! the angle–length method is a per-frame decomposition with no
+//! data-parallel kernel: it runs in the engine's library code on the CPU,
+//! and the output says so (`kernel_steps` is empty).
 
+use crate::pictures::figure_svg;
 use crate::{write_new, CliError};
+use croquis_engine::tools::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
+use croquis_engine::tools::loa::{KeyLoaFile, LoaError, DEFAULT_ALPHA};
+use croquis_engine::tools::surface::ActionSurface;
 use croquis_engine::Engine;
-use croquis_reference::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
-use croquis_reference::kernels::surface::Surface;
-use croquis_reference::layout::SurfacePoint;
-use croquis_reference::loa::{figure_svg, KeyLoaFile, LoaError, DEFAULT_ALPHA};
-use croquis_reference::surface::ActionSurface;
 use std::path::{Path, PathBuf};
 
 /// How the key lines of action are interpolated.
@@ -90,31 +91,21 @@ fn frame_list(key_frames: &[f32], step: f32) -> Result<Vec<f32>, CliError> {
 }
 
 /// Runs the command; prints or writes the JSON and writes the SVG.
-pub(crate) fn run(args: &SurfaceArgs) -> Result<bool, CliError> {
+pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliError> {
     let path = &args.keys;
     let text =
         std::fs::read_to_string(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
     let file: KeyLoaFile =
         serde_json::from_str(&text).map_err(|e| CliError::Json(path.display().to_string(), e))?;
-    let (method, backend, key_frames, lines) = match args.method {
+    let (method, key_frames, lines) = match args.method {
         Method::Surface => {
             let surface =
                 ActionSurface::new(&file.keys, args.alpha).map_err(|e| loa_error(path, e))?;
             let frames = frame_list(surface.key_frames(), args.step)?;
-            let (params, items) = surface
-                .batch(&frames, args.u_samples)
+            let lines = surface
+                .evaluate(engine, &frames, args.u_samples)
                 .map_err(|e| loa_error(path, e))?;
-            let engine = Engine::from_env()?;
-            let mut session = engine.session::<Surface>(surface.patches())?;
-            let mut out = vec![SurfacePoint::default(); items.len() * args.u_samples as usize];
-            let report = session.run(&params, &items, &mut out)?;
-            let lines = surface.frames_from_outputs(&frames, &out, args.u_samples);
-            (
-                "surface",
-                format!("{:?}", report.ran),
-                surface.key_frames().to_vec(),
-                lines,
-            )
+            ("surface", surface.key_frames().to_vec(), lines)
         }
         Method::AngleLength => {
             let options = AngleLengthOptions {
@@ -126,20 +117,24 @@ pub(crate) fn run(args: &SurfaceArgs) -> Result<bool, CliError> {
             };
             let al = AngleLength::new(&file.keys, &options).map_err(|e| loa_error(path, e))?;
             let frames = frame_list(al.key_frames(), args.step)?;
-            (
-                "angle_length",
-                "CpuSeq".to_owned(),
-                al.key_frames().to_vec(),
-                al.frames(&frames),
-            )
+            ("angle_length", al.key_frames().to_vec(), al.frames(&frames))
         }
     };
     if let Some(svg) = &args.svg {
         write_new(svg, &figure_svg(&lines))?;
     }
+    let steps: Vec<String> = engine.take_steps().iter().map(|s| s.to_string()).collect();
+    if steps.is_empty() {
+        eprintln!(
+            "croquis surface: {method} has no data-parallel kernel; evaluated per frame on the CPU"
+        );
+    }
+    for s in &steps {
+        eprintln!("croquis surface: kernel {s}");
+    }
     let json = serde_json::json!({
         "method": method,
-        "backend": backend,
+        "kernel_steps": steps,
         "key_frames": key_frames,
         "frames": lines,
     });

@@ -1,24 +1,28 @@
 //! `croquis trajectory`: one trajectory edit (report §5) applied to a clip
-//! read from glTF or BVH. Writes the edited clip (BVH for BVH input, the
-//! JSON clip format of `docs/trajectory.md` for glTF input) and an SVG of
-//! the old trail, the stroke and the new trail. Kernel 1 runs through an
-//! engine session, so the engine routes it (CPU for a short edit, the
-//! device for many frames × controllers).
+//! read from glTF or BVH. When the edited controllers are FK ends (they
+//! have a parent), their chains follow by FABRIK at every frame (§5.5):
+//! the stroke is unprojected into per-frame targets (kernel 1), each chain
+//! is solved at every frame (kernel 2), the positions become parent
+//! rotations and those are reduced to keys — the library's
+//! [`edit_following`], the same path as the demo. `--no-follow` moves the
+//! controllers alone (translation keys). Writes the edited clip (BVH for
+//! BVH input, the JSON clip format of `docs/trajectory.md` for glTF input),
+//! the camera the stroke is drawn in, and an SVG of the trails.
 
-use crate::{write_new, CliError};
-use croquis_engine::Engine;
-use croquis_reference::camera::CameraTrack;
-use croquis_reference::clip::{Clip, Layer};
-use croquis_reference::import::{self, ImportOptions};
-use croquis_reference::kernels::unproject::Unproject;
-use croquis_reference::layout::UnprojectOut;
-use croquis_reference::rig::Rig;
-use croquis_reference::stroke::StrokeSample;
-use croquis_reference::trajectory::space::controller_trail;
-use croquis_reference::trajectory::{
-    edit_svg, framing_camera, AxisLock, EditOptions, EditOutput, EditPlan, EditRequest,
-    EditedAnimation, Space, TrajectoryError,
+use crate::pictures::edit_svg;
+use crate::{print_steps, write_new, CliError};
+use croquis_engine::import::{self, ImportOptions};
+use croquis_engine::model::camera::{framing_camera, Camera, CameraTrack};
+use croquis_engine::model::clip::{Clip, Layer};
+use croquis_engine::model::rig::Rig;
+use croquis_engine::model::stroke::StrokeSample;
+use croquis_engine::tools::chain::{ChainOptions, ChainStop};
+use croquis_engine::tools::trajectory::space::controller_trail;
+use croquis_engine::tools::trajectory::{
+    edit, edit_following, AxisLock, EditOptions, EditOutput, EditRequest, EditResult,
+    EditedAnimation, FollowOptions, FollowResult, Space, TrajectoryError,
 };
+use croquis_engine::Engine;
 use glam::{EulerRot, Vec2};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -37,6 +41,18 @@ pub(crate) enum SpaceArg {
     Dynamic,
     /// As the (animated) camera sees each frame.
     Camera,
+}
+
+/// Where an FK end's chain stops going up.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub(crate) enum ChainStopArg {
+    /// The limb: below the nearest separator or branching ancestor (chest,
+    /// pelvis).
+    Branch,
+    /// Below the nearest separator, else at the root (the report's rule).
+    Separator,
+    /// At the root: the whole body reaches.
+    Root,
 }
 
 /// Arguments of `croquis trajectory`.
@@ -100,9 +116,25 @@ pub(crate) struct TrajectoryArgs {
     /// The locked axes are the controller's own.
     #[arg(long)]
     lock_local: bool,
-    /// Write an additive layer instead of a new clip (JSON output only).
+    /// Write an additive layer of translation offsets instead of a new clip
+    /// (JSON output; implies --no-follow).
     #[arg(long)]
     layer: bool,
+    /// Move the controllers alone by translation keys instead of carrying
+    /// their chains along by FABRIK.
+    #[arg(long)]
+    no_follow: bool,
+    /// Where each followed chain stops.
+    #[arg(long, value_enum, default_value_t = ChainStopArg::Branch)]
+    chain_stop: ChainStopArg,
+    /// The chain's base controller (an ancestor of every edited controller;
+    /// overrides --chain-stop).
+    #[arg(long)]
+    chain_base: Option<String>,
+    /// Camera JSON (`{"view", "projection", "viewport"}`, as written next to
+    /// every output); default: a camera framing the clip over the interval.
+    #[arg(long)]
+    camera: Option<PathBuf>,
     /// Output folder (created if needed; existing files are never overwritten).
     #[arg(long)]
     out: PathBuf,
@@ -140,8 +172,43 @@ fn edit_error(e: TrajectoryError) -> CliError {
     CliError::Usage(format!("trajectory edit: {e}"))
 }
 
+/// Reads a JSON file into `T`.
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CliError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
+    serde_json::from_str(&text).map_err(|e| CliError::Json(path.display().to_string(), e))
+}
+
+/// Whether the edit carries chains: every edited controller must have a
+/// parent (an FK end); a root moves by translation.
+fn follows(rig: &Rig, args: &TrajectoryArgs) -> Result<bool, CliError> {
+    if args.no_follow || args.layer {
+        return Ok(false);
+    }
+    let mut all = true;
+    for name in &args.controller {
+        let c = rig.require(name)?;
+        if rig.parent(c).is_none() {
+            println!("{name}: a root has no chain to carry; moved by translation keys");
+            all = false;
+        }
+    }
+    Ok(all)
+}
+
+/// The chain options of the command line.
+fn chain_options(rig: &Rig, args: &TrajectoryArgs) -> Result<ChainOptions, CliError> {
+    let stop = match (&args.chain_base, args.chain_stop) {
+        (Some(name), _) => ChainStop::At(rig.require(name)?),
+        (None, ChainStopArg::Branch) => ChainStop::Branch,
+        (None, ChainStopArg::Separator) => ChainStop::Separator,
+        (None, ChainStopArg::Root) => ChainStop::Root,
+    };
+    Ok(ChainOptions { stop })
+}
+
 /// Runs the subcommand; returns whether every file was written.
-pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
+pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
     let scene = import::load(&args.input, &ImportOptions::default())?;
     let clip = scene.clips.get(args.clip).ok_or_else(|| {
         CliError::Usage(format!(
@@ -154,12 +221,11 @@ pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliErr
     let rig = &scene.rig;
     let current = args.current.unwrap_or(args.first);
     let (range_first, range_last) = (args.first.min(current), args.last.max(current));
-    let camera = CameraTrack::fixed(framing_camera(
-        rig,
-        clip,
-        (range_first, range_last),
-        VIEWPORT,
-    ));
+    let camera: Camera = match &args.camera {
+        Some(path) => read_json(path)?,
+        None => framing_camera(rig, clip, (range_first, range_last), VIEWPORT),
+    };
+    let camera = CameraTrack::fixed(camera);
     let space = match args.space {
         SpaceArg::Global => Space::Global,
         SpaceArg::Camera => Space::Camera,
@@ -175,12 +241,7 @@ pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliErr
     };
     let lead = args.controller.first().cloned().unwrap_or_default();
     let stroke = match (&args.stroke, args.offset) {
-        (Some(path), _) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| CliError::Io(path.display().to_string(), e))?;
-            serde_json::from_str::<Vec<StrokeSample>>(&text)
-                .map_err(|e| CliError::Json(path.display().to_string(), e))?
-        }
+        (Some(path), _) => read_json::<Vec<StrokeSample>>(path)?,
         (None, Some([dx, dy])) => {
             let trail = controller_trail(
                 rig,
@@ -235,14 +296,7 @@ pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliErr
             },
         },
     };
-    let plan = EditPlan::new(rig, clip, &[], &request).map_err(edit_error)?;
-    let mut session = engine.session::<Unproject>(plan.table())?;
-    let mut out = vec![UnprojectOut::default(); plan.items().len()];
-    let report = session.run(&plan.params(), plan.items(), &mut out)?;
-    let result = plan.finish(&out).map_err(edit_error)?;
 
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::Io(args.out.display().to_string(), e))?;
     let stem = args
         .input
         .file_stem()
@@ -252,18 +306,52 @@ pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliErr
         .input
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
-    let clip_path = if is_bvh && !args.layer {
-        let EditedAnimation::Clip(edited) = &result.animation else {
-            return Err(CliError::Usage("BVH output needs a new clip".into()));
+    let clip_ext = if is_bvh && !args.layer { "bvh" } else { "json" };
+    let clip_path = args.out.join(format!("{stem}_trajectory.{clip_ext}"));
+    let camera_path = args.out.join(format!("{stem}_trajectory_camera.json"));
+    let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
+    for p in [&clip_path, &camera_path, &svg_path] {
+        if p.exists() {
+            return Err(CliError::Usage(format!(
+                "{} exists; outputs are never overwritten (choose another --out)",
+                p.display()
+            )));
+        }
+    }
+
+    let (result, followed) = if follows(rig, args)? {
+        let options = FollowOptions {
+            chain: chain_options(rig, args)?,
+            rdp_percent: args.tolerance,
+            ..Default::default()
         };
-        let path = args.out.join(format!("{stem}_trajectory.bvh"));
-        write_new(&path, &write_bvh(rig, edited, &[]))?;
-        path
+        let done =
+            edit_following(engine, rig, clip, &[], &request, &options).map_err(edit_error)?;
+        (done.edit, Some(done.follow))
     } else {
-        let path = args.out.join(format!("{stem}_trajectory.json"));
-        write_new(&path, &clip_json(rig, &result, &request, &args.input))?;
-        path
+        (
+            edit(engine, rig, clip, &[], &request).map_err(edit_error)?,
+            None,
+        )
     };
+    print_steps("trajectory", engine);
+
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| CliError::Io(args.out.display().to_string(), e))?;
+    let edited: Option<&Clip> = match (&followed, &result.animation) {
+        (Some(f), _) => Some(&f.clip),
+        (None, EditedAnimation::Clip(c)) => Some(c),
+        (None, EditedAnimation::Layer(_)) => None,
+    };
+    match (clip_ext, edited) {
+        ("bvh", Some(c)) => write_new(&clip_path, &write_bvh(rig, c, &[]))?,
+        _ => write_new(
+            &clip_path,
+            &clip_json(rig, &result, followed.as_ref(), &request, &args.input),
+        )?,
+    }
+    let camera_json = serde_json::to_string_pretty(request.camera.at(current)).unwrap_or_default();
+    write_new(&camera_path, &camera_json)?;
     let first = &result.controllers[0];
     let stroke_px: Vec<Vec2> = request.stroke.iter().map(StrokeSample::pos).collect();
     let svg = edit_svg(
@@ -272,8 +360,19 @@ pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliErr
         &stroke_px,
         &first.new_trail.pixels(),
     );
-    let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
     write_new(&svg_path, &svg)?;
+    report(rig, &result, followed.as_ref());
+    println!(
+        "wrote {}, {} and {}",
+        clip_path.display(),
+        camera_path.display(),
+        svg_path.display()
+    );
+    Ok(true)
+}
+
+/// Prints what the edit did, per controller and per followed chain.
+fn report(rig: &Rig, result: &EditResult, followed: Option<&FollowResult>) {
     let flagged = result
         .controllers
         .iter()
@@ -281,35 +380,60 @@ pub(crate) fn run(engine: &Engine, args: &TrajectoryArgs) -> Result<bool, CliErr
         .filter(|&&f| f != 0)
         .count();
     for c in &result.controllers {
-        println!(
-            "{}: frames {}..={}, {} keys in the interval, max fit error {:.4} (tolerance {:.4}); unprojected on {:?}",
-            rig.name(c.controller),
+        let frames = format!(
+            "frames {}..={}",
             result.first_frame,
-            result.first_frame + c.targets.len() as i32 - 1,
-            c.keys.interval_keys.len(),
-            c.keys.max_error,
-            c.keys.tolerance,
-            report.ran
+            result.first_frame + c.targets.len() as i32 - 1
+        );
+        match followed {
+            Some(_) => println!("{}: {frames}, chain followed by FABRIK", rig.name(c.controller)),
+            None => println!(
+                "{}: {frames}, {} translation keys in the interval, max fit error {:.4} (tolerance {:.4})",
+                rig.name(c.controller),
+                c.keys.interval_keys.len(),
+                c.keys.max_error,
+                c.keys.tolerance,
+            ),
+        }
+    }
+    if let Some(f) = followed {
+        let keys: Vec<String> = f
+            .keys
+            .iter()
+            .map(|&(c, n)| format!("{} {n}", rig.name(c)))
+            .collect();
+        println!(
+            "chain: ends within {:.3e} of their targets, at most {} iterations per frame; rotation keys: {}",
+            f.max_end_error,
+            f.iterations.iter().max().copied().unwrap_or(0),
+            keys.join(", ")
         );
     }
     if flagged > 0 {
         eprintln!("croquis: {flagged} frame(s) kept their old position (ray parallel to the plane or behind the camera)");
     }
-    println!("wrote {} and {}", clip_path.display(), svg_path.display());
-    Ok(true)
 }
 
 /// The JSON clip format of `docs/trajectory.md`.
 fn clip_json(
     rig: &Rig,
-    result: &croquis_reference::trajectory::EditResult,
+    result: &EditResult,
+    followed: Option<&FollowResult>,
     request: &EditRequest,
     source: &Path,
 ) -> String {
-    let (clip, layer): (Option<&Clip>, Option<&Layer>) = match &result.animation {
-        EditedAnimation::Clip(c) => (Some(c), None),
-        EditedAnimation::Layer(l) => (None, Some(l)),
+    let (clip, layer): (Option<&Clip>, Option<&Layer>) = match (followed, &result.animation) {
+        (Some(f), _) => (Some(&f.clip), None),
+        (None, EditedAnimation::Clip(c)) => (Some(c), None),
+        (None, EditedAnimation::Layer(l)) => (None, Some(l)),
     };
+    let follow = followed.map(|f| {
+        serde_json::json!({
+            "rotation_keys": f.keys.iter().map(|&(c, n)| (rig.name(c), n)).collect::<Vec<_>>(),
+            "max_end_error": f.max_end_error,
+            "iterations": f.iterations,
+        })
+    });
     let edits: Vec<serde_json::Value> = result
         .controllers
         .iter()
@@ -335,6 +459,7 @@ fn clip_json(
         "rig": rig_json,
         "clip": clip,
         "layer": layer,
+        "follow": follow,
         "camera": request.camera,
         "request": {
             "controllers": request.controllers,
@@ -434,7 +559,7 @@ pub(crate) fn write_bvh(rig: &Rig, clip: &Clip, layers: &[Layer]) -> String {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use croquis_reference::import::bvh;
+    use croquis_engine::import::bvh;
 
     const SMALL: &str = "HIERARCHY\nROOT hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT knee\n  {\n    OFFSET 0 -1 0\n    CHANNELS 3 Zrotation Yrotation Xrotation\n    End Site\n    {\n      OFFSET 0 -1 0\n    }\n  }\n}\nMOTION\nFrames: 3\nFrame Time: 0.5\n0 1 0 0 0 0 0 0 0\n1 1 0 10 20 30 40 50 60\n2 1 1 0 0 0 0 0 90\n";
 

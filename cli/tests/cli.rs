@@ -120,7 +120,7 @@ fn rig_check_accepts_the_demo_rig() {
 fn kernel_compare_passes_on_a_projection_batch() {
     let dir = scratch("kernel");
     let batch = dir.join("batch.json");
-    let cam = croquis_reference::demo::camera().to_gpu();
+    let cam = croquis_engine::demo::camera().to_gpu();
     let items: Vec<_> = (0..500)
         .map(|i| {
             let t = i as f32 * 0.01;
@@ -238,4 +238,137 @@ fn pose_with_a_line_of_action_writes_its_picture_and_rejects_bad_strokes() {
         .output()
         .unwrap();
     assert_eq!(nan.status.code(), Some(1), "a malformed point is refused");
+}
+
+/// Distance from `p` to the polyline `line`.
+fn to_polyline(p: glam::Vec2, line: &[glam::Vec2]) -> f32 {
+    line.windows(2)
+        .map(|s| {
+            let (a, b) = (s[0], s[1]);
+            let t = ((p - a).dot(b - a) / (b - a).length_squared().max(1e-12)).clamp(0.0, 1.0);
+            p.distance(a + (b - a) * t)
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
+/// §5.5 from the command line, on both CMU clips: the left wrist redrawn
+/// 40 px higher over 60 frames carries the arm along by FABRIK. Every arm
+/// bone keeps its length, the wrist lands on the stroke, and the three
+/// backends write the same keys byte for byte.
+#[test]
+fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
+    use croquis_engine::import::bvh;
+    use croquis_engine::model::camera::Camera;
+    use glam::Vec2;
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let gpu = std::env::var("CROQUIS_REQUIRE_GPU").as_deref() == Ok("1");
+    let backends: &[&str] = if gpu {
+        &["cpu-seq", "cpu", "vulkan"]
+    } else {
+        &["cpu-seq", "cpu"]
+    };
+    const ARM: [&str; 5] = [
+        "LeftCollar",
+        "LeftShoulder",
+        "LeftElbow",
+        "LeftWrist",
+        "lhand",
+    ];
+    for (file, first) in [
+        ("cmu_131_01_start_walk_stop.bvh", 200),
+        ("cmu_131_03_start_hop_stop.bvh", 100),
+    ] {
+        let input = data.join("bvh").join(file);
+        let last = first + 59;
+        let mut outputs = Vec::new();
+        for backend in backends {
+            let dir = scratch(&format!("traj-{backend}-{first}"));
+            let out = croquis()
+                .args(["--backend", backend, "trajectory"])
+                .arg(&input)
+                .args([
+                    "--controller",
+                    "LeftWrist",
+                    "--offset",
+                    "0,-40",
+                    "--tolerance",
+                    "0",
+                ])
+                .args(["--first", &first.to_string(), "--last", &last.to_string()])
+                .arg("--out")
+                .arg(&dir)
+                .output()
+                .unwrap();
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            assert!(
+                out.status.success(),
+                "{file} on {backend}: {}{stdout}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let want = if *backend == "vulkan" {
+                "on vulkan"
+            } else {
+                "on cpu"
+            };
+            assert!(
+                stdout.contains("kernel unproject") && stdout.contains("kernel fabrik"),
+                "both kernel steps are reported: {stdout}"
+            );
+            assert!(
+                stdout
+                    .lines()
+                    .filter(|l| l.contains("kernel"))
+                    .all(|l| l.contains(want)),
+                "every step ran {want}: {stdout}"
+            );
+            let stem = file.trim_end_matches(".bvh");
+            let bvh_text =
+                std::fs::read_to_string(dir.join(format!("{stem}_trajectory.bvh"))).unwrap();
+            let camera: Camera = serde_json::from_str(
+                &std::fs::read_to_string(dir.join(format!("{stem}_trajectory_camera.json")))
+                    .unwrap(),
+            )
+            .unwrap();
+            outputs.push((backend, bvh_text, camera));
+        }
+        let (_, text, camera) = &outputs[0];
+        for (backend, other, _) in &outputs[1..] {
+            assert!(other == text, "{file}: {backend} keys differ from cpu-seq");
+        }
+        let before = bvh::load(&input).unwrap();
+        let after = bvh::parse(text, "edited").unwrap();
+        let (rig, old, new) = (&before.rig, &before.clips[0], &after.clips[0]);
+        let arm: Vec<usize> = ARM.iter().map(|n| rig.require(n).unwrap()).collect();
+        let wrist = rig.require("LeftWrist").unwrap();
+        let (mut worst_len, mut worst_px) = (0.0f32, 0.0f32);
+        let stroke: Vec<Vec2> = (first..=last)
+            .map(|f| {
+                let w = old.sample(rig, f as f32).world_positions(rig)[wrist];
+                Vec2::from(camera.world_to_screen(w).pixel) + Vec2::new(0.0, -40.0)
+            })
+            .collect();
+        for f in first..=last {
+            let a = old.sample(rig, f as f32).world_positions(rig);
+            let b = new.sample(&after.rig, f as f32).world_positions(&after.rig);
+            for bone in arm.windows(2) {
+                let (la, lb) = (
+                    a[bone[0]].distance(a[bone[1]]),
+                    b[bone[0]].distance(b[bone[1]]),
+                );
+                worst_len = worst_len.max((la - lb).abs() / la);
+            }
+            let px = Vec2::from(camera.world_to_screen(b[wrist]).pixel);
+            worst_px = worst_px.max(to_polyline(px, &stroke));
+        }
+        eprintln!(
+            "{file}: frames {first}..={last} on {backends:?}: identical keys, arm bone length change ≤ {worst_len:.2e} relative, wrist ≤ {worst_px:.3} px from the stroke"
+        );
+        assert!(worst_len <= 1e-5, "{file}: bone lengths kept: {worst_len}");
+        assert!(
+            worst_px <= 0.5,
+            "{file}: wrist on the stroke: {worst_px} px"
+        );
+    }
 }

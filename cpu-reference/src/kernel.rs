@@ -18,7 +18,7 @@ pub trait Row: Pod + Send + Sync + FieldLayout + Serialize + DeserializeOwned {}
 impl<T: Pod + Send + Sync + FieldLayout + Serialize + DeserializeOwned> Row for T {}
 
 /// One data-parallel kernel: its Pod batch layout and its per-item function.
-pub trait Kernel: 'static {
+pub trait Kernel: Sized + 'static {
     /// Shader stem: the GPU twin lives in `shaders/<NAME>.comp`.
     const NAME: &'static str;
     /// Batch-wide parameters (push constants on the GPU).
@@ -47,6 +47,22 @@ pub trait Kernel: 'static {
     /// variant was compiled. `None` (the default) runs the plain build.
     fn variant(_params: &Self::Params) -> Option<u32> {
         None
+    }
+
+    /// What [`Kernel::run_cpu_fast`] runs, for logs ("rayon" by default).
+    const CPU_DRIVER: &'static str = "rayon";
+
+    /// The kernel's fastest CPU driver, bit-identical to [`Kernel::eval`]
+    /// item by item: rayon over `eval` unless a kernel has better (FABRIK
+    /// runs SIMD blocks). [`CpuRunner::Fast`] and the engine's CPU route
+    /// call it; `out` was checked against `input` by the caller.
+    fn run_cpu_fast(
+        params: &Self::Params,
+        table: &[Self::Table],
+        input: &[Self::Item],
+        out: &mut [Self::Out],
+    ) -> Result<(), BatchError> {
+        run_par::<Self>(params, table, input, out)
     }
 
     /// Largest absolute difference per output scalar that CPU and GPU may
@@ -131,7 +147,7 @@ pub fn work_count<K: Kernel>(
 }
 
 /// Runs a kernel on one thread: the reference order.
-pub fn run_seq<K: Kernel>(
+pub(crate) fn run_seq<K: Kernel>(
     params: &K::Params,
     table: &[K::Table],
     input: &[K::Item],
@@ -149,7 +165,7 @@ pub fn run_seq<K: Kernel>(
 }
 
 /// Runs a kernel with rayon over the same per-item function.
-pub fn run_par<K: Kernel>(
+pub(crate) fn run_par<K: Kernel>(
     params: &K::Params,
     table: &[K::Table],
     input: &[K::Item],
@@ -163,4 +179,116 @@ pub fn run_par<K: Kernel>(
         .with_min_len(256)
         .for_each(|(i, o)| K::eval(params, table, i, o));
     Ok(())
+}
+
+/// Where a batch ran.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Ran {
+    /// CPU, the per-item function on one thread (the reference order).
+    CpuSeq,
+    /// CPU, the per-item function under rayon.
+    CpuRayon,
+    /// CPU, the kernel's fastest driver ([`Kernel::run_cpu_fast`]).
+    Cpu,
+    /// The Vulkan device.
+    Vulkan,
+}
+
+impl std::fmt::Display for Ran {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::CpuSeq => "cpu-seq",
+            Self::CpuRayon => "cpu-rayon",
+            Self::Cpu => "cpu",
+            Self::Vulkan => "vulkan",
+        })
+    }
+}
+
+/// Why a [`Runner`] could not run a batch.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The batch is inconsistent; no backend ran it.
+    #[error(transparent)]
+    Batch(#[from] BatchError),
+    /// The backend failed (device lost, allocation, …).
+    #[error("{backend} backend: {source}")]
+    Backend {
+        /// Which backend.
+        backend: &'static str,
+        /// Its error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+/// The one way any code runs a kernel batch: every tool takes a runner, so
+/// every tool runs on every backend. Implemented by [`CpuRunner`] here and
+/// by the engine (Vulkan, routed by size, tables kept resident).
+pub trait Runner {
+    /// Runs kernel `K` on `items` with the resident `table`, writing
+    /// `out` (exactly [`Kernel::outputs_per_work`] rows per work item);
+    /// returns where it ran.
+    fn run<K: Kernel>(
+        &mut self,
+        params: &K::Params,
+        table: &[K::Table],
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<Ran, RunError>;
+}
+
+impl<R: Runner> Runner for &mut R {
+    fn run<K: Kernel>(
+        &mut self,
+        params: &K::Params,
+        table: &[K::Table],
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<Ran, RunError> {
+        (**self).run::<K>(params, table, items, out)
+    }
+}
+
+/// The CPU reference as a runner.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CpuRunner {
+    /// The per-item function on one thread: the reference order.
+    Seq,
+    /// The per-item function under rayon.
+    Rayon,
+    /// Each kernel's fastest CPU driver ([`Kernel::run_cpu_fast`]).
+    #[default]
+    Fast,
+}
+
+impl CpuRunner {
+    /// What this runner reports as [`Ran`].
+    pub fn ran(self) -> Ran {
+        match self {
+            Self::Seq => Ran::CpuSeq,
+            Self::Rayon => Ran::CpuRayon,
+            Self::Fast => Ran::Cpu,
+        }
+    }
+}
+
+impl Runner for CpuRunner {
+    fn run<K: Kernel>(
+        &mut self,
+        params: &K::Params,
+        table: &[K::Table],
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<Ran, RunError> {
+        match self {
+            Self::Seq => run_seq::<K>(params, table, items, out)?,
+            Self::Rayon => run_par::<K>(params, table, items, out)?,
+            Self::Fast => {
+                work_count::<K>(params, items, out.len())?;
+                K::run_cpu_fast(params, table, items, out)?
+            }
+        }
+        Ok(self.ran())
+    }
 }

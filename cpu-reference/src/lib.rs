@@ -1,31 +1,16 @@
-//! Croquis CPU reference: the data model, every algorithm, and the reference
-//! implementation of each data-parallel kernel.
+//! Croquis kernels' contract and CPU reference.
 //!
-//! The kernels' semantics are defined here; the Vulkan backend in
-//! `croquis-engine` must agree with them within each kernel's stated
-//! tolerance.
+//! - [`kernel`]: the [`Kernel`](kernel::Kernel) trait every data-parallel
+//!   kernel implements, the [`Runner`](kernel::Runner) seam through which
+//!   all code runs a batch, and the CPU runners.
+//! - [`kernels`]: each kernel's per-item function, the reference its GPU
+//!   twin `shaders/<name>.comp` must agree with.
+//! - [`layout`]: the `#[repr(C)]` Pod rows and constants shared with the
+//!   shaders.
+//!
+//! The data model and the tools built on these kernels live in
+//! `croquis-engine`, with the Vulkan backend.
 
-pub mod angle_length;
-pub mod bodyline;
-pub mod camera;
-pub mod chain;
-pub mod clip;
-pub mod curve;
-pub mod demo;
-pub mod error;
-pub mod fabrik;
-pub mod ghost;
-pub mod import;
 pub mod kernel;
 pub mod kernels;
 pub mod layout;
-pub mod loa;
-pub mod multi_select;
-pub mod pose;
-pub mod posing;
-pub mod rig;
-pub mod stroke;
-pub mod surface;
-pub mod svg;
-pub mod trajectory;
-pub mod transform;

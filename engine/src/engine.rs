@@ -1,11 +1,15 @@
-//! The facade hosts and the CLI use: picks a backend, opens kernel
-//! sessions, and routes each run to the CPU or the device by size.
+//! The facade hosts and the CLI use: picks a backend, routes each run to
+//! the CPU or the device by size, and keeps each kernel's table resident
+//! on the device between runs. [`Engine`] is a [`Runner`], so every tool
+//! runs through it.
 
 use crate::error::EngineError;
 use crate::vulkan::device::{Device, DeviceInfo, Validation};
 use crate::vulkan::session::{GpuRunStats, VulkanSession};
 use crate::vulkan::VulkanBackend;
-use croquis_reference::kernel::{run_par, run_seq, work_count, Kernel};
+use croquis_reference::kernel::{work_count, CpuRunner, Kernel, Ran, RunError, Runner};
+use std::any::{Any, TypeId};
+use std::collections::HashMap;
 
 /// Which backend the engine should use (`CROQUIS_BACKEND`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -15,7 +19,9 @@ pub enum BackendChoice {
     Auto,
     /// CPU reference, one thread.
     CpuSeq,
-    /// CPU reference, rayon.
+    /// CPU reference, rayon over the per-item function.
+    CpuRayon,
+    /// CPU, each kernel's fastest driver (FABRIK: SIMD blocks).
     Cpu,
     /// Vulkan only; no device is an error.
     Vulkan,
@@ -27,24 +33,14 @@ impl std::str::FromStr for BackendChoice {
         match s {
             "auto" => Ok(Self::Auto),
             "cpu-seq" => Ok(Self::CpuSeq),
+            "cpu-rayon" => Ok(Self::CpuRayon),
             "cpu" => Ok(Self::Cpu),
             "vulkan" => Ok(Self::Vulkan),
             other => Err(format!(
-                "unknown backend `{other}` (auto, cpu-seq, cpu, vulkan)"
+                "unknown backend `{other}` (auto, cpu-seq, cpu-rayon, cpu, vulkan)"
             )),
         }
     }
-}
-
-/// Where a run actually went.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Ran {
-    /// CPU, one thread.
-    CpuSeq,
-    /// CPU, rayon.
-    Cpu,
-    /// The Vulkan device.
-    Vulkan,
 }
 
 /// Work items below which a run stays on the CPU when the engine routes by
@@ -100,6 +96,44 @@ pub struct Engine {
     vulkan: Option<VulkanBackend>,
     fallback: Option<String>,
     gpu_min_works: usize,
+    /// One resident device session per kernel run through [`Runner`].
+    resident: HashMap<TypeId, Box<dyn Any + Send>>,
+    table_uploads: u64,
+    steps: Vec<Step>,
+}
+
+/// Most [`Step`]s kept between two [`Engine::take_steps`]: a host that
+/// never reads them keeps a bounded log.
+const MAX_STEPS: usize = 256;
+
+/// One kernel run through the engine's [`Runner`]: what ran where.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Step {
+    /// Kernel name.
+    pub kernel: &'static str,
+    /// Work items in the batch.
+    pub works: usize,
+    /// Where it ran.
+    pub ran: Ran,
+    /// The CPU driver, when it ran on the CPU (`seq`, `rayon`, `simd-rayon`).
+    pub driver: Option<&'static str>,
+}
+
+impl std::fmt::Display for Step {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} ({} works) on {}", self.kernel, self.works, self.ran)?;
+        match self.driver {
+            Some(d) => write!(f, " ({d})"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A kernel's device session and a copy of the table it holds, so a run
+/// re-uploads the table only when it changed.
+struct Resident<K: Kernel> {
+    session: VulkanSession<K>,
+    table: Vec<u8>,
 }
 
 impl Engine {
@@ -129,6 +163,9 @@ impl Engine {
             vulkan,
             fallback,
             gpu_min_works: options.gpu_min_works.unwrap_or(DEFAULT_GPU_MIN_WORKS),
+            resident: HashMap::new(),
+            table_uploads: 0,
+            steps: Vec::new(),
         })
     }
 
@@ -160,13 +197,72 @@ impl Engine {
         self.gpu_min_works
     }
 
+    /// The kernel runs since the last call, oldest first (at most 256 are
+    /// kept): what the CLI prints as "where each step ran".
+    pub fn take_steps(&mut self) -> Vec<Step> {
+        std::mem::take(&mut self.steps)
+    }
+
+    /// How many times [`Runner::run`] uploaded a kernel's table to the
+    /// device: once per kernel while the table stays the same.
+    pub fn table_uploads(&self) -> u64 {
+        self.table_uploads
+    }
+
+    /// Where a batch of `works` items goes.
+    fn route(&self, works: usize) -> Ran {
+        route(
+            self.choice,
+            self.vulkan.is_some(),
+            works,
+            self.gpu_min_works,
+        )
+    }
+
+    /// Runs `K` on the device through its resident session, uploading the
+    /// table only when it differs from the one resident.
+    fn run_resident<K: Kernel>(
+        &mut self,
+        params: &K::Params,
+        table: &[K::Table],
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<(), EngineError> {
+        let vulkan = self
+            .vulkan
+            .as_ref()
+            .ok_or_else(|| EngineError::Unavailable("no Vulkan device is open".into()))?;
+        let bytes: &[u8] = bytemuck::cast_slice(table);
+        let entry = match self.resident.entry(TypeId::of::<K>()) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(v) => {
+                self.table_uploads += 1;
+                v.insert(Box::new(Resident::<K> {
+                    session: vulkan.session::<K>(table)?,
+                    table: bytes.to_vec(),
+                }))
+            }
+        };
+        let resident = entry
+            .downcast_mut::<Resident<K>>()
+            .ok_or(EngineError::NoShader(K::NAME))?;
+        if resident.table != bytes {
+            resident.session.set_table(table)?;
+            resident.table.clear();
+            resident.table.extend_from_slice(bytes);
+            self.table_uploads += 1;
+        }
+        resident.session.run(params, items, out)?;
+        Ok(())
+    }
+
     /// Opens a session for kernel `K` with its resident table.
-    pub fn session<K: Kernel>(&self, table: &[K::Table]) -> Result<Session<K>, EngineError> {
+    pub fn session<K: Kernel>(&self, table: &[K::Table]) -> Result<KernelSession<K>, EngineError> {
         let gpu = match &self.vulkan {
             Some(v) => Some(v.session::<K>(table)?),
             None => None,
         };
-        Ok(Session {
+        Ok(KernelSession {
             table: table.to_vec(),
             gpu,
             choice: self.choice,
@@ -175,8 +271,83 @@ impl Engine {
     }
 }
 
-/// One kernel's state across runs (see [`VulkanSession`] for the device side).
-pub struct Session<K: Kernel> {
+/// Where `choice` sends a batch of `works` items.
+fn route(choice: BackendChoice, has_gpu: bool, works: usize, gpu_min_works: usize) -> Ran {
+    match (choice, has_gpu) {
+        (BackendChoice::CpuSeq, _) => Ran::CpuSeq,
+        (BackendChoice::CpuRayon, _) => Ran::CpuRayon,
+        (BackendChoice::Cpu, _) | (BackendChoice::Auto, false) => Ran::Cpu,
+        (BackendChoice::Vulkan, _) => Ran::Vulkan,
+        (BackendChoice::Auto, true) if works < gpu_min_works => Ran::Cpu,
+        (BackendChoice::Auto, true) => Ran::Vulkan,
+    }
+}
+
+/// The CPU runner standing for a CPU [`Ran`].
+fn cpu_runner(ran: Ran) -> CpuRunner {
+    match ran {
+        Ran::CpuSeq => CpuRunner::Seq,
+        Ran::CpuRayon => CpuRunner::Rayon,
+        _ => CpuRunner::Fast,
+    }
+}
+
+/// The CPU driver name a CPU run of `K` uses.
+fn driver<K: Kernel>(ran: Ran) -> Option<&'static str> {
+    match ran {
+        Ran::CpuSeq => Some("seq"),
+        Ran::CpuRayon => Some("rayon"),
+        Ran::Cpu => Some(K::CPU_DRIVER),
+        Ran::Vulkan => None,
+    }
+}
+
+impl From<EngineError> for RunError {
+    fn from(e: EngineError) -> Self {
+        match e {
+            EngineError::Batch(b) => RunError::Batch(b),
+            other => RunError::Backend {
+                backend: "vulkan",
+                source: Box::new(other),
+            },
+        }
+    }
+}
+
+impl Runner for Engine {
+    /// Routes by the engine's choice and the batch size; on the device, the
+    /// kernel's session and table stay resident between runs.
+    fn run<K: Kernel>(
+        &mut self,
+        params: &K::Params,
+        table: &[K::Table],
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<Ran, RunError> {
+        let works = work_count::<K>(params, items, out.len())?;
+        let ran = self.route(works);
+        match ran {
+            Ran::Vulkan => self.run_resident::<K>(params, table, items, out)?,
+            cpu => {
+                cpu_runner(cpu).run::<K>(params, table, items, out)?;
+            }
+        }
+        if self.steps.len() < MAX_STEPS {
+            self.steps.push(Step {
+                kernel: K::NAME,
+                works,
+                ran,
+                driver: driver::<K>(ran),
+            });
+        }
+        Ok(ran)
+    }
+}
+
+/// One kernel's explicit device state across runs, for callers that manage
+/// residency themselves and want device statistics (benches, equivalence
+/// tests); tools use the engine's [`Runner`] instead.
+pub struct KernelSession<K: Kernel> {
     table: Vec<K::Table>,
     gpu: Option<VulkanSession<K>>,
     choice: BackendChoice,
@@ -192,7 +363,7 @@ pub struct RunReport {
     pub gpu: Option<GpuRunStats>,
 }
 
-impl<K: Kernel> Session<K> {
+impl<K: Kernel> KernelSession<K> {
     /// Replaces the resident table on every backend.
     pub fn set_table(&mut self, table: &[K::Table]) -> Result<(), EngineError> {
         if let Some(g) = &mut self.gpu {
@@ -221,13 +392,7 @@ impl<K: Kernel> Session<K> {
         out: &mut [K::Out],
     ) -> Result<RunReport, EngineError> {
         let works = work_count::<K>(params, items, out.len())?;
-        let ran = match (self.choice, self.gpu.is_some()) {
-            (BackendChoice::CpuSeq, _) => Ran::CpuSeq,
-            (BackendChoice::Cpu, _) | (BackendChoice::Auto, false) => Ran::Cpu,
-            (BackendChoice::Vulkan, _) => Ran::Vulkan,
-            (BackendChoice::Auto, true) if works < self.gpu_min_works => Ran::Cpu,
-            (BackendChoice::Auto, true) => Ran::Vulkan,
-        };
+        let ran = route(self.choice, self.gpu.is_some(), works, self.gpu_min_works);
         self.run_on(ran, params, items, out)
     }
 
@@ -240,14 +405,6 @@ impl<K: Kernel> Session<K> {
         out: &mut [K::Out],
     ) -> Result<RunReport, EngineError> {
         let gpu = match ran {
-            Ran::CpuSeq => {
-                run_seq::<K>(params, &self.table, items, out)?;
-                None
-            }
-            Ran::Cpu => {
-                run_par::<K>(params, &self.table, items, out)?;
-                None
-            }
             Ran::Vulkan => {
                 let g = self
                     .gpu
@@ -255,7 +412,26 @@ impl<K: Kernel> Session<K> {
                     .ok_or(EngineError::Unavailable("no Vulkan device is open".into()))?;
                 Some(g.run(params, items, out)?)
             }
+            cpu => {
+                cpu_run::<K>(cpu, params, &self.table, items, out)?;
+                None
+            }
         };
         Ok(RunReport { ran, gpu })
+    }
+}
+
+/// A CPU run for a [`KernelSession`], with the batch error kept typed.
+fn cpu_run<K: Kernel>(
+    ran: Ran,
+    params: &K::Params,
+    table: &[K::Table],
+    items: &[K::Item],
+    out: &mut [K::Out],
+) -> Result<(), EngineError> {
+    match cpu_runner(ran).run::<K>(params, table, items, out) {
+        Ok(_) => Ok(()),
+        Err(RunError::Batch(b)) => Err(EngineError::Batch(b)),
+        Err(other) => Err(EngineError::Unavailable(other.to_string())),
     }
 }

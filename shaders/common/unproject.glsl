@@ -17,7 +17,7 @@ const uint UNPROJECT_BAD_FRAME = 4u;
 const uint UNPROJECT_NON_FINITE = 8u;
 const uint UNPROJECT_BAD_MODE = 16u;
 
-// croquis_reference::camera::PARALLEL_EPS
+// croquis_reference::layout::PARALLEL_EPS
 const float PARALLEL_EPS = 1e-6;
 
 struct UnprojectFrame {

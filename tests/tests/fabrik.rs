@@ -4,16 +4,16 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+use croquis_engine::import::bvh;
+use croquis_engine::model::rig::Rig;
+use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
+use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
 use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Validation};
-use croquis_reference::chain::{ChainOptions, ChainStop, ChainTree};
-use croquis_reference::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
-use croquis_reference::import::bvh;
-use croquis_reference::kernel::{run_par, run_seq};
-use croquis_reference::kernels::fabrik::{fabrik_simd, fabrik_simd_par, Fabrik};
+use croquis_reference::kernel::{CpuRunner, Runner};
+use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
 };
-use croquis_reference::rig::Rig;
 use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Quat, Vec3};
 
@@ -142,13 +142,19 @@ fn properties_on_a_hundred_thousand_random_chains() {
     for b in all_batches(params) {
         let j = b.params.joints as usize;
         let mut out = vec![FabrikOut::default(); b.items.len()];
-        run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut out).unwrap();
+        CpuRunner::Rayon
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut out)
+            .unwrap();
         let mut again = vec![FabrikOut::default(); b.items.len()];
-        run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut again).unwrap();
+        CpuRunner::Rayon
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut again)
+            .unwrap();
         assert!(out == again, "J={j}: rerun is not bit-identical");
         // Lanes converge at different iterations here: the SIMD driver's
         // masked passes must still match the per-item reference exactly.
-        fabrik_simd_par(&b.params, &b.links, &b.items, &mut again).unwrap();
+        CpuRunner::Fast
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut again)
+            .unwrap();
         assert!(out == again, "J={j}: SIMD differs from the per-item solver");
         for (c, (rows, inp)) in out.chunks_exact(j).zip(b.items.chunks_exact(j)).enumerate() {
             chains += 1;
@@ -245,14 +251,20 @@ fn seq_rayon_simd_and_vulkan_agree_after_the_same_iterations() {
         let reach: Vec<f32> = b.lengths.iter().map(|l| l.iter().sum()).collect();
         let n = b.items.len();
         let mut seq = vec![FabrikOut::default(); n];
-        run_seq::<Fabrik>(&b.params, &b.links, &b.items, &mut seq).unwrap();
+        CpuRunner::Seq
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut seq)
+            .unwrap();
         let mut par = vec![FabrikOut::default(); n];
-        run_par::<Fabrik>(&b.params, &b.links, &b.items, &mut par).unwrap();
+        CpuRunner::Rayon
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut par)
+            .unwrap();
         assert!(seq == par, "J={j}: rayon differs from seq");
         let mut simd = vec![FabrikOut::default(); n];
         fabrik_simd(&b.params, &b.links, &b.items, &mut simd).unwrap();
         let mut simd_par = vec![FabrikOut::default(); n];
-        fabrik_simd_par(&b.params, &b.links, &b.items, &mut simd_par).unwrap();
+        CpuRunner::Fast
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut simd_par)
+            .unwrap();
         assert!(simd == simd_par, "J={j}: SIMD rayon differs from SIMD");
         let mut session = engine.session::<Fabrik>(&b.links).unwrap();
         let mut gpu = vec![FabrikOut::default(); n];
@@ -301,7 +313,9 @@ fn coincident_targets_and_degenerate_chains_stay_finite() {
         }
     }
     let mut out = vec![FabrikOut::default(); items.len()];
-    run_seq::<Fabrik>(&params, &links, &items, &mut out).unwrap();
+    CpuRunner::Seq
+        .run::<Fabrik>(&params, &links, &items, &mut out)
+        .unwrap();
     let mut simd = vec![FabrikOut::default(); items.len()];
     fabrik_simd(&params, &links, &items, &mut simd).unwrap();
     assert!(out == simd, "SIMD agrees on degenerate chains");
@@ -356,7 +370,9 @@ fn pole_joints_keep_their_bend_plane() {
             },
         ];
         let mut out = vec![FabrikOut::default(); 3];
-        run_seq::<Fabrik>(&params, &links, &items, &mut out).unwrap();
+        CpuRunner::Seq
+            .run::<Fabrik>(&params, &links, &items, &mut out)
+            .unwrap();
         let (e, h) = (pos(&out[1]), pos(&out[2]));
         assert!(
             (h - target).length() <= 2e-5 * 2.0,
@@ -384,7 +400,7 @@ const FRAMES: usize = 60;
 /// chain base and pulled in to 90 % of its distance, over 60 frames.
 fn swing(
     rig: &Rig,
-    clip: &croquis_reference::clip::Clip,
+    clip: &croquis_engine::model::clip::Clip,
     base: usize,
     end: usize,
     axis: Vec3,
@@ -401,7 +417,7 @@ fn swing(
         .collect()
 }
 
-fn world_at(rig: &Rig, clip: &croquis_reference::clip::Clip, f: usize) -> Vec<Vec3> {
+fn world_at(rig: &Rig, clip: &croquis_engine::model::clip::Clip, f: usize) -> Vec<Vec3> {
     clip.sample(rig, (FIRST + f as i32) as f32)
         .world_positions(rig)
 }
@@ -644,7 +660,8 @@ fn unchanged_targets_leave_the_rotations_alone() {
     let wrist = rig.require("RightWrist").unwrap();
     let tree = ChainTree::single(rig, wrist, &ChainOptions::default()).unwrap();
     let targets: Vec<Vec3> = (0..FRAMES).map(|f| world_at(rig, clip, f)[wrist]).collect();
-    let edit = croquis_reference::fabrik::solve_cpu(
+    let edit = croquis_engine::tools::fabrik::solve(
+        &mut CpuRunner::Fast,
         rig,
         clip,
         &[],
@@ -709,4 +726,37 @@ fn a_single_frame_of_64_chains_stays_on_the_cpu() {
         "a batch at the crossover goes to the device"
     );
     assert_no_validation_messages(&engine);
+}
+
+/// The engine's CPU route (what every tool runs through) is the SIMD
+/// driver, bit-identical to the per-item reference.
+#[test]
+fn the_engine_cpu_route_runs_the_simd_driver() {
+    let params = FabrikParams {
+        joints: 4,
+        max_iterations: 10,
+        tolerance: 0.0,
+        pad: 0,
+    };
+    let b = random_batch(4, 10_000, 77, params);
+    let mut engine = Engine::new(&EngineOptions {
+        backend: BackendChoice::Cpu,
+        ..EngineOptions::default()
+    })
+    .unwrap();
+    let mut via_engine = vec![FabrikOut::default(); b.items.len()];
+    let ran = engine
+        .run::<Fabrik>(&b.params, &b.links, &b.items, &mut via_engine)
+        .unwrap();
+    let steps = engine.take_steps();
+    assert_eq!(ran, Ran::Cpu, "the CPU route");
+    assert_eq!(steps[0].driver, Some("simd-rayon"), "{}", steps[0]);
+    let mut seq = vec![FabrikOut::default(); b.items.len()];
+    CpuRunner::Seq
+        .run::<Fabrik>(&b.params, &b.links, &b.items, &mut seq)
+        .unwrap();
+    assert!(
+        via_engine == seq,
+        "SIMD through the engine equals the reference"
+    );
 }

@@ -4,19 +4,20 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+use croquis_engine::import;
+use croquis_engine::model::camera::framing_camera;
+use croquis_engine::model::camera::CameraTrack;
+use croquis_engine::model::clip::Clip;
+use croquis_engine::model::rig::Rig;
+use croquis_engine::model::stroke::StrokeSample;
+use croquis_engine::tools::chain::{ChainOptions, ChainStop};
+use croquis_engine::tools::trajectory::edit as apply_edit;
+use croquis_engine::tools::trajectory::follow::{FollowOptions, FollowPlan};
+use croquis_engine::tools::trajectory::{EditOptions, EditRequest, EditResult, Space};
 use croquis_engine::Ran;
-use croquis_reference::camera::CameraTrack;
-use croquis_reference::chain::{ChainOptions, ChainStop};
-use croquis_reference::clip::Clip;
-use croquis_reference::import;
+use croquis_reference::kernel::CpuRunner;
 use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::layout::FabrikOut;
-use croquis_reference::rig::Rig;
-use croquis_reference::stroke::StrokeSample;
-use croquis_reference::trajectory::follow::{FollowOptions, FollowPlan};
-use croquis_reference::trajectory::{
-    apply_edit, framing_camera, EditOptions, EditRequest, EditResult, Space,
-};
 use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine};
 use glam::{Vec2, Vec3};
 
@@ -31,7 +32,7 @@ fn wrist_edit(rig: &Rig, clip: &Clip) -> EditResult {
         (first, last),
         Vec2::new(960.0, 540.0),
     ));
-    let old = croquis_reference::trajectory::space::controller_trail(
+    let old = croquis_engine::tools::trajectory::space::controller_trail(
         rig,
         clip,
         &[],
@@ -67,7 +68,7 @@ fn wrist_edit(rig: &Rig, clip: &Clip) -> EditResult {
             ..Default::default()
         },
     };
-    apply_edit(rig, clip, &[], &request).unwrap()
+    apply_edit(&mut CpuRunner::Rayon, rig, clip, &[], &request).unwrap()
 }
 
 fn options(rig: &Rig, rdp_percent: f32) -> FollowOptions {
@@ -104,7 +105,9 @@ fn the_arm_follows_the_redrawn_wrist_at_every_frame() {
     let reach: f32 = bone_lengths(rig, clip, 200.0)[..2].iter().sum();
 
     let plan = FollowPlan::new(rig, clip, &[], &edit, &options(rig, 0.0)).unwrap();
-    let followed = plan.finish(&plan.run_cpu().unwrap()).unwrap();
+    let followed = plan
+        .finish(&plan.run(&mut CpuRunner::Fast).unwrap())
+        .unwrap();
     let tol = 1e-3 * reach;
     assert!(
         followed.max_end_error <= tol,
@@ -142,7 +145,9 @@ fn the_arm_follows_the_redrawn_wrist_at_every_frame() {
     );
 
     let reduced = FollowPlan::new(rig, clip, &[], &edit, &options(rig, 5.0)).unwrap();
-    let thin = reduced.finish(&reduced.run_cpu().unwrap()).unwrap();
+    let thin = reduced
+        .finish(&reduced.run(&mut CpuRunner::Fast).unwrap())
+        .unwrap();
     let (all_keys, few_keys): (usize, usize) = (
         followed.keys.iter().map(|k| k.1).sum(),
         thin.keys.iter().map(|k| k.1).sum(),
@@ -166,7 +171,7 @@ fn vulkan_solves_the_follow_batch_like_the_cpu() {
     let (rig, clip) = (&scene.rig, &scene.clips[0]);
     let edit = wrist_edit(rig, clip);
     let plan = FollowPlan::new(rig, clip, &[], &edit, &options(rig, 0.0)).unwrap();
-    let cpu = plan.run_cpu().unwrap();
+    let cpu = plan.run(&mut CpuRunner::Fast).unwrap();
     let p = &plan.problem;
     let mut session = engine.session::<Fabrik>(&p.links).unwrap();
     let mut gpu = vec![FabrikOut::default(); p.output_len()];

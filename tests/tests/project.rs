@@ -3,9 +3,9 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+use croquis_engine::model::camera::{Camera, Projection};
 use croquis_engine::Ran;
-use croquis_reference::camera::{Camera, Projection};
-use croquis_reference::kernel::{run_par, run_seq};
+use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::project::Project;
 use croquis_reference::layout::{CameraGpu, ProjectItem, ProjectParams, ScreenPoint};
 use croquis_tests::{assert_close, assert_no_validation_messages, gpu_engine, Pcg32};
@@ -81,8 +81,12 @@ fn rayon_equals_sequential_bit_for_bit() {
     };
     let mut a = vec![ScreenPoint::default(); items.len()];
     let mut b = a.clone();
-    run_seq::<Project>(&params, &cams, &items, &mut a).unwrap();
-    run_par::<Project>(&params, &cams, &items, &mut b).unwrap();
+    CpuRunner::Seq
+        .run::<Project>(&params, &cams, &items, &mut a)
+        .unwrap();
+    CpuRunner::Rayon
+        .run::<Project>(&params, &cams, &items, &mut b)
+        .unwrap();
     assert!(
         a == b,
         "the rayon driver must reproduce the sequential one exactly"
@@ -242,12 +246,126 @@ fn projected_points_lie_on_their_pixel_rays() {
         ..Default::default()
     };
     let mut out = vec![ScreenPoint::default(); items.len()];
-    run_seq::<Project>(&params, &cams, &items, &mut out).unwrap();
+    CpuRunner::Seq
+        .run::<Project>(&params, &cams, &items, &mut out)
+        .unwrap();
     for (item, s) in items.iter().zip(&out) {
         let cam = &cams[item.camera as usize];
-        let ray = croquis_reference::camera::screen_ray(cam, Vec2::from(s.pixel));
+        let ray = croquis_engine::model::camera::screen_ray(cam, Vec2::from(s.pixel));
         let p = Vec3::from(item.position);
         let dist = (p - ray.origin).cross(ray.dir).length();
         assert!(dist < 1e-3, "point {p} is {dist} m off its pixel ray");
+    }
+}
+
+/// The engine as a [`Runner`]: every route gives the reference's bytes, the
+/// device keeps a kernel's table resident (uploaded again only when it
+/// changes), and each run is logged with where it went.
+#[test]
+fn the_engine_runner_routes_logs_and_keeps_tables_resident() {
+    use croquis_engine::{BackendChoice, Engine, EngineOptions};
+    let cams = cameras();
+    let items = points(20_000, cams.len() as u32, 9);
+    let params = ProjectParams {
+        camera_count: cams.len() as u32,
+        ..Default::default()
+    };
+    let mut want = vec![ScreenPoint::default(); items.len()];
+    CpuRunner::Seq
+        .run::<Project>(&params, &cams, &items, &mut want)
+        .unwrap();
+    for (choice, ran) in [
+        (BackendChoice::CpuSeq, Ran::CpuSeq),
+        (BackendChoice::CpuRayon, Ran::CpuRayon),
+        (BackendChoice::Cpu, Ran::Cpu),
+    ] {
+        let mut engine = Engine::new(&EngineOptions {
+            backend: choice,
+            ..EngineOptions::default()
+        })
+        .unwrap();
+        let mut out = vec![ScreenPoint::default(); items.len()];
+        assert_eq!(
+            engine
+                .run::<Project>(&params, &cams, &items, &mut out)
+                .unwrap(),
+            ran,
+            "{choice:?}"
+        );
+        assert!(out == want, "{choice:?} reproduces the reference");
+        let steps = engine.take_steps();
+        assert_eq!(steps.len(), 1, "one step logged");
+        assert_eq!(
+            (steps[0].kernel, steps[0].works),
+            ("project", items.len()),
+            "logged"
+        );
+        assert_eq!(engine.table_uploads(), 0, "the CPU uploads nothing");
+    }
+    let Some(mut engine) = gpu_engine() else {
+        return;
+    };
+    let mut out = vec![ScreenPoint::default(); items.len()];
+    for _ in 0..3 {
+        let ran = engine
+            .run::<Project>(&params, &cams, &items, &mut out)
+            .unwrap();
+        assert_eq!(ran, Ran::Vulkan, "forced to the device");
+        assert!(out == want, "Vulkan reproduces the reference");
+    }
+    assert_eq!(engine.table_uploads(), 1, "same table: uploaded once");
+    let moved: Vec<_> = cams.iter().rev().copied().collect();
+    let mut want_moved = vec![ScreenPoint::default(); items.len()];
+    CpuRunner::Seq
+        .run::<Project>(&params, &moved, &items, &mut want_moved)
+        .unwrap();
+    engine
+        .run::<Project>(&params, &moved, &items, &mut out)
+        .unwrap();
+    assert_eq!(
+        engine.table_uploads(),
+        2,
+        "a changed table is uploaded again"
+    );
+    assert!(out == want_moved, "the new table is the one used");
+    let steps = engine.take_steps();
+    assert!(
+        steps.len() == 4
+            && steps
+                .iter()
+                .all(|s| s.ran == Ran::Vulkan && s.driver.is_none()),
+        "{steps:?}"
+    );
+    eprintln!(
+        "engine runner: 4 device runs, 2 table uploads; {}",
+        steps[0]
+    );
+    assert_no_validation_messages(&engine);
+}
+
+/// A device filter that matches nothing is a typed error (and, with
+/// `auto`, a CPU fallback), never a crash in the error path's teardown.
+#[test]
+fn a_device_filter_matching_nothing_is_a_typed_error() {
+    use croquis_engine::{BackendChoice, Engine, EngineError, EngineOptions, Validation};
+    for _ in 0..3 {
+        let options = EngineOptions {
+            backend: BackendChoice::Vulkan,
+            validation: Validation::Off,
+            device_filter: Some("no device is called this".into()),
+            ..EngineOptions::default()
+        };
+        match Engine::new(&options) {
+            Err(EngineError::NoDevice(why)) => eprintln!("no match: {why}"),
+            Err(EngineError::Loader(why)) => eprintln!("no Vulkan loader here: {why}"),
+            Err(other) => panic!("unexpected error: {other}"),
+            Ok(_) => panic!("a filter that matches nothing opened a device"),
+        }
+        let auto = Engine::new(&EngineOptions {
+            backend: BackendChoice::Auto,
+            ..options
+        })
+        .unwrap();
+        assert!(auto.device_info().is_none(), "auto falls back to the CPU");
     }
 }

@@ -5,17 +5,17 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Session, Validation};
-use croquis_reference::bodyline::{self, Direction, EndSet, SelectError};
-use croquis_reference::camera::Camera;
-use croquis_reference::ghost::ScreenSpaceOffset;
-use croquis_reference::import;
-use croquis_reference::kernel::{run_par, run_seq, Kernel};
+use croquis_engine::import;
+use croquis_engine::model::camera::Camera;
+use croquis_engine::model::rig::{ControllerSpec, Rig};
+use croquis_engine::model::stroke::{Stroke, StrokeError};
+use croquis_engine::tools::bodyline::{self, Direction, EndSet, SelectError};
+use croquis_engine::tools::ghost::ScreenSpaceOffset;
+use croquis_engine::tools::select::{self, Scene, ScoreBatch};
+use croquis_engine::{BackendChoice, Engine, EngineOptions, KernelSession, Ran, Validation};
+use croquis_reference::kernel::{CpuRunner, Kernel, Runner};
 use croquis_reference::kernels::score::{best_of, Score, EMPTY_OUT};
 use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_SKIP};
-use croquis_reference::multi_select::{self, Scene, ScoreBatch};
-use croquis_reference::rig::{ControllerSpec, Rig};
-use croquis_reference::stroke::{Stroke, StrokeError};
 use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Vec2, Vec3};
 
@@ -149,15 +149,21 @@ fn rayon_equals_sequential_bit_for_bit() {
     let items = pack(&tiles, 80, 13);
     let mut a = vec![ScoreOut::default(); tiles.len()];
     let mut b = a.clone();
-    run_seq::<Score>(&params, &table, &items, &mut a).unwrap();
-    run_par::<Score>(&params, &table, &items, &mut b).unwrap();
+    CpuRunner::Seq
+        .run::<Score>(&params, &table, &items, &mut a)
+        .unwrap();
+    CpuRunner::Rayon
+        .run::<Score>(&params, &table, &items, &mut b)
+        .unwrap();
     assert!(a == b, "rayon must reproduce the sequential driver exactly");
     // The tile reduction equals scoring every candidate alone (tile = 1).
     let singles: Vec<Vec<Vec<ScoreItem>>> =
         tiles.iter().flatten().map(|c| vec![c.clone()]).collect();
     let one = ScoreParams { tile: 1, ..params };
     let mut c = vec![ScoreOut::default(); singles.len()];
-    run_seq::<Score>(&one, &table, &pack(&singles, 80, 1), &mut c).unwrap();
+    CpuRunner::Seq
+        .run::<Score>(&one, &table, &pack(&singles, 80, 1), &mut c)
+        .unwrap();
     let mut k = 0;
     for (t, o) in tiles.iter().zip(&a) {
         let best = best_of(&c[k..k + t.len()]);
@@ -173,7 +179,7 @@ fn rayon_equals_sequential_bit_for_bit() {
 #[test]
 fn vulkan_picks_the_same_best_on_ten_thousand_scenes() {
     let Some(engine) = gpu_engine() else { return };
-    let mut session: Session<Score> = engine.session::<Score>(&[]).unwrap();
+    let mut session: KernelSession<Score> = engine.session::<Score>(&[]).unwrap();
     let mut rng = Pcg32::new(2024);
     let (mut scenes, mut same, mut worst, mut works_total) = (0, 0, 0.0f32, 0usize);
     let mut multi = 0;
@@ -327,7 +333,16 @@ fn real_rigs_foot_to_hand_selects_that_bodyline_directed() {
         );
         let stroke =
             Stroke::from_points(&[px("LeftToe_end") + 2.0, px("RFingers_end") - 2.0]).unwrap();
-        let s = bodyline::select(rig, &world, &cam, Vec2::ZERO, &stroke, EndSet::Maximal).unwrap();
+        let s = bodyline::select(
+            &mut CpuRunner::Seq,
+            rig,
+            &world,
+            &cam,
+            Vec2::ZERO,
+            &stroke,
+            EndSet::Maximal,
+        )
+        .unwrap();
         let expected: Vec<usize> = rig.path(foot, hand).unwrap();
         assert_eq!(
             s.bodyline.controllers(),
@@ -350,18 +365,45 @@ fn real_rigs_foot_to_hand_selects_that_bodyline_directed() {
         );
         // Reversed stroke → reversed bodyline.
         let back = Stroke::from_points(&[px("RFingers_end"), px("LeftToe_end")]).unwrap();
-        let r = bodyline::select(rig, &world, &cam, Vec2::ZERO, &back, EndSet::Maximal).unwrap();
+        let r = bodyline::select(
+            &mut CpuRunner::Seq,
+            rig,
+            &world,
+            &cam,
+            Vec2::ZERO,
+            &back,
+            EndSet::Maximal,
+        )
+        .unwrap();
         assert_eq!(r.bodyline, s.bodyline.reversed(), "{file}: reversed");
         // Maximal flag respected: a stroke ending on the wrist still ends
         // on a leaf in maximal mode, on the wrist itself in all mode.
         let wrist = rig.require("RightWrist").unwrap();
         let mid = Stroke::from_points(&[px("LeftToe_end"), px("RightWrist")]).unwrap();
-        let m = bodyline::select(rig, &world, &cam, Vec2::ZERO, &mid, EndSet::Maximal).unwrap();
+        let m = bodyline::select(
+            &mut CpuRunner::Seq,
+            rig,
+            &world,
+            &cam,
+            Vec2::ZERO,
+            &mid,
+            EndSet::Maximal,
+        )
+        .unwrap();
         assert!(
             rig.children(m.bodyline.end()).is_empty(),
             "{file}: maximal ends on a leaf"
         );
-        let a = bodyline::select(rig, &world, &cam, Vec2::ZERO, &mid, EndSet::All).unwrap();
+        let a = bodyline::select(
+            &mut CpuRunner::Seq,
+            rig,
+            &world,
+            &cam,
+            Vec2::ZERO,
+            &mid,
+            EndSet::All,
+        )
+        .unwrap();
         assert_eq!(
             a.bodyline.end(),
             wrist,
@@ -369,8 +411,16 @@ fn real_rigs_foot_to_hand_selects_that_bodyline_directed() {
         );
         // Unflag everything below the wrist: maximal bodylines stop there.
         let flagged = unflag_below(rig, wrist);
-        let f =
-            bodyline::select(&flagged, &world, &cam, Vec2::ZERO, &stroke, EndSet::Maximal).unwrap();
+        let f = bodyline::select(
+            &mut CpuRunner::Seq,
+            &flagged,
+            &world,
+            &cam,
+            Vec2::ZERO,
+            &stroke,
+            EndSet::Maximal,
+        )
+        .unwrap();
         assert_eq!(
             f.bodyline.end(),
             wrist,
@@ -405,7 +455,7 @@ fn px(scene: &Scene, c: usize, name: &str) -> Vec2 {
 
 #[test]
 fn one_stroke_across_three_characters_gives_each_its_bodyline() {
-    let scene = multi_select::demo_scene(3, 1.2, 0.0, &[], ScreenSpaceOffset::default());
+    let scene = croquis_engine::demo::scene(3, 1.2, 0.0, &[], ScreenSpaceOffset::default());
     // Facing the camera, each character's right hand is on screen left.
     for c in 0..3 {
         assert!(
@@ -421,8 +471,7 @@ fn one_stroke_across_three_characters_gives_each_its_bodyline() {
         .collect();
     let stroke = Stroke::from_points(&pts).unwrap();
     let picks =
-        multi_select::select_one_stroke(&scene, &stroke, EndSet::Maximal, multi_select::cpu)
-            .unwrap();
+        select::select_one_stroke(&mut CpuRunner::Rayon, &scene, &stroke, EndSet::Maximal).unwrap();
     assert_eq!(picks.len(), 3, "one pick per piece");
     for (k, p) in picks.iter().enumerate() {
         let rig = &scene.characters[p.character].rig;
@@ -443,11 +492,11 @@ fn one_stroke_across_three_characters_gives_each_its_bodyline() {
     }
     // Reversed stroke: the same characters, bodylines reversed.
     let back: Vec<Vec2> = pts.iter().rev().copied().collect();
-    let rev = multi_select::select_one_stroke(
+    let rev = select::select_one_stroke(
+        &mut CpuRunner::Rayon,
         &scene,
         &Stroke::from_points(&back).unwrap(),
         EndSet::Maximal,
-        multi_select::cpu,
     )
     .unwrap();
     for p in &rev {
@@ -461,8 +510,7 @@ fn one_stroke_across_three_characters_gives_each_its_bodyline() {
     // Multi-stroke mode: both legs of character 1 (two bodylines, one character).
     let legs = [("FootL", "HipL"), ("FootR", "HipR")]
         .map(|(a, b)| Stroke::from_points(&[px(&scene, 1, a), px(&scene, 1, b)]).unwrap());
-    let picks =
-        multi_select::select_strokes(&scene, &legs, EndSet::All, multi_select::cpu).unwrap();
+    let picks = select::select_strokes(&mut CpuRunner::Rayon, &scene, &legs, EndSet::All).unwrap();
     let rig = &scene.characters[1].rig;
     assert_eq!(picks.len(), 2, "two strokes");
     assert!(
@@ -486,12 +534,12 @@ fn ghosts_are_picked_with_their_offset() {
     let offset = ScreenSpaceOffset {
         per_frame: Vec2::new(12.0, 0.0),
     };
-    let scene = multi_select::demo_scene(2, 1.5, 0.0, &[12.0, 24.0], offset);
+    let scene = croquis_engine::demo::scene(2, 1.5, 0.0, &[12.0, 24.0], offset);
     let ch = &scene.characters[1];
     let drawn = ch.instances[2].screen(&scene.camera);
     let at = |n: &str| drawn[ch.rig.require(n).unwrap()].unwrap();
     let stroke = Stroke::from_points(&[at("FootR"), at("Head")]).unwrap();
-    let p = multi_select::pick(&scene, &stroke, EndSet::Maximal, multi_select::cpu).unwrap();
+    let p = select::pick(&mut CpuRunner::Rayon, &scene, &stroke, EndSet::Maximal).unwrap();
     assert_eq!(
         (p.character, p.ghost),
         (1, 2),
@@ -506,7 +554,7 @@ fn ghosts_are_picked_with_their_offset() {
 
 #[test]
 fn bad_input_gives_typed_errors_or_empty_results() {
-    let scene = multi_select::demo_scene(1, 1.0, 0.0, &[], ScreenSpaceOffset::default());
+    let scene = croquis_engine::demo::scene(1, 1.0, 0.0, &[], ScreenSpaceOffset::default());
     let stroke = Stroke::from_points(&[Vec2::new(10.0, 10.0), Vec2::new(200.0, 300.0)]).unwrap();
     let empty = Scene {
         camera: scene.camera,
@@ -514,21 +562,21 @@ fn bad_input_gives_typed_errors_or_empty_results() {
     };
     assert!(
         matches!(
-            multi_select::pick(&empty, &stroke, EndSet::Maximal, multi_select::cpu),
+            select::pick(&mut CpuRunner::Rayon, &empty, &stroke, EndSet::Maximal),
             Err(SelectError::NoCharacters)
         ),
         "no characters"
     );
     assert!(
         matches!(
-            multi_select::select_one_stroke(&empty, &stroke, EndSet::Maximal, multi_select::cpu),
+            select::select_one_stroke(&mut CpuRunner::Rayon, &empty, &stroke, EndSet::Maximal),
             Err(SelectError::NoCharacters)
         ),
         "no characters (split)"
     );
     assert!(
         matches!(
-            multi_select::select_strokes(&scene, &[], EndSet::Maximal, multi_select::cpu),
+            select::select_strokes(&mut CpuRunner::Rayon, &scene, &[], EndSet::Maximal),
             Err(SelectError::NoStrokes)
         ),
         "no strokes"
@@ -547,21 +595,20 @@ fn bad_input_gives_typed_errors_or_empty_results() {
         glam::Mat4::look_at_rh(Vec3::new(0.0, 1.0, 5.0), Vec3::new(0.0, 1.0, 10.0), Vec3::Y);
     assert!(
         matches!(
-            multi_select::pick(&behind, &stroke, EndSet::Maximal, multi_select::cpu),
+            select::pick(&mut CpuRunner::Rayon, &behind, &stroke, EndSet::Maximal),
             Err(SelectError::NothingVisible)
         ),
         "behind"
     );
-    let picks =
-        multi_select::select_one_stroke(&behind, &stroke, EndSet::Maximal, multi_select::cpu)
-            .unwrap();
+    let picks = select::select_one_stroke(&mut CpuRunner::Rayon, &behind, &stroke, EndSet::Maximal)
+        .unwrap();
     assert!(picks.is_empty(), "documented empty result");
     // A pose of the wrong size.
     let mut short = scene.clone();
     short.characters[0].instances[0].world.truncate(3);
     assert!(
         matches!(
-            multi_select::pick(&short, &stroke, EndSet::Maximal, multi_select::cpu),
+            select::pick(&mut CpuRunner::Rayon, &short, &stroke, EndSet::Maximal),
             Err(SelectError::PoseSize { .. })
         ),
         "pose size"
@@ -592,31 +639,17 @@ fn one_character_stays_on_the_cpu() {
         ..EngineOptions::default()
     })
     .unwrap();
-    let scene = multi_select::demo_scene(1, 1.0, 0.0, &[], ScreenSpaceOffset::default());
+    let scene = croquis_engine::demo::scene(1, 1.0, 0.0, &[], ScreenSpaceOffset::default());
     let stroke = Stroke::from_points(&[px(&scene, 0, "FootL"), px(&scene, 0, "HandR")]).unwrap();
-    let mut session = engine.session::<Score>(&[]).unwrap();
-    let mut reports = Vec::new();
-    let p = multi_select::pick(
-        &scene,
-        &stroke,
-        EndSet::Maximal,
-        |params: &ScoreParams,
-         table: &[ScoreCandidate],
-         items: &[ScoreItem],
-         out: &mut [ScoreOut]| {
-            session.set_table(table)?;
-            reports.push(session.run(params, items, out)?);
-            Ok::<(), croquis_engine::EngineError>(())
-        },
-    )
-    .unwrap();
-    assert_eq!(reports.len(), 1, "one kernel run");
+    let mut engine = engine;
+    let p = select::pick(&mut engine, &scene, &stroke, EndSet::Maximal).unwrap();
+    let steps = engine.take_steps();
+    assert_eq!(steps.len(), 1, "one kernel run: {steps:?}");
     assert_eq!(
-        reports[0].ran,
+        steps[0].ran,
         Ran::Cpu,
         "one character must not pay a GPU round trip"
     );
-    assert!(reports[0].gpu.is_none(), "no device statistics");
     assert_eq!(
         p.selection.bodyline.end(),
         scene.characters[0].rig.require("HandR").unwrap(),
@@ -631,7 +664,6 @@ fn one_character_stays_on_the_cpu() {
             candidate: c,
         })
         .collect();
-    session.set_table(&table).unwrap();
     let params = ScoreParams {
         view_proj: scene.camera.to_gpu().view_proj,
         viewport: [960.0, 540.0],
@@ -641,7 +673,9 @@ fn one_character_stays_on_the_cpu() {
         pad: [0; 3],
     };
     let mut out = vec![ScoreOut::default(); works];
-    let r = session.run(&params, &items, &mut out).unwrap();
-    assert_eq!(r.ran, Ran::Vulkan, "{works} candidates go to the device");
+    let ran = engine
+        .run::<Score>(&params, &table, &items, &mut out)
+        .unwrap();
+    assert_eq!(ran, Ran::Vulkan, "{works} candidates go to the device");
     assert_no_validation_messages(&engine);
 }

@@ -6,15 +6,15 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+use croquis_engine::tools::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
+use croquis_engine::tools::loa::{CubicBez2, KeyCurve, KeyLoa, LoaError, DEFAULT_ALPHA};
+use croquis_engine::tools::surface::{patch_curve, patch_from_curves, ActionSurface};
 use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Validation};
-use croquis_reference::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
-use croquis_reference::kernel::{run_par, run_seq};
+use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::surface::Surface;
 use croquis_reference::layout::{
     SurfaceItem, SurfaceParams, SurfacePatch, SurfacePoint, SURFACE_BAD_FRAME, SURFACE_BAD_PATCH,
 };
-use croquis_reference::loa::{CubicBez2, KeyCurve, KeyLoa, LoaError, DEFAULT_ALPHA};
-use croquis_reference::surface::{patch_curve, patch_from_curves, ActionSurface};
 use croquis_tests::{assert_close, assert_no_validation_messages, gpu_engine, Pcg32};
 use glam::{DVec2, Vec2};
 
@@ -108,8 +108,12 @@ fn rayon_equals_sequential_bit_for_bit() {
     let n = items.len() * U_SAMPLES as usize;
     let mut a = vec![SurfacePoint::default(); n];
     let mut b = a.clone();
-    run_seq::<Surface>(&params, &patches, &items, &mut a).unwrap();
-    run_par::<Surface>(&params, &patches, &items, &mut b).unwrap();
+    CpuRunner::Seq
+        .run::<Surface>(&params, &patches, &items, &mut a)
+        .unwrap();
+    CpuRunner::Rayon
+        .run::<Surface>(&params, &patches, &items, &mut b)
+        .unwrap();
     assert!(
         a == b,
         "the rayon driver must reproduce the sequential one exactly"
@@ -232,15 +236,12 @@ fn surface_interpolates_its_keys_at_key_times() {
         let keys = random_keys(&mut rng, 6);
         let surface = ActionSurface::new(&keys, DEFAULT_ALPHA).unwrap();
         let frames: Vec<f32> = keys.iter().map(|k| k.frame).collect();
-        let (params, items) = surface.batch(&frames, U_SAMPLES).unwrap();
-        let mut out = vec![SurfacePoint::default(); items.len() * U_SAMPLES as usize];
-        run_seq::<Surface>(&params, surface.patches(), &items, &mut out).unwrap();
+        let params = SurfaceParams::new(surface.patches().len() as u32, U_SAMPLES);
+        let lines = surface
+            .evaluate(&mut CpuRunner::Seq, &frames, U_SAMPLES)
+            .unwrap();
         let mut worst = 0.0f32;
-        for (line, key) in surface
-            .frames_from_outputs(&frames, &out, U_SAMPLES)
-            .iter()
-            .zip(&keys)
-        {
+        for (line, key) in lines.iter().zip(&keys) {
             assert!(line.key, "frame {} is a key frame", line.frame);
             let KeyCurve::Bezier(c) = key.curve else {
                 unreachable!()
@@ -272,7 +273,9 @@ fn surface_equals_a_direct_double_bernstein_sum() {
     let items = items_for(&mut rng, &patches, 40);
     let params = SurfaceParams::new(patches.len() as u32, U_SAMPLES);
     let mut out = vec![SurfacePoint::default(); items.len() * U_SAMPLES as usize];
-    run_seq::<Surface>(&params, &patches, &items, &mut out).unwrap();
+    CpuRunner::Seq
+        .run::<Surface>(&params, &patches, &items, &mut out)
+        .unwrap();
     let mut worst = 0.0f64;
     for (w, item) in items.iter().enumerate() {
         let p = &patches[item.patch_index as usize];
@@ -435,7 +438,7 @@ fn arm(turn: f32, wrist: f32) -> Vec<Vec2> {
 /// Bend (degrees) of the hand relative to the forearm at `frame`.
 fn bend(al: &AngleLength, frame: f32) -> f32 {
     let d = al.decomposition(frame);
-    croquis_reference::angle_length::wrap_angle(d.angles[2] - d.angles[1]).to_degrees()
+    croquis_engine::tools::angle_length::wrap_angle(d.angles[2] - d.angles[1]).to_degrees()
 }
 
 #[test]
@@ -572,7 +575,7 @@ fn bad_input_gives_typed_errors() {
     let surface = ActionSurface::new(&keys, DEFAULT_ALPHA).unwrap();
     assert!(
         matches!(
-            surface.batch(&[0.0], 1),
+            surface.evaluate(&mut CpuRunner::Seq, &[0.0], 1),
             Err(LoaError::TooFewSamples { found: 1, .. })
         ),
         "one u sample"

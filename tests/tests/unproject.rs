@@ -4,23 +4,24 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+use croquis_engine::demo;
+use croquis_engine::import;
+use croquis_engine::model::camera::framing_camera;
+use croquis_engine::model::camera::{Camera, CameraTrack, Projection};
+use croquis_engine::model::clip::Clip;
+use croquis_engine::model::curve::{Curve, Key};
+use croquis_engine::model::stroke::{StrokeError, StrokeSample};
+use croquis_engine::tools::trajectory::edit as apply_edit;
+use croquis_engine::tools::trajectory::{
+    AxisLock, EditOptions, EditOutput, EditRequest, EditedAnimation, Space, TrajectoryError,
+};
 use croquis_engine::Ran;
-use croquis_reference::camera::{Camera, CameraTrack, Projection};
-use croquis_reference::clip::Clip;
-use croquis_reference::curve::{Curve, Key};
-use croquis_reference::demo;
-use croquis_reference::import;
-use croquis_reference::kernel::{run_par, run_seq};
+use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::project::project_point;
 use croquis_reference::kernels::unproject::{mul_point, pixel_ray, Unproject};
 use croquis_reference::layout::{
     UnprojectFrame, UnprojectItem, UnprojectOut, UnprojectParams, MODE_AXIS_LINE, MODE_AXIS_PLANE,
     MODE_CAMERA_PLANE, UNPROJECT_BAD_FRAME, UNPROJECT_BAD_MODE, UNPROJECT_BEHIND,
-};
-use croquis_reference::stroke::{StrokeError, StrokeSample};
-use croquis_reference::trajectory::{
-    apply_edit, framing_camera, AxisLock, EditOptions, EditOutput, EditRequest, EditedAnimation,
-    Space, TrajectoryError,
 };
 use croquis_tests::{assert_close, assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Mat4, Quat, Vec2, Vec3, Vec4Swizzles};
@@ -167,7 +168,9 @@ fn new_positions_lie_on_their_ray_and_plane_and_project_onto_the_stroke() {
         pad: [0; 3],
     };
     let mut out = vec![UnprojectOut::default(); it.len()];
-    run_seq::<Unproject>(&params, &table, &it, &mut out).unwrap();
+    CpuRunner::Seq
+        .run::<Unproject>(&params, &table, &it, &mut out)
+        .unwrap();
     let (mut worst_ray, mut worst_plane, mut worst_px) = (0.0f32, 0.0f32, 0.0f32);
     let (mut checked, mut reprojected) = (0, 0);
     for (item, o) in it.iter().zip(&out) {
@@ -251,7 +254,9 @@ fn degenerate_items_are_flagged_not_nan() {
         pad: [0; 3],
     };
     let mut out = vec![UnprojectOut::default(); it.len()];
-    run_seq::<Unproject>(&params, &table, &it, &mut out).unwrap();
+    CpuRunner::Seq
+        .run::<Unproject>(&params, &table, &it, &mut out)
+        .unwrap();
     let count = |f: u32| out.iter().filter(|o| o.flags & f != 0).count();
     let (bad, mode, behind) = (
         count(UNPROJECT_BAD_FRAME),
@@ -284,8 +289,12 @@ fn rayon_equals_sequential_bit_for_bit() {
     };
     let mut a = vec![UnprojectOut::default(); it.len()];
     let mut b = a.clone();
-    run_seq::<Unproject>(&params, &table, &it, &mut a).unwrap();
-    run_par::<Unproject>(&params, &table, &it, &mut b).unwrap();
+    CpuRunner::Seq
+        .run::<Unproject>(&params, &table, &it, &mut a)
+        .unwrap();
+    CpuRunner::Rayon
+        .run::<Unproject>(&params, &table, &it, &mut b)
+        .unwrap();
     assert!(
         a == b,
         "the rayon driver must reproduce the sequential one exactly"
@@ -408,7 +417,7 @@ fn camera_space_new_trail_projects_onto_the_stroke() {
             let mut req = request(hand, first, last, stroke, track.clone());
             req.space = Space::Camera;
             req.options.rdp_tolerance = 0.0;
-            let r = apply_edit(&rig, &clip, &[], &req).unwrap();
+            let r = apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &req).unwrap();
             let c = &r.controllers[0];
             assert!(c.flags.iter().all(|&f| f == 0), "no degenerate frame");
             assert!(c.new_trail.visible(), "in front of the camera");
@@ -452,7 +461,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     let (first, last) = (200, 260);
     let camera = CameraTrack::fixed(framing_camera(rig, clip, (first, last), VIEWPORT));
     let wrist = "LeftWrist";
-    let old = croquis_reference::trajectory::space::controller_trail(
+    let old = croquis_engine::tools::trajectory::space::controller_trail(
         rig,
         clip,
         &[],
@@ -478,7 +487,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     req.options.rdp_tolerance = 0.0;
 
     // Uniform timing: every edited frame on the stroke.
-    let r = apply_edit(rig, clip, &[], &req).unwrap();
+    let r = apply_edit(&mut CpuRunner::Rayon, rig, clip, &[], &req).unwrap();
     let c = &r.controllers[0];
     let off_stroke = c
         .new_trail
@@ -488,7 +497,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
         .fold(0.0f32, f32::max);
     // Drawing rhythm: every frame back on its own offset point.
     req.options.keep_drawing_rhythm = true;
-    let rr = apply_edit(rig, clip, &[], &req).unwrap();
+    let rr = apply_edit(&mut CpuRunner::Rayon, rig, clip, &[], &req).unwrap();
     let cr = &rr.controllers[0];
     let off_own = cr
         .new_trail
@@ -514,7 +523,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     let mut counts = Vec::new();
     for p in (0..=100).step_by(5) {
         req.options.rdp_tolerance = p as f32;
-        let e = apply_edit(rig, clip, &[], &req).unwrap();
+        let e = apply_edit(&mut CpuRunner::Rayon, rig, clip, &[], &req).unwrap();
         let k = &e.controllers[0].keys;
         counts.push((p, k.interval_keys.len(), k.max_error));
     }
@@ -529,7 +538,10 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     // Keep-keys on a clip with sparse keys: first reduce (RDP 10 %), then
     // redraw 40 px further keeping those keys.
     req.options.rdp_tolerance = 10.0;
-    let base = match apply_edit(rig, clip, &[], &req).unwrap().animation {
+    let base = match apply_edit(&mut CpuRunner::Rayon, rig, clip, &[], &req)
+        .unwrap()
+        .animation
+    {
         EditedAnimation::Clip(c) => c,
         EditedAnimation::Layer(_) => unreachable!("a new clip was asked for"),
     };
@@ -539,7 +551,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
         .iter()
         .map(|c| c.as_ref().unwrap().keys().to_vec())
         .collect();
-    let old2 = croquis_reference::trajectory::space::controller_trail(
+    let old2 = croquis_engine::tools::trajectory::space::controller_trail(
         rig,
         &base,
         &[],
@@ -560,7 +572,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     let mut keep = request(wrist, first, last, stroke2, camera.clone());
     keep.options.keep_existing_keyframes = true;
     keep.options.keep_drawing_rhythm = true;
-    let kr = apply_edit(rig, &base, &[], &keep).unwrap();
+    let kr = apply_edit(&mut CpuRunner::Rayon, rig, &base, &[], &keep).unwrap();
     let EditedAnimation::Clip(kept) = &kr.animation else {
         unreachable!("new clip")
     };
@@ -615,7 +627,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     // Key addition drives the error under the tolerance.
     keep.options.allow_keyframe_addition = true;
     keep.options.rdp_tolerance = 0.3;
-    let added = apply_edit(rig, &base, &[], &keep).unwrap();
+    let added = apply_edit(&mut CpuRunner::Rayon, rig, &base, &[], &keep).unwrap();
     let k = &added.controllers[0].keys;
     eprintln!(
         "key addition at 0.3 %: {} interval keys, max error {:.4} (ε = {:.4})",
@@ -635,7 +647,7 @@ fn real_clip_cmu_left_wrist_redrawn_40_px_higher() {
     // The additive-layer output gives the same motion.
     req.options.rdp_tolerance = 0.0;
     req.options.output = EditOutput::Layer;
-    let lr = apply_edit(rig, clip, &[], &req).unwrap();
+    let lr = apply_edit(&mut CpuRunner::Rayon, rig, clip, &[], &req).unwrap();
     let lay = lr.controllers[0].new_trail.pixels();
     let max = lay
         .iter()
@@ -661,7 +673,7 @@ fn slow_fast_slow_stroke_gives_slow_fast_slow_motion() {
     let mut req = request("HandL", 0, 30, stroke, cam);
     req.options.rdp_tolerance = 0.0;
     let spacing = |req: &EditRequest| -> Vec<f32> {
-        let r = apply_edit(&rig, &clip, &[], req).unwrap();
+        let r = apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], req).unwrap();
         let px = r.controllers[0].new_trail.pixels();
         px.windows(2).map(|w| w[0].distance(w[1])).collect()
     };
@@ -722,7 +734,7 @@ fn axis_locks_world_and_local() {
         y: true,
         ..Default::default()
     };
-    let r = apply_edit(&rig, &clip, &[], &req).unwrap();
+    let r = apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &req).unwrap();
     for (k, t) in r.controllers[0].targets.iter().enumerate() {
         let o = old_world(5 + k as i32).w_axis.xyz();
         assert!((t.y - o.y).abs() < 1e-5, "world Y kept: {} vs {}", t.y, o.y);
@@ -735,7 +747,7 @@ fn axis_locks_world_and_local() {
         local: true,
         ..Default::default()
     };
-    let r = apply_edit(&rig, &clip, &[], &req).unwrap();
+    let r = apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &req).unwrap();
     for (k, t) in r.controllers[0].targets.iter().enumerate() {
         let m = old_world(5 + k as i32);
         let d = *t - m.w_axis.xyz();
@@ -753,7 +765,7 @@ fn axis_locks_world_and_local() {
     };
     assert!(
         matches!(
-            apply_edit(&rig, &clip, &[], &req),
+            apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &req),
             Err(TrajectoryError::AllAxesLocked)
         ),
         "all locked"
@@ -768,7 +780,7 @@ fn local_and_dynamic_spaces() {
     let space = Space::Local {
         relative_to: "Chest".into(),
     };
-    let old = croquis_reference::trajectory::space::controller_trail(
+    let old = croquis_engine::tools::trajectory::space::controller_trail(
         &rig,
         &clip,
         &[],
@@ -790,7 +802,7 @@ fn local_and_dynamic_spaces() {
     req.space = space;
     req.options.rdp_tolerance = 0.0;
     req.options.keep_drawing_rhythm = true;
-    let r = apply_edit(&rig, &clip, &[], &req).unwrap();
+    let r = apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &req).unwrap();
     let worst = r.controllers[0]
         .new_trail
         .pixels()
@@ -807,7 +819,7 @@ fn local_and_dynamic_spaces() {
     };
     assert!(
         matches!(
-            apply_edit(&rig, &clip, &[], &req),
+            apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &req),
             Err(TrajectoryError::ReferenceEdited { .. })
         ),
         "reference edited"
@@ -822,9 +834,9 @@ fn local_and_dynamic_spaces() {
             let mut t = t.clone();
             if let Some(r) = &t.rotation {
                 t.rotation = Some(
-                    croquis_reference::clip::RotationTrack::new(vec![
+                    croquis_engine::model::clip::RotationTrack::new(vec![
                         r.keys()[0],
-                        croquis_reference::clip::RotationKey {
+                        croquis_engine::model::clip::RotationKey {
                             frame: 48.0,
                             value: r.keys()[0].value,
                         },
@@ -841,7 +853,7 @@ fn local_and_dynamic_spaces() {
     let dynamic = Space::Dynamic {
         offset_px: [6.0, -2.0],
     };
-    let tr = croquis_reference::trajectory::space::controller_trail(
+    let tr = croquis_engine::tools::trajectory::space::controller_trail(
         &rig,
         &still,
         &[],
@@ -882,7 +894,7 @@ fn local_and_dynamic_spaces() {
     req.space = dynamic;
     req.options.rdp_tolerance = 0.0;
     req.options.keep_drawing_rhythm = true;
-    let r = apply_edit(&rig, &still, &[], &req).unwrap();
+    let r = apply_edit(&mut CpuRunner::Rayon, &rig, &still, &[], &req).unwrap();
     let worst = r.controllers[0]
         .new_trail
         .pixels()
@@ -906,7 +918,7 @@ fn bad_input_is_a_typed_error() {
     let run = |f: &dyn Fn(&mut EditRequest)| {
         let mut r = request("HandL", 4, 20, good.clone(), cam.clone());
         f(&mut r);
-        apply_edit(&rig, &clip, &[], &r)
+        apply_edit(&mut CpuRunner::Rayon, &rig, &clip, &[], &r)
     };
     assert!(run(&|_| {}).is_ok(), "the good request works");
     assert!(
@@ -1042,40 +1054,27 @@ fn bad_input_is_a_typed_error() {
 #[test]
 fn demo_edit_lifts_the_hand() {
     let (rig, clip) = demo::character();
-    let d = croquis_reference::trajectory::demo_edit(&rig, &clip, &demo::camera()).unwrap();
-    assert_eq!(d.old_trail.len(), 37, "frames 4..=40");
-    assert!(
-        d.keys >= 2 && d.keys < 37,
-        "RDP reduced the keys: {}",
-        d.keys
-    );
-    let lift: Vec<f32> = d
-        .old_trail
+    let request = demo::hand_request(&rig, &clip, &demo::camera()).unwrap();
+    let r = apply_edit(&mut CpuRunner::Fast, &rig, &clip, &[], &request).unwrap();
+    let hand = &r.controllers[0];
+    let (old, new) = (hand.old_trail.pixels(), hand.new_trail.pixels());
+    let keys = hand.keys.interval_keys.len();
+    assert_eq!(old.len(), 37, "frames 4..=40");
+    assert!((2..37).contains(&keys), "RDP reduced the keys: {keys}");
+    let lift: Vec<f32> = old.iter().zip(&new).map(|(o, n)| o.y - n.y).collect();
+    let off = new
         .iter()
-        .zip(&d.new_trail)
-        .map(|(o, n)| o.y - n.y)
-        .collect();
-    let off = d
-        .new_trail
-        .iter()
-        .zip(&d.stroke)
+        .zip(&hand.stroke)
         .map(|(n, s)| n.distance(*s))
         .fold(0.0f32, f32::max);
-    eprintln!(
-        "demo edit: {} keys, new trail within {off:.2} px of the stroke",
-        d.keys
-    );
+    eprintln!("demo edit: {keys} keys, new trail within {off:.2} px of the stroke");
     assert!(
         lift.iter().all(|&l| l > 30.0),
         "the hand is drawn higher everywhere"
     );
     assert!(off < 5.0, "RDP 5 % stays near the stroke: {off} px");
     assert!(
-        d.svg.matches("<polyline").count() >= 3,
-        "three curves drawn"
-    );
-    assert!(
-        matches!(d.animation, EditedAnimation::Clip(_)),
+        matches!(r.animation, EditedAnimation::Clip(_)),
         "a new clip"
     );
 }

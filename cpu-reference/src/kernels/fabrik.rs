@@ -29,7 +29,7 @@
 use crate::kernel::{work_count, BatchError, Kernel};
 use crate::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_MAX_JOINTS,
-    FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
+    FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE, MIN_SEGMENT,
 };
 use rayon::prelude::*;
 use std::ops::{Add, Div, Mul, Sub};
@@ -41,8 +41,6 @@ const NONE: usize = usize::MAX;
 /// and divisions, so one register's worth of lanes leaves the divider
 /// waiting on latency; four independent registers keep it busy.
 pub const SIMD_LANES: usize = 32;
-/// Segments shorter than this have no direction of their own: +Y is used.
-pub const MIN_SEGMENT: f32 = 1e-12;
 
 /// The batch's chain shape, checked and derived once from the table.
 #[derive(Clone, Copy, Debug)]
@@ -721,6 +719,17 @@ impl Kernel for Fabrik {
         params.joints as usize
     }
 
+    const CPU_DRIVER: &'static str = "simd-rayon";
+
+    fn run_cpu_fast(
+        params: &FabrikParams,
+        table: &[FabrikLink],
+        input: &[FabrikJoint],
+        out: &mut [FabrikOut],
+    ) -> Result<(), BatchError> {
+        fabrik_simd_par(params, table, input, out)
+    }
+
     /// `fabrik.comp` is built for every joint count (`JOINTS` = 2…32):
     /// that build solves plain simple chains fully unrolled.
     fn variant(params: &FabrikParams) -> Option<u32> {
@@ -983,8 +992,9 @@ pub fn fabrik_simd(
 /// the task, few enough to balance two cores on a 240-frame edit.
 const PAR_ITEMS: usize = 32 * SIMD_LANES;
 
-/// [`fabrik_simd`] with rayon over groups of blocks; same results.
-pub fn fabrik_simd_par(
+/// [`fabrik_simd`] with rayon over groups of blocks; same results. The
+/// kernel's fastest CPU driver ([`Kernel::run_cpu_fast`]).
+fn fabrik_simd_par(
     params: &FabrikParams,
     table: &[FabrikLink],
     items: &[FabrikJoint],

@@ -3,12 +3,10 @@
 
 use crate::kernel::Kernel;
 use crate::layout::{
-    CameraGpu, ProjectItem, ProjectParams, ScreenPoint, SCREEN_BAD_CAMERA, SCREEN_BEHIND,
+    CameraGpu, ProjectItem, ProjectParams, ScreenPoint, MIN_CLIP_W, SCREEN_BAD_CAMERA,
+    SCREEN_BEHIND,
 };
 use glam::{Vec3, Vec4};
-
-/// Clip-space w below which a point counts as behind the camera.
-pub const MIN_CLIP_W: f32 = 1e-6;
 
 /// World → clip with the same operation order as the shader (no fused
 /// multiply-add), so both backends round identically.

@@ -210,18 +210,17 @@ impl Kernel for Score {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::camera::Camera;
     use crate::kernel::{run_par, run_seq};
+    use crate::kernels::test_camera;
     use glam::Vec2;
 
     fn params() -> ScoreParams {
-        let cam = Camera::look_at(
+        let cam = test_camera(
             Vec3::new(0.0, 0.0, 5.0),
             Vec3::ZERO,
             0.8,
             Vec2::new(800.0, 600.0),
-        )
-        .to_gpu();
+        );
         ScoreParams {
             view_proj: cam.view_proj,
             viewport: [800.0, 600.0],

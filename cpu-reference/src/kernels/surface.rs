@@ -13,8 +13,16 @@ use crate::kernel::Kernel;
 use crate::layout::{
     SurfaceItem, SurfaceParams, SurfacePatch, SurfacePoint, SURFACE_BAD_FRAME, SURFACE_BAD_PATCH,
 };
-use crate::loa::bernstein3;
 use glam::Vec2;
+
+/// The cubic Bernstein basis at `t`, `[(1−t)³, 3t(1−t)², 3t²(1−t), t³]`, in
+/// the operation order `shaders/common/surface.glsl` uses (so CPU and GPU
+/// round alike).
+#[inline]
+pub fn bernstein3(t: f32) -> [f32; 4] {
+    let s = 1.0 - t;
+    [s * s * s, 3.0 * t * s * s, 3.0 * t * t * s, t * t * t]
+}
 
 /// The time parameter of `frame` in `patch`: 0 at or before `frame0`, 1 at
 /// or after `frame1` (so key times give the key curves exactly), else

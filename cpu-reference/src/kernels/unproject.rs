@@ -20,12 +20,11 @@
 //! scale), so the two backends round alike. Every sum is written out in
 //! the shader's order, without fused multiply-add.
 
-use crate::camera::PARALLEL_EPS;
 use crate::kernel::Kernel;
 use crate::layout::{
     CameraGpu, UnprojectFrame, UnprojectItem, UnprojectOut, UnprojectParams, MODE_AXIS_LINE,
-    MODE_AXIS_PLANE, MODE_CAMERA_PLANE, UNPROJECT_BAD_FRAME, UNPROJECT_BAD_MODE, UNPROJECT_BEHIND,
-    UNPROJECT_NON_FINITE, UNPROJECT_PARALLEL,
+    MODE_AXIS_PLANE, MODE_CAMERA_PLANE, PARALLEL_EPS, UNPROJECT_BAD_FRAME, UNPROJECT_BAD_MODE,
+    UNPROJECT_BEHIND, UNPROJECT_NON_FINITE, UNPROJECT_PARALLEL,
 };
 use glam::{Mat4, Vec2, Vec3, Vec4, Vec4Swizzles};
 
@@ -237,18 +236,18 @@ impl Kernel for Unproject {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Camera;
+    use crate::kernels::test_camera;
     use crate::layout::ScreenPoint;
 
     fn frame() -> UnprojectFrame {
-        let cam = Camera::look_at(
+        let camera = test_camera(
             Vec3::new(0.0, 1.0, 5.0),
             Vec3::new(0.0, 1.0, 0.0),
             0.8,
             Vec2::new(800.0, 600.0),
         );
         UnprojectFrame {
-            camera: cam.to_gpu(),
+            camera,
             to_space: Mat4::IDENTITY,
             from_space: Mat4::IDENTITY,
         }

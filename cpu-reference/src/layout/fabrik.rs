@@ -22,6 +22,8 @@ pub const LINK_EFFECTOR: u32 = 1;
 pub const LINK_POLE: u32 = 2;
 /// Most joints one work item may have (the shader's private arrays).
 pub const FABRIK_MAX_JOINTS: u32 = 32;
+/// Segments shorter than this have no direction of their own: +Y is used.
+pub const MIN_SEGMENT: f32 = 1e-12;
 /// `FabrikOut::iterations` when the batch is malformed (joint count over
 /// [`FABRIK_MAX_JOINTS`], table shorter than `joints`, joint 0 not a root,
 /// or a parent not before its child); positions are then copied through.

@@ -47,3 +47,6 @@ pub struct ProjectParams {
     pub pad: [u32; 3],
 }
 field_layout!(ProjectParams { camera_count, pad });
+
+/// Clip-space w below which a point counts as behind the camera.
+pub const MIN_CLIP_W: f32 = 1e-6;

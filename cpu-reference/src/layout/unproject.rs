@@ -26,6 +26,11 @@ field_layout!(UnprojectFrame {
     from_space
 });
 
+/// |n · d| below which a ray counts as parallel to a plane (the kernel's
+/// flag [`UNPROJECT_PARALLEL`] and the model's `Ray::hit_plane` alike).
+/// Mirrors `PARALLEL_EPS` in `shaders/common/unproject.glsl`.
+pub const PARALLEL_EPS: f32 = 1e-6;
+
 /// `UnprojectItem::mode`: plane through the old position whose normal is
 /// the camera's view direction (no axis locked).
 pub const MODE_CAMERA_PLANE: u32 = 0;

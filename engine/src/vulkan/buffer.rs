@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 /// Which way the data flows, which picks the memory type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Direction {
+pub(crate) enum Direction {
     /// Written by the host, read by kernels.
     Upload,
     /// Written by kernels, read back by the host.
@@ -21,7 +21,7 @@ pub enum Direction {
 }
 
 /// A storage buffer with its mapped allocation.
-pub struct Buffer {
+pub(crate) struct Buffer {
     device: Arc<Device>,
     pub(crate) raw: vk::Buffer,
     allocation: Option<Allocation>,
@@ -31,7 +31,7 @@ pub struct Buffer {
 
 impl Buffer {
     /// Creates a mapped storage buffer of at least `size` bytes.
-    pub fn new(
+    pub(crate) fn new(
         device: &Arc<Device>,
         name: &str,
         size: u64,
@@ -95,7 +95,7 @@ impl Buffer {
     }
 
     /// The mapped bytes.
-    pub fn bytes(&self) -> &[u8] {
+    pub(crate) fn bytes(&self) -> &[u8] {
         self.allocation
             .as_ref()
             .and_then(|a| a.mapped_slice())
@@ -103,7 +103,7 @@ impl Buffer {
     }
 
     /// The mapped bytes, writable.
-    pub fn bytes_mut(&mut self) -> &mut [u8] {
+    pub(crate) fn bytes_mut(&mut self) -> &mut [u8] {
         let size = self.size as usize;
         self.allocation
             .as_mut()

@@ -7,7 +7,7 @@
 
 /// The limits a chunk must respect.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ChunkLimits {
+pub(crate) struct ChunkLimits {
     /// Largest bound range in bytes.
     pub max_range: u64,
     /// Offset alignment in bytes (a power of two).
@@ -20,7 +20,7 @@ pub struct ChunkLimits {
 
 /// One dispatch: `count` work items starting at work item `first`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Chunk {
+pub(crate) struct Chunk {
     /// First work item.
     pub first: u64,
     /// Work items in this dispatch.
@@ -37,7 +37,12 @@ fn gcd(a: u64, b: u64) -> u64 {
 
 /// Splits `works` work items of `in_bytes` input and `out_bytes` output
 /// each. `None` when a single work item is already over the range limit.
-pub fn plan(works: u64, in_bytes: u64, out_bytes: u64, limits: &ChunkLimits) -> Option<Vec<Chunk>> {
+pub(crate) fn plan(
+    works: u64,
+    in_bytes: u64,
+    out_bytes: u64,
+    limits: &ChunkLimits,
+) -> Option<Vec<Chunk>> {
     let widest = in_bytes.max(out_bytes).max(1);
     if widest > limits.max_range {
         return None;

@@ -47,10 +47,10 @@ pub struct DeviceInfo {
 }
 
 /// Validation messages collected by the debug messenger.
-pub type MessageLog = Arc<Mutex<Vec<String>>>;
+pub(crate) type MessageLog = Arc<Mutex<Vec<String>>>;
 
 /// An open Vulkan device with one compute queue. Owns everything below it.
-pub struct Device {
+pub(crate) struct Device {
     pub(crate) entry: ash::Entry,
     pub(crate) instance: ash::Instance,
     pub(crate) raw: ash::Device,
@@ -94,7 +94,7 @@ unsafe extern "system" fn on_message(
 impl Device {
     /// Opens the first Vulkan 1.2+ device with a compute queue, or the one
     /// whose name contains `filter` (e.g. from `CROQUIS_DEVICE`).
-    pub fn open(validation: Validation, filter: Option<&str>) -> Result<Self, EngineError> {
+    pub(crate) fn open(validation: Validation, filter: Option<&str>) -> Result<Self, EngineError> {
         // SAFETY: loading the system Vulkan loader.
         let entry =
             unsafe { ash::Entry::load() }.map_err(|e| EngineError::Loader(e.to_string()))?;
@@ -137,12 +137,24 @@ impl Device {
         let instance = vk_call("vkCreateInstance", unsafe {
             entry.create_instance(&create, None)
         })?;
-        match Self::open_device(entry, instance, validate, has_debug, messages, filter) {
+        // A clone: on failure the loader must stay loaded (`entry` here)
+        // until the instance is destroyed, or the destroy call jumps into
+        // an unloaded library.
+        match Self::open_device(
+            entry.clone(),
+            instance,
+            validate,
+            has_debug,
+            messages,
+            filter,
+        ) {
             Ok(d) => Ok(d),
             Err(failed) => {
                 let (instance, e) = *failed;
-                // SAFETY: nothing was created from the instance that survives.
+                // SAFETY: nothing was created from the instance that
+                // survives, and `entry` still holds the loader.
                 unsafe { instance.destroy_instance(None) };
+                drop(entry);
                 Err(e)
             }
         }
@@ -265,7 +277,7 @@ impl Device {
     }
 
     /// Limits and identification of the open device.
-    pub fn info(&self) -> &DeviceInfo {
+    pub(crate) fn info(&self) -> &DeviceInfo {
         &self.info
     }
 
@@ -277,7 +289,7 @@ impl Device {
     }
 
     /// Takes the validation messages reported so far.
-    pub fn take_messages(&self) -> Vec<String> {
+    pub(crate) fn take_messages(&self) -> Vec<String> {
         self.messages
             .lock()
             .map(|mut m| std::mem::take(&mut *m))

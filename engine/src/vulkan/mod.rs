@@ -1,10 +1,10 @@
 //! The Vulkan compute backend: one file per Vulkan concept.
 
-pub mod buffer;
-pub mod chunks;
-pub mod device;
-pub mod pipeline;
-pub mod session;
+pub(crate) mod buffer;
+pub(crate) mod chunks;
+pub(crate) mod device;
+pub(crate) mod pipeline;
+pub(crate) mod session;
 
 use crate::error::EngineError;
 use croquis_reference::kernel::Kernel;
@@ -14,14 +14,14 @@ use session::VulkanSession;
 use std::sync::Arc;
 
 /// An open device and the pipelines built on it so far.
-pub struct VulkanBackend {
+pub(crate) struct VulkanBackend {
     device: Arc<Device>,
     pipelines: Arc<PipelineCache>,
 }
 
 impl VulkanBackend {
     /// Wraps an open device.
-    pub fn new(device: Device) -> Self {
+    pub(crate) fn new(device: Device) -> Self {
         let device = Arc::new(device);
         Self {
             pipelines: Arc::new(PipelineCache::new(&device)),
@@ -30,14 +30,17 @@ impl VulkanBackend {
     }
 
     /// The device.
-    pub fn device(&self) -> &Arc<Device> {
+    pub(crate) fn device(&self) -> &Arc<Device> {
         &self.device
     }
 
     /// A resident session for kernel `K`, its pipeline built (once) and
     /// warmed; the session builds and warms the shader variants its runs
     /// ask for ([`Kernel::variant`]) on first use, through the same cache.
-    pub fn session<K: Kernel>(&self, table: &[K::Table]) -> Result<VulkanSession<K>, EngineError> {
+    pub(crate) fn session<K: Kernel>(
+        &self,
+        table: &[K::Table],
+    ) -> Result<VulkanSession<K>, EngineError> {
         let shader = croquis_shaders::shader(K::NAME).ok_or(EngineError::NoShader(K::NAME))?;
         let pipeline = self.pipelines.get(shader)?;
         VulkanSession::new(&self.device, &self.pipelines, pipeline, table)

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 
 /// A compute pipeline and the layouts its descriptor sets and push
 /// constants need, all derived from naga's reflection of the shader.
-pub struct Pipeline {
+pub(crate) struct Pipeline {
     device: Arc<Device>,
     pub(crate) shader: &'static Shader,
     pub(crate) set_layout: vk::DescriptorSetLayout,
@@ -19,7 +19,7 @@ pub struct Pipeline {
 
 impl Pipeline {
     /// Builds the pipeline for one reflected shader.
-    pub fn new(device: &Arc<Device>, shader: &'static Shader) -> Result<Self, EngineError> {
+    pub(crate) fn new(device: &Arc<Device>, shader: &'static Shader) -> Result<Self, EngineError> {
         if shader.push_constant_size > device.info.max_push_constants {
             return Err(EngineError::TooLarge {
                 kernel: shader.name,
@@ -96,12 +96,12 @@ impl Pipeline {
     }
 
     /// Threads per workgroup along x.
-    pub fn workgroup_size(&self) -> u32 {
+    pub(crate) fn workgroup_size(&self) -> u32 {
         self.shader.workgroup_size[0].max(1)
     }
 
     /// Work items one workgroup covers: threads × works per invocation.
-    pub fn works_per_group(&self) -> u64 {
+    pub(crate) fn works_per_group(&self) -> u64 {
         u64::from(self.workgroup_size()) * u64::from(self.shader.works_per_invocation.max(1))
     }
 }
@@ -123,14 +123,14 @@ impl Drop for Pipeline {
 /// The pipelines built so far on one device, by shader table name (plain
 /// builds and variants alike), shared by the backend and its sessions so
 /// that each shader is built once however many sessions use it.
-pub struct PipelineCache {
+pub(crate) struct PipelineCache {
     device: Arc<Device>,
     built: Mutex<HashMap<&'static str, Arc<Pipeline>>>,
 }
 
 impl PipelineCache {
     /// An empty cache for `device`.
-    pub fn new(device: &Arc<Device>) -> Self {
+    pub(crate) fn new(device: &Arc<Device>) -> Self {
         Self {
             device: device.clone(),
             built: Mutex::default(),
@@ -138,7 +138,7 @@ impl PipelineCache {
     }
 
     /// The pipeline of `shader`, built on first request.
-    pub fn get(&self, shader: &'static Shader) -> Result<Arc<Pipeline>, EngineError> {
+    pub(crate) fn get(&self, shader: &'static Shader) -> Result<Arc<Pipeline>, EngineError> {
         let mut built = self
             .built
             .lock()

@@ -25,7 +25,7 @@ pub struct GpuRunStats {
 }
 
 /// Resident state of one kernel on the device.
-pub struct VulkanSession<K: Kernel> {
+pub(crate) struct VulkanSession<K: Kernel> {
     device: Arc<Device>,
     /// The plain build of the kernel's shader.
     pipeline: Arc<Pipeline>,
@@ -43,13 +43,13 @@ pub struct VulkanSession<K: Kernel> {
     command: vk::CommandBuffer,
     fence: vk::Fence,
     queries: Option<vk::QueryPool>,
-    _kernel: PhantomData<K>,
+    _kernel: PhantomData<fn() -> K>,
 }
 
 impl<K: Kernel> VulkanSession<K> {
     /// Creates the session and warms the pipeline with an empty dispatch
     /// (lavapipe compiles a shader at its first dispatch).
-    pub fn new(
+    pub(crate) fn new(
         device: &Arc<Device>,
         cache: &Arc<PipelineCache>,
         pipeline: Arc<Pipeline>,
@@ -121,7 +121,7 @@ impl<K: Kernel> VulkanSession<K> {
     }
 
     /// Replaces the resident table.
-    pub fn set_table(&mut self, table: &[K::Table]) -> Result<(), EngineError> {
+    pub(crate) fn set_table(&mut self, table: &[K::Table]) -> Result<(), EngineError> {
         let bytes: &[u8] = bytemuck::cast_slice(table);
         if bytes.len() as u64 > self.device.info.max_storage_buffer_range {
             return Err(EngineError::TooLarge {
@@ -144,13 +144,8 @@ impl<K: Kernel> VulkanSession<K> {
         Ok(())
     }
 
-    /// Number of rows in the resident table.
-    pub fn table_rows(&self) -> usize {
-        self.table_rows
-    }
-
     /// Runs the kernel on `items`, writing `out`.
-    pub fn run(
+    pub(crate) fn run(
         &mut self,
         params: &K::Params,
         items: &[K::Item],

@@ -1,13 +1,13 @@
 //! Action surfaces (§4.3): key lines of action interpolated by a piecewise
 //! bicubic Bézier surface `S(u, t) = Σⱼ (Σᵢ Bᵢ(u) Pᵢⱼ) Bⱼ(t)`, one patch per
 //! pair of consecutive keys, evaluated by kernel 4
-//! ([`crate::kernels::surface::Surface`]).
+//! ([`croquis_reference::kernels::surface::Surface`]).
 //!
 //! Patch `k` has the key curves `k` and `k + 1` as its columns `j = 0` and
 //! `j = 3`. Its two intermediate curves (`j = 1, 2`) are drawn
 //! ([`KeyLoa::intermediate`]) or derived automatically by this rule: each
 //! control point `Pᵢ` of the key curves follows, over frames, the C¹ cubic
-//! Hermite curve of [`crate::curve::Curve::from_samples`] through its key
+//! Hermite curve of [`crate::model::curve::Curve::from_samples`] through its key
 //! positions — non-uniform Catmull-Rom slopes `mₖ = (Pₖ₊₁ − Pₖ₋₁) / (fₖ₊₁ −
 //! fₖ₋₁)` at interior keys, the one-sided secant at the first and last keys
 //! — and the intermediate points are that Hermite span's Bézier inner
@@ -21,10 +21,11 @@
 //! `u` is each curve's Bézier parameter (sampled uniformly by the kernel);
 //! posing (§2) re-parameterises by arc length.
 
-use crate::curve::Curve;
-use crate::kernels::surface::{eval_patch, patch_time};
-use crate::layout::{SurfaceItem, SurfaceParams, SurfacePatch, SurfacePoint};
-use crate::loa::{bernstein3, sorted_keys, CubicBez2, FrameLoa, KeyLoa, LoaError};
+use crate::model::curve::Curve;
+use crate::tools::loa::{sorted_keys, CubicBez2, FrameLoa, KeyLoa, LoaError};
+use croquis_reference::kernel::Runner;
+use croquis_reference::kernels::surface::{bernstein3, eval_patch, patch_time, Surface};
+use croquis_reference::layout::{SurfaceItem, SurfaceParams, SurfacePatch, SurfacePoint};
 use glam::Vec2;
 
 /// A piecewise bicubic action surface over a set of key lines of action.
@@ -140,9 +141,23 @@ impl ActionSurface {
         }
     }
 
+    /// The lines of action at `frames`, `u_samples` (≥ 2) points each,
+    /// evaluated by kernel 4 through `runner` (flagged samples dropped).
+    pub fn evaluate<R: Runner>(
+        &self,
+        runner: &mut R,
+        frames: &[f32],
+        u_samples: u32,
+    ) -> Result<Vec<FrameLoa>, LoaError> {
+        let (params, items) = self.batch(frames, u_samples)?;
+        let mut out = vec![SurfacePoint::default(); items.len() * u_samples as usize];
+        runner.run::<Surface>(&params, &self.patches, &items, &mut out)?;
+        Ok(self.frames_from_outputs(frames, &out, u_samples))
+    }
+
     /// Kernel parameters and items that evaluate this surface alone at
     /// `frames`, `u_samples` (≥ 2) points per line.
-    pub fn batch(
+    fn batch(
         &self,
         frames: &[f32],
         u_samples: u32,
@@ -168,7 +183,7 @@ impl ActionSurface {
 
     /// Groups kernel outputs (`u_samples` rows per item, items in the order
     /// of `frames`) into lines of action; flagged samples are dropped.
-    pub fn frames_from_outputs(
+    fn frames_from_outputs(
         &self,
         frames: &[f32],
         outputs: &[SurfacePoint],
@@ -194,13 +209,12 @@ impl ActionSurface {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::angle_length::{AngleLength, AngleLengthOptions};
-    use crate::kernel::run_par;
-    use crate::kernels::surface::Surface;
-    use crate::loa::{figure_svg, KeyLoaFile, DEFAULT_ALPHA};
+    use crate::tools::angle_length::{AngleLength, AngleLengthOptions};
+    use crate::tools::loa::{KeyLoaFile, DEFAULT_ALPHA};
+    use croquis_reference::kernel::CpuRunner;
 
     #[test]
-    fn key_file_to_frames_json_and_svg() {
+    fn key_file_to_frames_json() {
         // The library path `croquis surface` takes (docs/surface.md format).
         let json = r#"{"keys": [
             {"frame": 0, "curve": {"bezier": {"p0": [100, 400], "p1": [250, 150], "p2": [450, 150], "p3": [600, 400]}}},
@@ -218,10 +232,9 @@ mod tests {
             file.keys[2].intermediate.unwrap()[0],
             "a drawn intermediate curve is used as given"
         );
-        let (params, items) = surface.batch(&frames, 16).unwrap();
-        let mut out = vec![SurfacePoint::default(); items.len() * 16];
-        run_par::<Surface>(&params, surface.patches(), &items, &mut out).unwrap();
-        let lines = surface.frames_from_outputs(&frames, &out, 16);
+        let lines = surface
+            .evaluate(&mut CpuRunner::Rayon, &frames, 16)
+            .unwrap();
         assert_eq!(lines.len(), 25, "one line per frame");
         assert_eq!(
             lines.iter().filter(|l| l.key).count(),
@@ -237,16 +250,5 @@ mod tests {
         let text = serde_json::to_string(&lines).unwrap();
         let back: Vec<FrameLoa> = serde_json::from_str(&text).unwrap();
         assert_eq!(back, lines, "frames JSON round-trips");
-        let svg = figure_svg(&lines);
-        assert_eq!(
-            svg.matches("<polyline").count(),
-            25,
-            "one polyline per frame"
-        );
-        assert_eq!(
-            svg.matches(crate::loa::SVG_KEY_COLOUR).count(),
-            3 + 1,
-            "three key curves and the legend in the key colour"
-        );
     }
 }

@@ -11,7 +11,7 @@ use std::fmt::Write;
 
 /// How an element is painted.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Style {
+pub(crate) struct Style {
     /// Stroke colour (any SVG colour, e.g. `#3366cc`), or `none`.
     pub stroke: String,
     /// Fill colour, or `none`.
@@ -22,7 +22,7 @@ pub struct Style {
 
 impl Style {
     /// An outline of the given colour and width, unfilled.
-    pub fn stroke(colour: &str, width: f32) -> Self {
+    pub(crate) fn stroke(colour: &str, width: f32) -> Self {
         Self {
             stroke: colour.into(),
             fill: "none".into(),
@@ -31,7 +31,7 @@ impl Style {
     }
 
     /// A filled shape without outline.
-    pub fn fill(colour: &str) -> Self {
+    pub(crate) fn fill(colour: &str) -> Self {
         Self {
             stroke: "none".into(),
             fill: colour.into(),
@@ -51,7 +51,7 @@ impl Style {
 
 /// An SVG document being written.
 #[derive(Clone, Debug)]
-pub struct Svg {
+pub(crate) struct Svg {
     width: f32,
     height: f32,
     body: String,
@@ -89,7 +89,7 @@ fn finite(points: &[Vec2]) -> bool {
 
 impl Svg {
     /// An empty drawing of `width × height` pixels.
-    pub fn new(width: f32, height: f32) -> Self {
+    pub(crate) fn new(width: f32, height: f32) -> Self {
         Self {
             width,
             height,
@@ -98,7 +98,7 @@ impl Svg {
     }
 
     /// A filled background rectangle over the whole drawing.
-    pub fn background(&mut self, colour: &str) {
+    pub(crate) fn background(&mut self, colour: &str) {
         let _ = writeln!(
             self.body,
             r#"<rect width="100%" height="100%" fill="{}"/>"#,
@@ -107,7 +107,7 @@ impl Svg {
     }
 
     /// An open polyline through `points`.
-    pub fn polyline(&mut self, points: &[Vec2], style: &Style) {
+    pub(crate) fn polyline(&mut self, points: &[Vec2], style: &Style) {
         if points.len() < 2 || !finite(points) {
             return;
         }
@@ -124,12 +124,12 @@ impl Svg {
     }
 
     /// A segment from `a` to `b`.
-    pub fn line(&mut self, a: Vec2, b: Vec2, style: &Style) {
+    pub(crate) fn line(&mut self, a: Vec2, b: Vec2, style: &Style) {
         self.polyline(&[a, b], style);
     }
 
     /// A circle.
-    pub fn circle(&mut self, center: Vec2, radius: f32, style: &Style) {
+    pub(crate) fn circle(&mut self, center: Vec2, radius: f32, style: &Style) {
         if !finite(&[center]) || !radius.is_finite() {
             return;
         }
@@ -144,7 +144,7 @@ impl Svg {
     }
 
     /// Text with its baseline starting at `pos`.
-    pub fn text(&mut self, pos: Vec2, text: &str, size: f32, colour: &str) {
+    pub(crate) fn text(&mut self, pos: Vec2, text: &str, size: f32, colour: &str) {
         if !finite(&[pos]) || !size.is_finite() {
             return;
         }
@@ -160,7 +160,7 @@ impl Svg {
     }
 
     /// A segment from `from` to `to` with an arrow head at `to`.
-    pub fn arrow(&mut self, from: Vec2, to: Vec2, head: f32, style: &Style) {
+    pub(crate) fn arrow(&mut self, from: Vec2, to: Vec2, head: f32, style: &Style) {
         self.line(from, to, style);
         let dir = (to - from).normalize_or_zero();
         if dir == Vec2::ZERO {
@@ -172,8 +172,8 @@ impl Svg {
     }
 
     /// Bones (parent→child lines) and controller dots for projected
-    /// positions; `parents` as in [`crate::rig::Rig::parents`].
-    pub fn skeleton(
+    /// positions; `parents` as in [`crate::model::rig::Rig::parents`].
+    pub(crate) fn skeleton(
         &mut self,
         parents: &[Option<usize>],
         points: &[Vec2],
@@ -192,7 +192,7 @@ impl Svg {
     }
 
     /// The finished document.
-    pub fn finish(&self) -> String {
+    pub(crate) fn finish(&self) -> String {
         format!(
             "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\">\n{}</svg>\n",
             self.body,

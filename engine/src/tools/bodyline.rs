@@ -9,7 +9,7 @@
 //!   stroke's two ends, searched among [`EndSet::Maximal`] ends (leaves of
 //!   the hierarchy, honouring the `maximal_bodylines` flag) or among
 //!   [`EndSet::All`] controllers. The search itself is the scoring kernel's
-//!   per-candidate function ([`crate::kernels::score`]), run here for one
+//!   per-candidate function ([`croquis_reference::kernels::score`]), run here for one
 //!   candidate, so a one-character selection and a many-character one
 //!   cannot disagree.
 //! - The chain is the hierarchy path between the ends ([`Rig::path`]).
@@ -23,12 +23,12 @@
 //!   the "one limb" bodyline ending there ([`Bodyline::from_end`]): the
 //!   non-maximal selection by its extremity the animators asked for (§7.1).
 
-use crate::camera::Camera;
-use crate::kernel::run_seq;
-use crate::kernels::score::Score;
-use crate::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_SKIP};
-use crate::rig::Rig;
-use crate::stroke::{Stroke, StrokeError};
+use crate::model::camera::Camera;
+use crate::model::rig::Rig;
+use crate::model::stroke::{Stroke, StrokeError};
+use croquis_reference::kernel::{RunError, Runner};
+use croquis_reference::kernels::score::Score;
+use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_SKIP};
 use glam::{Vec2, Vec3};
 
 /// Which controllers may be the ends of a selected bodyline (§2.2).
@@ -89,9 +89,9 @@ pub enum SelectError {
         /// Positions given.
         found: usize,
     },
-    /// The scoring backend failed.
-    #[error("scoring backend: {0}")]
-    Backend(Box<dyn std::error::Error + Send + Sync>),
+    /// The scoring kernel's run failed.
+    #[error("scoring kernel: {0}")]
+    Run(#[from] RunError),
 }
 
 /// The way a sub-bodyline runs in the hierarchy, read along the bodyline.
@@ -379,8 +379,10 @@ pub fn selection_from(rig: &Rig, ends: &[usize], out: &ScoreOut) -> Result<Selec
 /// Selects the bodyline a stroke means on one character (§2.2): `world`
 /// holds one position per controller, `offset` is the screen-space offset
 /// it is drawn with (zero for the character itself, see
-/// [`crate::ghost`]). Runs the scoring kernel's CPU twin on one candidate.
-pub fn select(
+/// [`crate::tools::ghost`]). Runs the scoring kernel on one candidate
+/// through `runner`.
+pub fn select<R: Runner>(
+    runner: &mut R,
     rig: &Rig,
     world: &[Vec3],
     camera: &Camera,
@@ -410,8 +412,7 @@ pub fn select(
     let items = candidate_rows(world, &ends, 0, ends.len());
     let params = score_params(camera, ends.len(), 1, 1);
     let mut out = [ScoreOut::default()];
-    run_seq::<Score>(&params, &table, &items, &mut out)
-        .map_err(|e| SelectError::Backend(Box::new(e)))?;
+    runner.run::<Score>(&params, &table, &items, &mut out)?;
     if out[0].scored == 0 {
         return Err(SelectError::NothingVisible);
     }
@@ -423,7 +424,8 @@ pub fn select(
 mod tests {
     use super::*;
     use crate::demo;
-    use crate::pose::Pose;
+    use crate::model::pose::Pose;
+    use croquis_reference::kernel::CpuRunner;
 
     fn names(rig: &Rig, c: &[usize]) -> Vec<String> {
         c.iter().map(|&i| rig.name(i).to_owned()).collect()
@@ -522,8 +524,8 @@ mod tests {
             "all but the separator"
         );
         // Unflagged hand and finger: the elbow ends maximal bodylines.
-        use crate::rig::{ControllerFlags, ControllerSpec};
-        use crate::transform::Transform;
+        use crate::model::rig::{ControllerFlags, ControllerSpec};
+        use crate::model::transform::Transform;
         let off = ControllerFlags {
             maximal_bodylines: false,
             ..ControllerFlags::default()
@@ -573,16 +575,41 @@ mod tests {
         let world = clip.sample(&rig, 0.0).world_positions(&rig);
         let px = |n: &str| Vec2::from(cam.world_to_screen(world[rig.index_of(n).unwrap()]).pixel);
         let stroke = Stroke::from_points(&[px("FootL") + 3.0, px("HandR") - 2.0]).unwrap();
-        let s = select(&rig, &world, &cam, Vec2::ZERO, &stroke, EndSet::Maximal).unwrap();
+        let s = select(
+            &mut CpuRunner::Seq,
+            &rig,
+            &world,
+            &cam,
+            Vec2::ZERO,
+            &stroke,
+            EndSet::Maximal,
+        )
+        .unwrap();
         assert_eq!(s.bodyline.start(), rig.index_of("FootL").unwrap(), "start");
         assert_eq!(s.bodyline.end(), rig.index_of("HandR").unwrap(), "end");
         assert!(s.score < 8.0 && s.score > 0.0, "score {}", s.score);
         let rest = Pose::rest(&rig).world_positions(&rig);
-        let short = select(&rig, &rest, &cam, Vec2::ZERO, &stroke, EndSet::All);
+        let short = select(
+            &mut CpuRunner::Seq,
+            &rig,
+            &rest,
+            &cam,
+            Vec2::ZERO,
+            &stroke,
+            EndSet::All,
+        );
         assert!(short.is_ok(), "all-controller mode works on rest pose");
         assert!(
             matches!(
-                select(&rig, &world[..3], &cam, Vec2::ZERO, &stroke, EndSet::All),
+                select(
+                    &mut CpuRunner::Seq,
+                    &rig,
+                    &world[..3],
+                    &cam,
+                    Vec2::ZERO,
+                    &stroke,
+                    EndSet::All
+                ),
                 Err(SelectError::PoseSize { .. })
             ),
             "pose size checked"

@@ -22,12 +22,12 @@
 //!   while the camera moves.
 
 use super::error::TrajectoryError;
-use crate::camera::CameraTrack;
-use crate::clip::{Clip, Layer};
-use crate::kernels::project::project_point;
-use crate::kernels::unproject::{mul_point, pixel_ray, ray_plane};
-use crate::layout::{ScreenPoint, UnprojectFrame};
-use crate::rig::Rig;
+use crate::model::camera::CameraTrack;
+use crate::model::clip::{Clip, Layer};
+use crate::model::rig::Rig;
+use croquis_reference::kernels::project::project_point;
+use croquis_reference::kernels::unproject::{mul_point, pixel_ray, ray_plane};
+use croquis_reference::layout::{ScreenPoint, UnprojectFrame};
 use glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
 use serde::{Deserialize, Serialize};
 

@@ -4,10 +4,10 @@
 //! bad stroke, an impossible interval, a name that is not in the rig, or
 //! options that contradict each other.
 
-use crate::error::ModelError;
-use crate::fabrik::FabrikError;
-use crate::kernel::BatchError;
-use crate::stroke::StrokeError;
+use crate::model::error::ModelError;
+use crate::model::stroke::StrokeError;
+use crate::tools::fabrik::FabrikError;
+use croquis_reference::kernel::RunError;
 
 /// A rejected trajectory edit.
 #[derive(Debug, thiserror::Error)]
@@ -127,9 +127,15 @@ pub enum TrajectoryError {
     /// Building the edited curves failed (a non-finite value reached them).
     #[error("building the edited curves: {0}")]
     Model(#[from] ModelError),
-    /// The kernel batch was malformed.
-    #[error("unprojection batch: {0}")]
-    Batch(#[from] BatchError),
+    /// A kernel run failed (inconsistent batch or backend failure).
+    #[error("kernel run: {0}")]
+    Run(#[from] RunError),
+    /// The chain follow writes rotation keys into a new clip; an additive
+    /// layer of them is not offered.
+    #[error(
+        "the chain follow writes a new clip, not a layer (use the translation edit for a layer)"
+    )]
+    FollowNeedsClip,
     /// The chain of an FK end could not follow its trajectory (§5.5).
     #[error("chain follow: {0}")]
     ChainFollow(#[from] FabrikError),

@@ -7,7 +7,7 @@
 //! slopes `out0` and `in1`. Outside the keys the curve is constant (the
 //! first or last value), so a clip holds its pose before and after.
 
-use crate::error::ModelError;
+use crate::model::error::ModelError;
 use serde::{Deserialize, Serialize};
 
 /// One key of a curve.

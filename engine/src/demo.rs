@@ -4,11 +4,17 @@
 //! walk cycle, and a camera framing it. It lets the CLI, tests and benches
 //! run without any third-party file.
 
-use crate::camera::Camera;
-use crate::clip::{translation_curves, Clip, RotationKey, RotationTrack};
-use crate::error::ModelError;
-use crate::rig::{ControllerSpec, FabrikEffector, Rig};
-use crate::transform::Transform;
+use crate::model::camera::Camera;
+use crate::model::camera::CameraTrack;
+use crate::model::clip::{translation_curves, Clip, RotationKey, RotationTrack};
+use crate::model::error::ModelError;
+use crate::model::rig::{ControllerSpec, FabrikEffector, Rig};
+use crate::model::stroke::StrokeSample;
+use crate::model::transform::Transform;
+use crate::tools::ghost;
+use crate::tools::select::{Scene, SceneCharacter};
+use crate::tools::trajectory::space::controller_trail;
+use crate::tools::trajectory::{EditOptions, EditRequest, Space, TrajectoryError};
 use glam::{Quat, Vec2, Vec3};
 use std::collections::BTreeMap;
 use std::f32::consts::TAU;
@@ -236,11 +242,92 @@ pub fn camera() -> Camera {
     )
 }
 
+/// The demo character repeated `n` times, `spacing` metres apart along X
+/// (centred), at `current` with ghosts at `ghost_frames`: the built-in
+/// multi-character scene of the CLI and tests.
+pub fn scene(
+    n: usize,
+    spacing: f32,
+    current: f32,
+    ghost_frames: &[f32],
+    offset: ghost::ScreenSpaceOffset,
+) -> Scene {
+    let (rig, clip) = character();
+    let characters = (0..n)
+        .map(|i| {
+            let x = (i as f32 - (n as f32 - 1.0) / 2.0) * spacing;
+            let mut rig = rig.clone();
+            rig.set_root_parent(glam::Mat4::from_translation(glam::Vec3::new(x, 0.0, 0.0)));
+            let instances = ghost::instances(&rig, &clip, current, ghost_frames, offset);
+            SceneCharacter {
+                name: format!("demo{i}"),
+                rig,
+                instances,
+            }
+        })
+        .collect();
+    let mut camera = camera();
+    let eye = glam::Vec3::new(0.0, 1.3, 3.4 + 1.1 * spacing * n as f32);
+    camera.view = glam::Mat4::look_at_rh(eye, glam::Vec3::new(0.0, 0.9, 0.0), glam::Vec3::Y);
+    Scene { camera, characters }
+}
+
+/// The demo trajectory edit (`character`): the left hand's trail over
+/// frames 4–40, lifted by 40 px and bowed upwards by up to 30 px more,
+/// drawn in global space with the given (static) camera, keys reduced by
+/// RDP at 5 %.
+pub fn hand_request(
+    rig: &Rig,
+    clip: &Clip,
+    camera: &Camera,
+) -> Result<EditRequest, TrajectoryError> {
+    const HAND: &str = "HandL";
+    let (first, last) = (4, 40);
+    let track = CameraTrack::fixed(*camera);
+    let old = controller_trail(
+        rig,
+        clip,
+        &[],
+        HAND,
+        first,
+        last,
+        first,
+        &track,
+        &Space::Global,
+    )?;
+    let n = old.points.len();
+    let stroke: Vec<StrokeSample> = old
+        .pixels()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let s = k as f32 / (n - 1).max(1) as f32;
+            let lift = 40.0 + 30.0 * (std::f32::consts::PI * s).sin();
+            StrokeSample {
+                x: p.x,
+                y: p.y - lift,
+                t: k as f32 / 24.0,
+                frame: None,
+            }
+        })
+        .collect();
+    Ok(EditRequest {
+        controllers: vec![HAND.into()],
+        first_frame: first,
+        last_frame: last,
+        current_frame: first,
+        stroke,
+        camera: track,
+        space: Space::Global,
+        options: EditOptions::default(),
+    })
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::pose::Pose;
+    use crate::model::pose::Pose;
 
     #[test]
     fn demo_is_a_humanoid_that_walks() {

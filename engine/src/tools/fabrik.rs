@@ -2,7 +2,7 @@
 //!
 //! When a trajectory moves an FK end controller, its chain follows: at each
 //! frame the chain's joints are placed by the batched kernel
-//! ([`crate::kernels::fabrik`]), then every joint's new position becomes a
+//! ([`croquis_reference::kernels::fabrik`]), then every joint's new position becomes a
 //! rotation of its parent joint's controller — the minimal rotation taking
 //! the current bone onto the solved one, so the twist about the bone is
 //! kept — written as rotation keys into a *new* [`Clip`] or an additive
@@ -10,21 +10,22 @@
 //!
 //! The steps are separate so that any backend can run the kernel:
 //! [`FabrikProblem::new`] builds the Pod batch (frames × one chain tree),
-//! the caller runs it (CPU drivers, or a Vulkan session), and
-//! [`FabrikProblem::finish`] turns the outputs into rotations.
-//! [`solve_cpu`] does all three on the CPU.
+//! any [`Runner`] runs it, and [`FabrikProblem::finish`] turns the outputs
+//! into rotations. [`solve`] does all three.
 //!
 //! One key per frame is written for now; the trajectory issue's key
 //! reduction is meant to thin them.
 
-use crate::chain::{ChainError, ChainTree};
-use crate::clip::{Clip, Layer, RotationKey, RotationTrack};
-use crate::error::ModelError;
-use crate::kernel::BatchError;
-use crate::kernels::fabrik::fabrik_simd_par;
-use crate::layout::{FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH};
-use crate::pose::Pose;
-use crate::rig::Rig;
+use crate::model::clip::{Clip, Layer, RotationKey, RotationTrack};
+use crate::model::error::ModelError;
+use crate::model::pose::Pose;
+use crate::model::rig::Rig;
+use crate::tools::chain::{ChainError, ChainTree};
+use croquis_reference::kernel::{RunError, Runner};
+use croquis_reference::kernels::fabrik::Fabrik;
+use croquis_reference::layout::{
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH,
+};
 use glam::{Mat3, Quat, Vec3};
 
 /// Default tolerance, relative to the chain's reach (summed bone lengths):
@@ -83,9 +84,9 @@ pub enum FabrikError {
     /// The chains could not be read from the rig.
     #[error(transparent)]
     Chain(#[from] ChainError),
-    /// The batch does not fit the kernel.
+    /// The kernel run failed (inconsistent batch or backend failure).
     #[error(transparent)]
-    Batch(#[from] BatchError),
+    Run(#[from] RunError),
     /// Writing keys failed (a non-finite rotation).
     #[error(transparent)]
     Model(#[from] ModelError),
@@ -328,8 +329,10 @@ impl FabrikEdit {
     }
 }
 
-/// Builds, solves (SIMD driver, rayon) and finishes an interval on the CPU.
-pub fn solve_cpu(
+/// Builds, solves through `runner` and finishes an interval.
+#[allow(clippy::too_many_arguments)]
+pub fn solve<R: Runner>(
+    runner: &mut R,
     rig: &Rig,
     clip: &Clip,
     layers: &[Layer],
@@ -340,7 +343,7 @@ pub fn solve_cpu(
 ) -> Result<FabrikEdit, FabrikError> {
     let problem = FabrikProblem::new(rig, clip, layers, tree, targets, first_frame, options)?;
     let mut outs = vec![FabrikOut::default(); problem.output_len()];
-    fabrik_simd_par(&problem.params, &problem.links, &problem.items, &mut outs)?;
+    runner.run::<Fabrik>(&problem.params, &problem.links, &problem.items, &mut outs)?;
     problem.finish(rig, &outs)
 }
 

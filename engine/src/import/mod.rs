@@ -7,9 +7,9 @@
 pub mod bvh;
 pub mod gltf;
 
-use crate::clip::Clip;
-use crate::error::ModelError;
-use crate::rig::Rig;
+use crate::model::clip::Clip;
+use crate::model::error::ModelError;
+use crate::model::rig::Rig;
 use std::path::Path;
 
 /// A rig and its animations, as read from one file.

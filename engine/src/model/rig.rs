@@ -23,8 +23,8 @@
 //! which in annex B (`HandL_IK`, `HandL_PV`) live outside the controller
 //! hierarchy, so they are kept as names and resolved by whoever owns them.
 
-use crate::error::ModelError;
-use crate::transform::Transform;
+use crate::model::error::ModelError;
+use crate::model::transform::Transform;
 use glam::{Mat4, Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};

@@ -12,11 +12,11 @@
 //! Tracks are indexed by controller index of the rig the clip was made
 //! for; controllers beyond the clip's tracks keep their rest transform.
 
-use crate::curve::Curve;
-use crate::error::ModelError;
-use crate::pose::Pose;
-use crate::rig::Rig;
-use crate::transform::Transform;
+use crate::model::curve::Curve;
+use crate::model::error::ModelError;
+use crate::model::pose::Pose;
+use crate::model::rig::Rig;
+use crate::model::transform::Transform;
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -345,7 +345,7 @@ pub fn translation_curves(points: &[(f32, Vec3)]) -> Result<[Option<Curve>; 3], 
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::rig::ControllerSpec;
+    use crate::model::rig::ControllerSpec;
     use std::collections::BTreeMap;
     use std::f32::consts::FRAC_PI_2;
 

@@ -37,8 +37,8 @@
 //! in keep-keys mode the spans that do not reach the interval are
 //! untouched.
 
-use crate::curve::{Curve, Key};
-use crate::error::ModelError;
+use crate::model::curve::{Curve, Key};
+use crate::model::error::ModelError;
 use glam::Vec3;
 
 /// Weight pulling fitted Bézier inner points towards the default tangents.

@@ -20,20 +20,20 @@
 //! pieces are distinct, and only the per-piece rule lets the multi-stroke
 //! mode give a character more than one bodyline.
 //!
-//! Every function takes the kernel runner as a closure, so a host routes it
-//! through the engine (`Session::run`, CPU for small batches, Vulkan for
-//! large) and tests can force a backend; [`cpu`] is the plain CPU runner.
+//! Every function takes a [`Runner`]: the engine routes the batch (CPU for
+//! small batches, Vulkan for large), a [`CpuRunner`](croquis_reference::kernel::CpuRunner)
+//! forces a CPU driver.
 
-use crate::bodyline::{
+use crate::model::camera::Camera;
+use crate::model::rig::Rig;
+use crate::model::stroke::Stroke;
+use crate::tools::bodyline::{
     candidate_rows, end_controllers, score_params, selection_from, EndSet, SelectError, Selection,
 };
-use crate::camera::Camera;
-use crate::ghost::Ghost;
-use crate::kernel::{run_par, BatchError};
-use crate::kernels::score::{best_of, Score};
-use crate::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_SKIP};
-use crate::rig::Rig;
-use crate::stroke::Stroke;
+use crate::tools::ghost::Ghost;
+use croquis_reference::kernel::Runner;
+use croquis_reference::kernels::score::{best_of, Score};
+use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_SKIP};
 use glam::Vec2;
 
 /// One character of a scene and the instances a host draws of it.
@@ -44,7 +44,7 @@ pub struct SceneCharacter {
     /// Its controller hierarchy.
     pub rig: Rig,
     /// Index 0: the character at the current frame (offset zero); then its
-    /// ghosts (see [`crate::ghost::instances`]).
+    /// ghosts (see [`crate::tools::ghost::instances`]).
     pub instances: Vec<Ghost>,
 }
 
@@ -163,15 +163,10 @@ impl ScoreBatch {
         self.items.len() / (self.params.controllers as usize * self.params.tile as usize).max(1)
     }
 
-    /// Runs the kernel with `run`; one output per work item.
-    pub fn run<R, E>(&self, mut run: R) -> Result<Vec<ScoreOut>, SelectError>
-    where
-        R: FnMut(&ScoreParams, &[ScoreCandidate], &[ScoreItem], &mut [ScoreOut]) -> Result<(), E>,
-        E: std::error::Error + Send + Sync + 'static,
-    {
+    /// Runs the kernel through `runner`; one output per work item.
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<Vec<ScoreOut>, SelectError> {
         let mut out = vec![ScoreOut::default(); self.works()];
-        run(&self.params, &self.table, &self.items, &mut out)
-            .map_err(|e| SelectError::Backend(Box::new(e)))?;
+        runner.run::<Score>(&self.params, &self.table, &self.items, &mut out)?;
         Ok(out)
     }
 
@@ -201,16 +196,6 @@ impl ScoreBatch {
     }
 }
 
-/// The CPU runner (rayon driver of the scoring kernel).
-pub fn cpu(
-    params: &ScoreParams,
-    table: &[ScoreCandidate],
-    items: &[ScoreItem],
-    out: &mut [ScoreOut],
-) -> Result<(), BatchError> {
-    run_par::<Score>(params, table, items, out)
-}
-
 fn check(scene: &Scene) -> Result<(), SelectError> {
     if scene.characters.is_empty() {
         return Err(SelectError::NoCharacters);
@@ -219,17 +204,18 @@ fn check(scene: &Scene) -> Result<(), SelectError> {
 }
 
 /// §3.1 / §6: the character and ghost a stroke means, and its bodyline.
-pub fn pick<R, E>(scene: &Scene, stroke: &Stroke, set: EndSet, run: R) -> Result<Pick, SelectError>
-where
-    R: FnMut(&ScoreParams, &[ScoreCandidate], &[ScoreItem], &mut [ScoreOut]) -> Result<(), E>,
-    E: std::error::Error + Send + Sync + 'static,
-{
+pub fn pick<R: Runner>(
+    runner: &mut R,
+    scene: &Scene,
+    stroke: &Stroke,
+    set: EndSet,
+) -> Result<Pick, SelectError> {
     check(scene)?;
     let pts = stroke.points();
     let ends = [(pts[0], pts[pts.len() - 1])];
     let groups: Vec<(usize, usize)> = (0..scene.characters.len()).map(|c| (0, c)).collect();
     let batch = ScoreBatch::new(scene, &ends, &groups, set)?;
-    let outs = batch.run(run)?;
+    let outs = batch.run(runner)?;
     let best = best_of(&outs).ok_or(SelectError::NothingVisible)?;
     batch
         .pick_of(scene, &best, pts)?
@@ -291,16 +277,12 @@ pub fn nearest_characters(scene: &Scene, points: &[Vec2]) -> Vec<Option<usize>> 
         .collect()
 }
 
-fn select_pieces<R, E>(
+fn select_pieces<R: Runner>(
+    runner: &mut R,
     scene: &Scene,
     pieces: Vec<Vec<Vec2>>,
     set: EndSet,
-    run: R,
-) -> Result<Vec<Pick>, SelectError>
-where
-    R: FnMut(&ScoreParams, &[ScoreCandidate], &[ScoreItem], &mut [ScoreOut]) -> Result<(), E>,
-    E: std::error::Error + Send + Sync + 'static,
-{
+) -> Result<Vec<Pick>, SelectError> {
     let mids: Vec<Vec2> = pieces
         .iter()
         .map(|p| Stroke::from_points(p).map(|s| s.point_at(0.5)))
@@ -313,7 +295,7 @@ where
         .filter_map(|(k, c)| c.map(|c| (k, c)))
         .collect();
     let batch = ScoreBatch::new(scene, &ends, &groups, set)?;
-    let outs = batch.run(run)?;
+    let outs = batch.run(runner)?;
     let mut picks = Vec::new();
     for (out, &(k, _)) in outs.iter().zip(&groups) {
         if let Some(p) = batch.pick_of(scene, out, pieces[k].clone())? {
@@ -327,78 +309,42 @@ where
 /// nearest character and selecting a bodyline there. Pieces whose
 /// character shows no controller in front of the camera give no pick
 /// (the result may be shorter than the number of characters).
-pub fn select_one_stroke<R, E>(
+pub fn select_one_stroke<R: Runner>(
+    runner: &mut R,
     scene: &Scene,
     stroke: &Stroke,
     set: EndSet,
-    run: R,
-) -> Result<Vec<Pick>, SelectError>
-where
-    R: FnMut(&ScoreParams, &[ScoreCandidate], &[ScoreItem], &mut [ScoreOut]) -> Result<(), E>,
-    E: std::error::Error + Send + Sync + 'static,
-{
+) -> Result<Vec<Pick>, SelectError> {
     check(scene)?;
-    select_pieces(scene, cut(stroke, scene.characters.len()), set, run)
+    select_pieces(runner, scene, cut(stroke, scene.characters.len()), set)
 }
 
 /// §3.2.1, multi-stroke mode: each stroke is a piece (one bodyline each).
-pub fn select_strokes<R, E>(
+pub fn select_strokes<R: Runner>(
+    runner: &mut R,
     scene: &Scene,
     strokes: &[Stroke],
     set: EndSet,
-    run: R,
-) -> Result<Vec<Pick>, SelectError>
-where
-    R: FnMut(&ScoreParams, &[ScoreCandidate], &[ScoreItem], &mut [ScoreOut]) -> Result<(), E>,
-    E: std::error::Error + Send + Sync + 'static,
-{
+) -> Result<Vec<Pick>, SelectError> {
     check(scene)?;
     if strokes.is_empty() {
         return Err(SelectError::NoStrokes);
     }
     select_pieces(
+        runner,
         scene,
         strokes.iter().map(Stroke::points).collect(),
         set,
-        run,
     )
-}
-
-/// The demo character repeated `n` times, `spacing` metres apart along X
-/// (centred), at `current` with ghosts at `ghost_frames`: the built-in
-/// multi-character scene of the CLI and tests.
-pub fn demo_scene(
-    n: usize,
-    spacing: f32,
-    current: f32,
-    ghost_frames: &[f32],
-    offset: crate::ghost::ScreenSpaceOffset,
-) -> Scene {
-    let (rig, clip) = crate::demo::character();
-    let characters = (0..n)
-        .map(|i| {
-            let x = (i as f32 - (n as f32 - 1.0) / 2.0) * spacing;
-            let mut rig = rig.clone();
-            rig.set_root_parent(glam::Mat4::from_translation(glam::Vec3::new(x, 0.0, 0.0)));
-            let instances = crate::ghost::instances(&rig, &clip, current, ghost_frames, offset);
-            SceneCharacter {
-                name: format!("demo{i}"),
-                rig,
-                instances,
-            }
-        })
-        .collect();
-    let mut camera = crate::demo::camera();
-    let eye = glam::Vec3::new(0.0, 1.3, 3.4 + 1.1 * spacing * n as f32);
-    camera.view = glam::Mat4::look_at_rh(eye, glam::Vec3::new(0.0, 0.9, 0.0), glam::Vec3::Y);
-    Scene { camera, characters }
 }
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::ghost::ScreenSpaceOffset;
+    use crate::demo::scene as demo_scene;
+    use crate::tools::ghost::ScreenSpaceOffset;
+    use croquis_reference::kernel::CpuRunner;
 
     fn px(scene: &Scene, c: usize, g: usize, name: &str) -> Vec2 {
         let ch = &scene.characters[c];
@@ -410,7 +356,7 @@ mod tests {
         let scene = demo_scene(3, 1.2, 0.0, &[8.0, 16.0], ScreenSpaceOffset::default());
         let stroke =
             Stroke::from_points(&[px(&scene, 2, 1, "FootL"), px(&scene, 2, 1, "Head")]).unwrap();
-        let p = pick(&scene, &stroke, EndSet::Maximal, cpu).unwrap();
+        let p = pick(&mut CpuRunner::Seq, &scene, &stroke, EndSet::Maximal).unwrap();
         assert_eq!((p.character, p.ghost), (2, 1), "{p:?}");
         let rig = &scene.characters[2].rig;
         assert_eq!(
@@ -437,7 +383,8 @@ mod tests {
             px(&scene, 2, 0, "HandR"),
         ];
         let stroke = Stroke::from_points(&pts).unwrap();
-        let picks = select_one_stroke(&scene, &stroke, EndSet::Maximal, cpu).unwrap();
+        let picks =
+            select_one_stroke(&mut CpuRunner::Seq, &scene, &stroke, EndSet::Maximal).unwrap();
         assert_eq!(picks.len(), 3, "{picks:?}");
         let mut chars: Vec<usize> = picks.iter().map(|p| p.character).collect();
         chars.sort_unstable();
@@ -448,7 +395,7 @@ mod tests {
         };
         assert!(
             matches!(
-                pick(&empty, &stroke, EndSet::All, cpu),
+                pick(&mut CpuRunner::Seq, &empty, &stroke, EndSet::All),
                 Err(SelectError::NoCharacters)
             ),
             "none"

@@ -13,7 +13,7 @@
 //!   the nearest recorded frames. The edit interval is the recorded frames.
 
 use super::error::TrajectoryError;
-use crate::stroke::Stroke;
+use crate::model::stroke::Stroke;
 use glam::Vec2;
 
 /// How stroke points are spread over the frames.
@@ -145,7 +145,7 @@ pub fn record_points(stroke: &Stroke) -> Result<(i32, Vec<Vec2>), TrajectoryErro
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::stroke::StrokeSample;
+    use crate::model::stroke::StrokeSample;
 
     fn sample(x: f32, t: f32, frame: Option<i32>) -> StrokeSample {
         StrokeSample {

@@ -17,8 +17,10 @@
 //! chain that stops below another chain's joint hangs from it (its base
 //! would move with that joint under forward kinematics anyway).
 
-use crate::layout::{FabrikLink, FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE};
-use crate::rig::Rig;
+use crate::model::rig::Rig;
+use croquis_reference::layout::{
+    FabrikLink, FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
+};
 
 /// Where a chain stops going up from its end controller.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -27,6 +29,11 @@ pub enum ChainStop {
     /// root when there is none: the report's default.
     #[default]
     Separator,
+    /// Below the nearest separator or the nearest *branching* ancestor
+    /// (one with several children: the chest for a hand, the pelvis for a
+    /// foot), whichever is nearer: the limb alone, for imported skeletons
+    /// that have no separators (BVH, glTF).
+    Branch,
     /// At the root of the hierarchy (a hand then carries the torso too).
     Root,
     /// At this controller (included, as the base); it must be an ancestor
@@ -270,6 +277,14 @@ fn path_up(rig: &Rig, end: usize, stop: ChainStop) -> Result<Vec<usize>, ChainEr
                 path.push(a);
             }
         }
+        ChainStop::Branch => {
+            for a in rig.ancestors(end) {
+                if rig.is_separator(a) || rig.children(a).len() > 1 {
+                    break;
+                }
+                path.push(a);
+            }
+        }
         ChainStop::At(s) => {
             if s >= rig.len() {
                 return Err(ChainError::NoSuchController {
@@ -371,6 +386,27 @@ mod tests {
         );
         assert_eq!(t.children(1).count(), 2, "Spine is the sub-base");
         assert_eq!(t.ends(), [4, 6], "ends in the given order");
+    }
+
+    #[test]
+    fn branch_stop_keeps_the_limb_without_separators() {
+        let plain = ARMS.replace(r#""separator": true, "#, "");
+        let rig = Rig::from_json(&plain).unwrap();
+        let branch = ChainOptions {
+            stop: ChainStop::Branch,
+        };
+        let t = ChainTree::from_limbs(&rig, &["ArmL", "ArmR"], &branch).unwrap();
+        assert_eq!(
+            names(&rig, &t),
+            ["ShoulderL", "ElbowL", "FingerL", "ShoulderR", "HandR"],
+            "each arm stops below `sep`, where the hierarchy branches"
+        );
+        let separator = ChainTree::from_limbs(&rig, &["ArmL"], &ChainOptions::default()).unwrap();
+        assert_eq!(
+            names(&rig, &separator)[0],
+            "COG",
+            "without separators the default stop runs to the root"
+        );
     }
 
     #[test]

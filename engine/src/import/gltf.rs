@@ -19,12 +19,12 @@
 //!   on nodes that are not controllers (above the root) and morph-weight
 //!   channels are ignored.
 
-use crate::clip::{Clip, RotationKey, RotationTrack};
-use crate::curve::{Curve, Key};
-use crate::error::ModelError;
 use crate::import::{ImportOptions, ImportedScene};
-use crate::rig::{ControllerSpec, Rig};
-use crate::transform::Transform;
+use crate::model::clip::{Clip, RotationKey, RotationTrack};
+use crate::model::curve::{Curve, Key};
+use crate::model::error::ModelError;
+use crate::model::rig::{ControllerSpec, Rig};
+use crate::model::transform::Transform;
 use glam::{Mat4, Quat, Vec3};
 use gltf::animation::util::ReadOutputs;
 use gltf::animation::Interpolation;
@@ -378,7 +378,7 @@ fn rotation_track(
                                 in_tangent: td * values[3 * k + 3][c],
                                 out_tangent: 0.0,
                             };
-                            crate::curve::hermite(&a, &b, s)
+                            crate::model::curve::hermite(&a, &b, s)
                         };
                         let v = Quat::from_xyzw(comp(0), comp(1), comp(2), comp(3));
                         keys.push(key(f0 + s * span, v));

@@ -14,8 +14,10 @@
 //! (§2.6, "LOA from a pose") fits the same cubic to projected controller
 //! positions: [`CubicBez2::fit`].
 
-use crate::error::ModelError;
-use crate::stroke::{Stroke, StrokeError};
+use crate::model::error::ModelError;
+use crate::model::stroke::{Stroke, StrokeError};
+use croquis_reference::kernel::RunError;
+use croquis_reference::kernels::surface::bernstein3;
 use glam::{DVec2, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -33,15 +35,6 @@ pub const DEFAULT_ALPHA: f32 = 0.01;
 /// on-screen curve.
 pub const DEFAULT_ARC_SUBDIVISIONS: usize = 256;
 
-/// The cubic Bernstein basis at `t`, `[(1−t)³, 3t(1−t)², 3t²(1−t), t³]`, in
-/// the operation order `shaders/common/surface.glsl` uses (so CPU and GPU
-/// round alike).
-#[inline]
-pub fn bernstein3(t: f32) -> [f32; 4] {
-    let s = 1.0 - t;
-    [s * s * s, 3.0 * t * s * s, 3.0 * t * t * s, t * t * t]
-}
-
 /// Why a line of action or a set of key lines of action is unusable.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -50,6 +43,9 @@ pub enum LoaError {
     /// zero length).
     #[error("cannot fit a line of action: {0}")]
     Stroke(#[from] StrokeError),
+    /// The action-surface kernel's run failed.
+    #[error("action-surface kernel: {0}")]
+    Run(#[from] RunError),
     /// The least-squares system has no unique solution (too few distinct
     /// parameters for α = 0, e.g. fewer than four points).
     #[error("the least-squares fit is singular: {points} points, alpha {alpha}")]
@@ -402,56 +398,6 @@ pub struct FrameLoa {
     pub points: Vec<Vec2>,
 }
 
-/// Colour of key curves in [`figure_svg`] (green, as in the report's
-/// figures 14 and 16).
-pub const SVG_KEY_COLOUR: &str = "#2fbf4a";
-/// Colour of interpolated curves in [`figure_svg`].
-pub const SVG_INTERPOLATED_COLOUR: &str = "#f2f2f2";
-
-/// A picture like the report's figures 14/16: every frame's line of action
-/// on a dark background, interpolated curves thin and light, key curves
-/// thick and green on top. Screen coordinates are kept (y down), shifted
-/// so the drawing starts at a small margin.
-pub fn figure_svg(frames: &[FrameLoa]) -> String {
-    use crate::svg::{Style, Svg};
-    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-    for p in frames
-        .iter()
-        .flat_map(|f| &f.points)
-        .filter(|p| p.is_finite())
-    {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    if !(lo.x <= hi.x && lo.y <= hi.y) {
-        (lo, hi) = (Vec2::ZERO, Vec2::ONE);
-    }
-    let margin = 0.05 * (hi - lo).max_element().max(1.0) + 20.0;
-    let shift = margin - lo;
-    let size = hi - lo + 2.0 * margin;
-    let mut svg = Svg::new(size.x, size.y);
-    svg.background("#1e1e1e");
-    let thin = (0.002 * size.max_element()).max(1.0);
-    let interpolated = Style::stroke(SVG_INTERPOLATED_COLOUR, thin);
-    let key = Style::stroke(SVG_KEY_COLOUR, 2.5 * thin);
-    for is_key in [false, true] {
-        let style = if is_key { &key } else { &interpolated };
-        for f in frames.iter().filter(|f| f.key == is_key) {
-            let pts: Vec<Vec2> = f.points.iter().map(|p| *p + shift).collect();
-            svg.polyline(&pts, style);
-        }
-    }
-    let text = 12.0f32.max(0.02 * size.y);
-    svg.text(Vec2::new(10.0, 10.0 + text), "key", text, SVG_KEY_COLOUR);
-    svg.text(
-        Vec2::new(10.0, 10.0 + 2.2 * text),
-        "interpolated",
-        text,
-        SVG_INTERPOLATED_COLOUR,
-    );
-    svg.finish()
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -635,26 +581,5 @@ mod tests {
             ),
             "nan frame"
         );
-    }
-
-    #[test]
-    fn svg_has_both_colours() {
-        let frames = vec![
-            FrameLoa {
-                frame: 0.0,
-                key: true,
-                points: vec![Vec2::ZERO, Vec2::new(10.0, 5.0)],
-            },
-            FrameLoa {
-                frame: 1.0,
-                key: false,
-                points: vec![Vec2::ONE, Vec2::new(11.0, 6.0)],
-            },
-        ];
-        let svg = figure_svg(&frames);
-        assert!(svg.starts_with("<svg"), "{svg}");
-        assert!(svg.contains(SVG_KEY_COLOUR), "{svg}");
-        assert!(svg.contains(SVG_INTERPOLATED_COLOUR), "{svg}");
-        assert_eq!(svg.matches("<polyline").count(), 2, "{svg}");
     }
 }

@@ -6,10 +6,10 @@
 //! pass, unless `CROQUIS_REQUIRE_DATA=1`, where they fail.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use croquis_reference::error::ModelError;
-use croquis_reference::import::{self, ImportOptions};
-use croquis_reference::pose::Pose;
-use croquis_reference::rig::Rig;
+use croquis_engine::import::{self, ImportOptions};
+use croquis_engine::model::error::ModelError;
+use croquis_engine::model::pose::Pose;
+use croquis_engine::model::rig::Rig;
 use glam::{Mat4, Quat, Vec3};
 use std::path::{Path, PathBuf};
 

@@ -10,9 +10,9 @@
 //! looks at ghosts (§6: "il ne faut donc pas oublier d'appliquer cet offset
 //! dans tous les processus"), so it is a field of each scoring candidate.
 
-use crate::camera::Camera;
-use crate::clip::Clip;
-use crate::rig::Rig;
+use crate::model::camera::Camera;
+use crate::model::clip::Clip;
+use crate::model::rig::Rig;
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -58,7 +58,7 @@ impl Ghost {
         self.world
             .iter()
             .map(|&p| {
-                let s = crate::kernels::project::project_point(&cam, p);
+                let s = croquis_reference::kernels::project::project_point(&cam, p);
                 (s.flags == 0).then(|| Vec2::from(s.pixel) + self.offset)
             })
             .collect()

@@ -3,8 +3,10 @@
 //! Conventions (DESIGN §2): right-handed, Y up, Vulkan clip depth 0..1,
 //! pixels with the origin top-left and y down.
 
-use crate::kernels::project::project_point;
-use crate::layout::{CameraGpu, ScreenPoint};
+use crate::model::clip::Clip;
+use crate::model::rig::Rig;
+use croquis_reference::kernels::project::project_point;
+use croquis_reference::layout::{CameraGpu, ScreenPoint};
 use glam::{Mat4, Vec2, Vec3, Vec4, Vec4Swizzles};
 use serde::{Deserialize, Serialize};
 
@@ -72,16 +74,18 @@ impl Plane {
     }
 }
 
-/// |n · d| below which a ray counts as parallel to a plane.
-pub const PARALLEL_EPS: f32 = 1e-6;
-
 impl Ray {
     /// Where the ray meets the plane, with its ray parameter; `None` when
     /// the ray is parallel to the plane.
     pub fn intersect(&self, plane: &Plane) -> Option<(Vec3, f32)> {
         // The unprojection kernel's intersection is the one implementation.
         let on_plane = plane.normal * plane.offset;
-        crate::kernels::unproject::ray_plane(self.origin, self.dir, on_plane, plane.normal)
+        croquis_reference::kernels::unproject::ray_plane(
+            self.origin,
+            self.dir,
+            on_plane,
+            plane.normal,
+        )
     }
 }
 
@@ -146,7 +150,7 @@ impl Camera {
 /// The world ray through a pixel of a kernel camera.
 pub fn screen_ray(cam: &CameraGpu, pixel: Vec2) -> Ray {
     // The unprojection kernel's per-item math is the one implementation.
-    let (origin, dir) = crate::kernels::unproject::pixel_ray(cam, pixel);
+    let (origin, dir) = croquis_reference::kernels::unproject::pixel_ray(cam, pixel);
     Ray {
         origin,
         dir: dir.normalize_or_zero(),
@@ -177,6 +181,36 @@ impl CameraTrack {
         let i = (frame - self.first_frame).clamp(0, last as i32) as usize;
         &self.cameras[i]
     }
+}
+
+/// A perspective camera framing every controller of `clip` over `frames`
+/// from the front-right, above (a 3/4 view of the bounding box, whatever
+/// the file's units), for tools that get no camera (the CLI).
+pub fn framing_camera(rig: &Rig, clip: &Clip, frames: (i32, i32), viewport: Vec2) -> Camera {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for f in frames.0..=frames.1 {
+        for p in clip.sample(rig, f as f32).world_positions(rig) {
+            if p.is_finite() {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        (lo, hi) = (Vec3::ZERO, Vec3::ONE);
+    }
+    let centre = 0.5 * (lo + hi);
+    let radius = (0.5 * (hi - lo).length()).max(1e-3);
+    let fov_y = 40f32.to_radians();
+    let distance = 1.3 * radius / (0.5 * fov_y).tan();
+    let dir = Vec3::new(0.45, 0.3, 1.0).normalize();
+    let mut cam = Camera::look_at(centre + dir * distance, centre, fov_y, viewport);
+    cam.projection = Projection::Perspective {
+        fov_y,
+        near: distance * 1e-3,
+        far: distance * 10.0,
+    };
+    cam
 }
 
 #[cfg(test)]
@@ -225,7 +259,7 @@ mod tests {
         let s = cam().world_to_screen(Vec3::new(0.0, 1.0, 10.0));
         assert_eq!(
             s.flags,
-            crate::layout::SCREEN_BEHIND,
+            croquis_reference::layout::SCREEN_BEHIND,
             "point behind the eye"
         );
     }

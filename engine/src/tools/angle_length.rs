@@ -9,7 +9,7 @@
 //! with the root counted as point 0).
 //!
 //! **Tangent rule.** Each channel is a C¹ cubic Hermite curve through its
-//! key values ([`crate::curve::Curve`]) whose slopes follow Fritsch–Butland
+//! key values ([`crate::model::curve::Curve`]) whose slopes follow Fritsch–Butland
 //! (the monotone "PCHIP" rule): at an interior key, the weighted harmonic
 //! mean of the two neighbouring secant slopes, or 0 where the data turn
 //! (a local extremum); at the first and last keys, the one-sided secant.
@@ -27,8 +27,10 @@
 //! (−π, π] at each key, so a joint bent one way at both keys stays bent that
 //! way in between.
 
-use crate::curve::{Curve, Key};
-use crate::loa::{sorted_keys, FrameLoa, KeyCurve, KeyLoa, LoaError, DEFAULT_ARC_SUBDIVISIONS};
+use crate::model::curve::{Curve, Key};
+use crate::tools::loa::{
+    sorted_keys, FrameLoa, KeyCurve, KeyLoa, LoaError, DEFAULT_ARC_SUBDIVISIONS,
+};
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 use std::f32::consts::{PI, TAU};

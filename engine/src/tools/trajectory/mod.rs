@@ -9,14 +9,15 @@
 //! backend (a host with the engine runs it on the GPU), then
 //! [`EditPlan::finish`] turns the per-frame constraints into keys
 //! ([`keys`]) in a new clip or an additive layer. The base clip is never
-//! changed. [`apply_edit`] does all of it on the CPU.
+//! changed. [`edit`] does all of it through a [`Runner`]; [`edit_following`]
+//! also carries an FK end's chain along by FABRIK (§5.5, [`follow`]).
 //!
 //! Several controllers: the stroke is the new trail of the first one; the
 //! others keep their screen offset to it at every frame (they move as a
 //! group). Translation curves are what is edited; rotations are left as
 //! they are. For an FK end (hand, foot) the per-frame world targets
-//! ([`EditResult::targets_at`]) are what a chain solver (FABRIK, §5.5)
-//! follows.
+//! ([`EditResult::targets_at`]) are what the chain solver (FABRIK, §5.5)
+//! follows in [`edit_following`].
 
 pub mod error;
 pub mod follow;
@@ -25,20 +26,20 @@ pub mod space;
 pub mod timing;
 
 pub use error::TrajectoryError;
+pub use follow::{FollowOptions, FollowPlan, FollowResult};
 pub use space::{Space, Trail};
 pub use timing::Timing;
 
-use crate::camera::{Camera, CameraTrack};
-use crate::clip::{Clip, Layer};
-use crate::kernel::run_par;
-use crate::kernels::unproject::Unproject;
-use crate::layout::{
+use crate::model::camera::CameraTrack;
+use crate::model::clip::{Clip, Layer};
+use crate::model::rig::Rig;
+use crate::model::stroke::{Stroke, StrokeSample};
+use croquis_reference::kernel::Runner;
+use croquis_reference::kernels::unproject::Unproject;
+use croquis_reference::layout::{
     UnprojectFrame, UnprojectItem, UnprojectOut, UnprojectParams, MODE_AXIS_LINE, MODE_AXIS_PLANE,
     MODE_CAMERA_PLANE,
 };
-use crate::rig::Rig;
-use crate::stroke::{Stroke, StrokeSample};
-use crate::svg::{Style, Svg};
 use glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
 use keys::{KeyMode, OldChannel, RebuiltCurves};
 use serde::{Deserialize, Serialize};
@@ -492,10 +493,10 @@ impl<'a> EditPlan<'a> {
         self.rows.len()
     }
 
-    /// Runs kernel 1 on the CPU (rayon).
-    pub fn run_cpu(&self) -> Result<Vec<UnprojectOut>, TrajectoryError> {
+    /// Runs kernel 1 through `runner`: one output per item.
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<Vec<UnprojectOut>, TrajectoryError> {
         let mut out = vec![UnprojectOut::default(); self.items.len()];
-        run_par::<Unproject>(&self.params(), &self.rows, &self.items, &mut out)?;
+        runner.run::<Unproject>(&self.params(), &self.rows, &self.items, &mut out)?;
         Ok(out)
     }
 
@@ -601,140 +602,50 @@ impl<'a> EditPlan<'a> {
     }
 }
 
-/// Validates, unprojects on the CPU and builds the keys: one whole edit.
-pub fn apply_edit(
+/// Validates, unprojects through `runner` and builds the keys: one whole
+/// translation edit (the controllers move alone).
+pub fn edit<R: Runner>(
+    runner: &mut R,
     rig: &Rig,
     clip: &Clip,
     layers: &[Layer],
     request: &EditRequest,
 ) -> Result<EditResult, TrajectoryError> {
     let plan = EditPlan::new(rig, clip, layers, request)?;
-    let out = plan.run_cpu()?;
+    let out = plan.run(runner)?;
     plan.finish(&out)
 }
 
-/// An SVG of one edit: the old trail (grey), the stroke (blue, with its
-/// per-frame points) and the new trail (red), in pixels.
-pub fn edit_svg(viewport: Vec2, old: &[Vec2], stroke: &[Vec2], new: &[Vec2]) -> String {
-    let mut svg = Svg::new(viewport.x, viewport.y);
-    svg.background("#ffffff");
-    svg.polyline(old, &Style::stroke("#999999", 2.0));
-    svg.polyline(stroke, &Style::stroke("#3366cc", 2.0));
-    for &p in stroke {
-        svg.circle(p, 2.0, &Style::fill("#3366cc"));
-    }
-    svg.polyline(new, &Style::stroke("#cc3333", 1.5));
-    svg.text(Vec2::new(10.0, 20.0), "old trail", 14.0, "#999999");
-    svg.text(Vec2::new(10.0, 38.0), "stroke", 14.0, "#3366cc");
-    svg.text(Vec2::new(10.0, 56.0), "new trail", 14.0, "#cc3333");
-    svg.finish()
-}
-
-/// A perspective camera framing every controller of `clip` over `frames`
-/// from the front-right, above (a 3/4 view of the bounding box, whatever
-/// the file's units), for tools that get no camera (the CLI).
-pub fn framing_camera(rig: &Rig, clip: &Clip, frames: (i32, i32), viewport: Vec2) -> Camera {
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for f in frames.0..=frames.1 {
-        for p in clip.sample(rig, f as f32).world_positions(rig) {
-            if p.is_finite() {
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-        }
-    }
-    if !(lo.is_finite() && hi.is_finite()) {
-        (lo, hi) = (Vec3::ZERO, Vec3::ONE);
-    }
-    let centre = 0.5 * (lo + hi);
-    let radius = (0.5 * (hi - lo).length()).max(1e-3);
-    let fov_y = 40f32.to_radians();
-    let distance = 1.3 * radius / (0.5 * fov_y).tan();
-    let dir = Vec3::new(0.45, 0.3, 1.0).normalize();
-    let mut cam = Camera::look_at(centre + dir * distance, centre, fov_y, viewport);
-    cam.projection = crate::camera::Projection::Perspective {
-        fov_y,
-        near: distance * 1e-3,
-        far: distance * 10.0,
-    };
-    cam
-}
-
-/// The demo edit's products.
+/// A trajectory edit whose controllers' chains followed them (§5.5).
 #[derive(Clone, Debug, PartialEq)]
-pub struct DemoEdit {
-    /// The walk with the edited hand (a new clip).
-    pub animation: EditedAnimation,
-    /// The hand's trail before the edit (pixels).
-    pub old_trail: Vec<Vec2>,
-    /// The stroke drawn (pixels, one point per frame).
-    pub stroke: Vec<Vec2>,
-    /// The hand's trail after the edit (pixels).
-    pub new_trail: Vec<Vec2>,
-    /// Keys the edit left in the interval.
-    pub keys: usize,
-    /// The SVG of old trail, stroke and new trail.
-    pub svg: String,
-    /// The whole edit (per-frame targets for a chain to follow).
+pub struct FollowedEdit {
+    /// The translation edit: per-frame targets, strokes, trails.
     pub edit: EditResult,
+    /// The chains' solve: the base clip with their rotations re-keyed.
+    pub follow: FollowResult,
 }
 
-/// A trajectory edit on the demo character (`demo::character`): the left
-/// hand's trail over frames 4–40, lifted by 40 px and bowed upwards by up
-/// to 30 px more, drawn in global space with the given (static) camera,
-/// keys reduced by RDP at 5 %.
-pub fn demo_edit(rig: &Rig, clip: &Clip, camera: &Camera) -> Result<DemoEdit, TrajectoryError> {
-    const HAND: &str = "HandL";
-    let (first, last) = (4, 40);
-    let track = CameraTrack::fixed(*camera);
-    let old = space::controller_trail(
-        rig,
-        clip,
-        &[],
-        HAND,
-        first,
-        last,
-        first,
-        &track,
-        &Space::Global,
-    )?;
-    let n = old.points.len();
-    let stroke: Vec<StrokeSample> = old
-        .pixels()
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let s = k as f32 / (n - 1).max(1) as f32;
-            let lift = 40.0 + 30.0 * (std::f32::consts::PI * s).sin();
-            StrokeSample {
-                x: p.x,
-                y: p.y - lift,
-                t: k as f32 / 24.0,
-                frame: None,
-            }
-        })
-        .collect();
-    let request = EditRequest {
-        controllers: vec![HAND.into()],
-        first_frame: first,
-        last_frame: last,
-        current_frame: first,
-        stroke,
-        camera: track,
-        space: Space::Global,
-        options: EditOptions::default(),
-    };
-    let result = apply_edit(rig, clip, &[], &request)?;
-    let hand = &result.controllers[0];
-    let (old_trail, new_trail) = (hand.old_trail.pixels(), hand.new_trail.pixels());
-    let svg = edit_svg(camera.viewport, &old_trail, &hand.stroke, &new_trail);
-    Ok(DemoEdit {
-        animation: result.animation.clone(),
-        old_trail,
-        stroke: hand.stroke.clone(),
-        new_trail,
-        keys: hand.keys.interval_keys.len(),
-        svg,
-        edit: result.clone(),
-    })
+/// The whole §5.5 path: the stroke is unprojected into per-frame targets
+/// (kernel 1), the edited FK ends' chains are placed by FABRIK at every
+/// frame (kernel 2, all ends in one chain tree), the solved positions
+/// become parent rotations and those are reduced to keys. The ends'
+/// translations are left as they were, so every bone keeps its length.
+/// `request.options.output` must be a new clip (a layer of rotation keys
+/// is not offered).
+pub fn edit_following<R: Runner>(
+    runner: &mut R,
+    rig: &Rig,
+    clip: &Clip,
+    layers: &[Layer],
+    request: &EditRequest,
+    follow: &FollowOptions,
+) -> Result<FollowedEdit, TrajectoryError> {
+    if request.options.output == EditOutput::Layer {
+        return Err(TrajectoryError::FollowNeedsClip);
+    }
+    let edit = edit(runner, rig, clip, layers, request)?;
+    let plan = FollowPlan::new(rig, clip, layers, &edit, follow)?;
+    let solved = plan.run(runner)?;
+    let follow = plan.finish(&solved)?;
+    Ok(FollowedEdit { edit, follow })
 }

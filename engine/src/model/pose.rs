@@ -1,7 +1,7 @@
 //! A pose: one local transform per controller, and forward kinematics.
 
-use crate::rig::Rig;
-use crate::transform::Transform;
+use crate::model::rig::Rig;
+use crate::model::transform::Transform;
 use glam::{Mat3, Mat4, Quat, Vec3};
 
 /// Local transforms of a rig's controllers at one instant, by controller
@@ -89,7 +89,7 @@ pub fn rotation_of(m: &Mat4) -> Quat {
 #[allow(clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::rig::ControllerSpec;
+    use crate::model::rig::ControllerSpec;
     use glam::Quat;
     use std::collections::BTreeMap;
 

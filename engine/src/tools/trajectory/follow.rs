@@ -6,20 +6,20 @@
 //!
 //! [`FollowPlan::new`] builds the batch from an [`EditResult`] (every
 //! edited controller is an end of one chain tree, so several ends sharing
-//! a sub-base are solved together); any backend runs it; [`FollowPlan::finish`]
+//! a sub-base are solved together); any [`Runner`] runs it; [`FollowPlan::finish`]
 //! reduces the per-frame rotations to keys with the same RDP rule as the
 //! translation edit ([`keys::rdp_indices`] on each rotation's log map
 //! relative to its first frame) and writes them into a copy of the base clip.
 
 use super::keys::rdp_indices;
 use super::{EditResult, TrajectoryError};
-use crate::chain::{ChainOptions, ChainTree};
-use crate::clip::{Clip, Layer, RotationKey, RotationTrack};
-use crate::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
-use crate::kernel::run_par;
-use crate::kernels::fabrik::Fabrik;
-use crate::layout::FabrikOut;
-use crate::rig::Rig;
+use crate::model::clip::{Clip, Layer, RotationKey, RotationTrack};
+use crate::model::rig::Rig;
+use crate::tools::chain::{ChainOptions, ChainTree};
+use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
+use croquis_reference::kernel::Runner;
+use croquis_reference::kernels::fabrik::Fabrik;
+use croquis_reference::layout::FabrikOut;
 use glam::Vec3;
 
 /// How the chain follows.
@@ -99,11 +99,13 @@ impl<'a> FollowPlan<'a> {
         })
     }
 
-    /// Runs the batch on the CPU (rayon over the reference per-item function).
-    pub fn run_cpu(&self) -> Result<Vec<FabrikOut>, TrajectoryError> {
+    /// Runs the batch through `runner`.
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<Vec<FabrikOut>, TrajectoryError> {
         let p = &self.problem;
         let mut outs = vec![FabrikOut::default(); p.output_len()];
-        run_par::<Fabrik>(&p.params, &p.links, &p.items, &mut outs)?;
+        runner
+            .run::<Fabrik>(&p.params, &p.links, &p.items, &mut outs)
+            .map_err(FabrikError::from)?;
         Ok(outs)
     }
 

@@ -16,12 +16,12 @@
 //!
 //! Every error gives the 1-based line where it was found.
 
-use crate::clip::{Clip, RotationKey, RotationTrack};
-use crate::curve::Curve;
-use crate::error::ModelError;
 use crate::import::ImportedScene;
-use crate::rig::{ControllerSpec, Rig};
-use crate::transform::Transform;
+use crate::model::clip::{Clip, RotationKey, RotationTrack};
+use crate::model::curve::Curve;
+use crate::model::error::ModelError;
+use crate::model::rig::{ControllerSpec, Rig};
+use crate::model::transform::Transform;
 use glam::{Quat, Vec3};
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
@@ -383,7 +383,7 @@ fn build(
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::pose::Pose;
+    use crate::model::pose::Pose;
 
     const SMALL: &str = "HIERARCHY\r\nROOT hips\r\n{\r\n  OFFSET 0 0 0\r\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\r\n  JOINT knee\n  {\n    OFFSET 0 -1 0\n    CHANNELS 2 Yrotation Xrotation\n    End Site\n    {\n      OFFSET 0 -1 0\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n0 1 0 0 0 0 0 0\n1 1 0 0 0 0 0 90\n";
 

@@ -14,14 +14,14 @@
 //! the IK handle and pole vector go (§2.4) so switching back to IK keeps
 //! the pose.
 
-use crate::bodyline::{Bodyline, Direction};
-use crate::camera::{screen_ray, Camera, Plane};
-use crate::kernels::project::project_point;
-use crate::layout::CameraGpu;
-use crate::loa::CubicBez2;
-use crate::pose::Pose;
-use crate::rig::Rig;
-use crate::stroke::{Stroke, StrokeError};
+use crate::model::camera::{screen_ray, Camera, Plane};
+use crate::model::pose::Pose;
+use crate::model::rig::Rig;
+use crate::model::stroke::{Stroke, StrokeError};
+use crate::tools::bodyline::{Bodyline, Direction};
+use crate::tools::loa::CubicBez2;
+use croquis_reference::kernels::project::project_point;
+use croquis_reference::layout::CameraGpu;
 use glam::{Quat, Vec2, Vec3, Vec4Swizzles};
 
 /// How the root moves after the bodyline is posed (annex A.1 "Translate root").
@@ -251,7 +251,7 @@ pub fn loa_from_pose(
     camera: &Camera,
     bodyline: &Bodyline,
     alpha: f32,
-) -> Result<CubicBez2, crate::loa::LoaError> {
+) -> Result<CubicBez2, crate::tools::loa::LoaError> {
     let cam = camera.to_gpu();
     let world = pose.world_positions(rig);
     let points: Vec<Vec2> = bodyline
@@ -503,7 +503,7 @@ mod tests {
         for c in bodyline.controllers() {
             rig.set_flags(
                 *c,
-                crate::rig::ControllerFlags {
+                crate::model::rig::ControllerFlags {
                     stretch: true,
                     ..rig.flags(*c)
                 },
@@ -576,8 +576,14 @@ mod tests {
     #[test]
     fn loa_from_pose_round_trip_nearly_keeps_the_pose() {
         let (rig, pose, camera, bodyline) = setup("FootL", "Head");
-        let fit =
-            loa_from_pose(&rig, &pose, &camera, &bodyline, crate::loa::DEFAULT_ALPHA).unwrap();
+        let fit = loa_from_pose(
+            &rig,
+            &pose,
+            &camera,
+            &bodyline,
+            crate::tools::loa::DEFAULT_ALPHA,
+        )
+        .unwrap();
         let posed = pose_with_loa(
             &rig,
             &pose,

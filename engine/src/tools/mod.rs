@@ -1,0 +1,21 @@
+//! The report's tools, each running its kernels through a
+//! [`Runner`](croquis_reference::kernel::Runner), so every tool runs on
+//! every backend (the [`Engine`](crate::Engine) or a CPU runner).
+//!
+//! - posing with a line of action: [`bodyline`] (§2.2), [`loa`] (§2.3,
+//!   §2.6), [`posing`] (§2.3–2.5);
+//! - several characters and ghosts: [`select`] (§3, §6), [`ghost`];
+//! - action surfaces: [`surface`], [`angle_length`] (§4);
+//! - trajectories: [`trajectory`] (§5), with [`chain`] and [`fabrik`]
+//!   carrying an FK end's chain along (§5.5).
+
+pub mod angle_length;
+pub mod bodyline;
+pub mod chain;
+pub mod fabrik;
+pub mod ghost;
+pub mod loa;
+pub mod posing;
+pub mod select;
+pub mod surface;
+pub mod trajectory;
