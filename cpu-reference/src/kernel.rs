@@ -49,6 +49,14 @@ pub trait Kernel: Sized + 'static {
         None
     }
 
+    /// Checks the batch-wide parameters against the resident table, before
+    /// any backend runs: a count that disagrees with the table would make
+    /// the shader read past it. Item indices past the table are not an
+    /// error here: each kernel flags those items on every backend.
+    fn check_table(_params: &Self::Params, _table: &[Self::Table]) -> Result<(), BatchError> {
+        Ok(())
+    }
+
     /// What [`Kernel::run_cpu_fast`] runs, for logs ("rayon" by default).
     const CPU_DRIVER: &'static str = "rayon";
 
@@ -115,6 +123,63 @@ pub enum BatchError {
         /// Kernel name.
         kernel: &'static str,
     },
+    /// A count in the parameters disagrees with the table's rows.
+    #[error("kernel {kernel}: params.{field} is {params} but the table holds {table} rows")]
+    TableCount {
+        /// Kernel name.
+        kernel: &'static str,
+        /// The parameter.
+        field: &'static str,
+        /// Its value.
+        params: usize,
+        /// Rows in the table.
+        table: usize,
+    },
+    /// A parameter is past what the kernel supports.
+    #[error("kernel {kernel}: params.{field} is {value}, at most {max} is supported")]
+    ParamRange {
+        /// Kernel name.
+        kernel: &'static str,
+        /// The parameter.
+        field: &'static str,
+        /// Its value.
+        value: u64,
+        /// The largest value supported.
+        max: u64,
+    },
+}
+
+/// The seam's one validation of a batch, run by every runner before any
+/// backend sees it: the parameters against the table
+/// ([`Kernel::check_table`]) and the row counts ([`work_count`]). Returns
+/// the number of work items.
+pub fn validate<K: Kernel>(
+    params: &K::Params,
+    table: &[K::Table],
+    input: &[K::Item],
+    out_len: usize,
+) -> Result<usize, BatchError> {
+    K::check_table(params, table)?;
+    work_count::<K>(params, input, out_len)
+}
+
+/// A table-length check for [`Kernel::check_table`]: `params.field` must
+/// equal the table's rows.
+pub fn table_count<K: Kernel>(
+    field: &'static str,
+    params: u32,
+    table: usize,
+) -> Result<(), BatchError> {
+    if params as usize == table {
+        Ok(())
+    } else {
+        Err(BatchError::TableCount {
+            kernel: K::NAME,
+            field,
+            params: params as usize,
+            table,
+        })
+    }
 }
 
 /// Number of work items in `input`, checking `out` has room for all of them.
@@ -153,7 +218,7 @@ pub(crate) fn run_seq<K: Kernel>(
     input: &[K::Item],
     out: &mut [K::Out],
 ) -> Result<(), BatchError> {
-    work_count::<K>(params, input, out.len())?;
+    validate::<K>(params, table, input, out.len())?;
     let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
     for (i, o) in input
         .chunks_exact(per_in)
@@ -171,7 +236,7 @@ pub(crate) fn run_par<K: Kernel>(
     input: &[K::Item],
     out: &mut [K::Out],
 ) -> Result<(), BatchError> {
-    work_count::<K>(params, input, out.len())?;
+    validate::<K>(params, table, input, out.len())?;
     let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
     input
         .par_chunks_exact(per_in)
@@ -285,7 +350,7 @@ impl Runner for CpuRunner {
             Self::Seq => run_seq::<K>(params, table, items, out)?,
             Self::Rayon => run_par::<K>(params, table, items, out)?,
             Self::Fast => {
-                work_count::<K>(params, items, out.len())?;
+                validate::<K>(params, table, items, out.len())?;
                 K::run_cpu_fast(params, table, items, out)?
             }
         }

@@ -7,7 +7,7 @@ use crate::error::EngineError;
 use crate::vulkan::device::{Device, DeviceInfo, Validation};
 use crate::vulkan::session::{GpuRunStats, VulkanSession};
 use crate::vulkan::VulkanBackend;
-use croquis_reference::kernel::{work_count, CpuRunner, Kernel, Ran, RunError, Runner};
+use croquis_reference::kernel::{validate, CpuRunner, Kernel, Ran, RunError, Runner};
 use std::any::{Any, TypeId};
 use std::collections::HashMap;
 
@@ -324,7 +324,7 @@ impl Runner for Engine {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<Ran, RunError> {
-        let works = work_count::<K>(params, items, out.len())?;
+        let works = validate::<K>(params, table, items, out.len())?;
         let ran = self.route(works);
         match ran {
             Ran::Vulkan => self.run_resident::<K>(params, table, items, out)?,
@@ -391,7 +391,7 @@ impl<K: Kernel> KernelSession<K> {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<RunReport, EngineError> {
-        let works = work_count::<K>(params, items, out.len())?;
+        let works = validate::<K>(params, &self.table, items, out.len())?;
         let ran = route(self.choice, self.gpu.is_some(), works, self.gpu_min_works);
         self.run_on(ran, params, items, out)
     }
@@ -404,6 +404,7 @@ impl<K: Kernel> KernelSession<K> {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<RunReport, EngineError> {
+        validate::<K>(params, &self.table, items, out.len())?;
         let gpu = match ran {
             Ran::Vulkan => {
                 let g = self

@@ -26,7 +26,7 @@
 //! a target on top of the parent joint, takes the +Y direction, so there is
 //! never a division by zero.
 
-use crate::kernel::{work_count, BatchError, Kernel};
+use crate::kernel::{table_count, validate, BatchError, Kernel};
 use crate::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_MAX_JOINTS,
     FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE, MIN_SEGMENT,
@@ -711,6 +711,19 @@ impl Kernel for Fabrik {
     type Item = FabrikJoint;
     type Out = FabrikOut;
 
+    /// One link per joint, and no more joints than a work item holds.
+    fn check_table(params: &FabrikParams, table: &[FabrikLink]) -> Result<(), BatchError> {
+        if params.joints > FABRIK_MAX_JOINTS {
+            return Err(BatchError::ParamRange {
+                kernel: Self::NAME,
+                field: "joints",
+                value: params.joints.into(),
+                max: FABRIK_MAX_JOINTS.into(),
+            });
+        }
+        table_count::<Self>("joints", params.joints, table.len())
+    }
+
     fn inputs_per_work(params: &FabrikParams) -> usize {
         params.joints as usize
     }
@@ -980,7 +993,7 @@ pub fn fabrik_simd(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) -> Result<(), BatchError> {
-    work_count::<Fabrik>(params, items, out.len())?;
+    validate::<Fabrik>(params, table, items, out.len())?;
     match Topology::new(params, table) {
         Some(t) => simd_dispatch(&t, params, items, out, simd_build()),
         None => reject(items, out),
@@ -1000,7 +1013,7 @@ fn fabrik_simd_par(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) -> Result<(), BatchError> {
-    work_count::<Fabrik>(params, items, out.len())?;
+    validate::<Fabrik>(params, table, items, out.len())?;
     let Some(t) = Topology::new(params, table) else {
         reject(items, out);
         return Ok(());

@@ -1,7 +1,7 @@
 //! Batched projection of world points to screen pixels: the twin of
 //! `shaders/project.comp`. Scoring and trails project frames × controllers.
 
-use crate::kernel::Kernel;
+use crate::kernel::{table_count, BatchError, Kernel};
 use crate::layout::{
     CameraGpu, ProjectItem, ProjectParams, ScreenPoint, MIN_CLIP_W, SCREEN_BAD_CAMERA,
     SCREEN_BEHIND,
@@ -46,6 +46,10 @@ impl Kernel for Project {
     type Table = CameraGpu;
     type Item = ProjectItem;
     type Out = ScreenPoint;
+
+    fn check_table(params: &ProjectParams, table: &[CameraGpu]) -> Result<(), BatchError> {
+        table_count::<Self>("camera_count", params.camera_count, table.len())
+    }
 
     fn tolerance() -> f32 {
         1e-4

@@ -27,7 +27,7 @@
 //! The host finishes over `candidates / tile` rows, which is at most a few
 //! hundred for the scenes of §3 and §6 (16 characters × 13 ghosts).
 
-use crate::kernel::Kernel;
+use crate::kernel::{table_count, BatchError, Kernel};
 use crate::kernels::project::project_point;
 use crate::layout::{
     CameraGpu, ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_BAD_CANDIDATE, SCORE_EMPTY,
@@ -143,6 +143,10 @@ impl Kernel for Score {
     type Table = ScoreCandidate;
     type Item = ScoreItem;
     type Out = ScoreOut;
+
+    fn check_table(params: &ScoreParams, table: &[ScoreCandidate]) -> Result<(), BatchError> {
+        table_count::<Self>("candidate_count", params.candidate_count, table.len())
+    }
 
     fn inputs_per_work(params: &ScoreParams) -> usize {
         params.controllers as usize * params.tile as usize

@@ -9,7 +9,7 @@
 //! first (they are the surface's state at fixed times), then the four
 //! points are blended in t, in the same operation order as the shader.
 
-use crate::kernel::Kernel;
+use crate::kernel::{table_count, BatchError, Kernel};
 use crate::layout::{
     SurfaceItem, SurfaceParams, SurfacePatch, SurfacePoint, SURFACE_BAD_FRAME, SURFACE_BAD_PATCH,
 };
@@ -79,6 +79,10 @@ impl Kernel for Surface {
     type Table = SurfacePatch;
     type Item = SurfaceItem;
     type Out = SurfacePoint;
+
+    fn check_table(params: &SurfaceParams, table: &[SurfacePatch]) -> Result<(), BatchError> {
+        table_count::<Self>("patch_count", params.patch_count, table.len())
+    }
 
     fn outputs_per_work(params: &SurfaceParams) -> usize {
         params.u_samples as usize

@@ -20,7 +20,7 @@
 //! scale), so the two backends round alike. Every sum is written out in
 //! the shader's order, without fused multiply-add.
 
-use crate::kernel::Kernel;
+use crate::kernel::{table_count, BatchError, Kernel};
 use crate::layout::{
     CameraGpu, UnprojectFrame, UnprojectItem, UnprojectOut, UnprojectParams, MODE_AXIS_LINE,
     MODE_AXIS_PLANE, MODE_CAMERA_PLANE, PARALLEL_EPS, UNPROJECT_BAD_FRAME, UNPROJECT_BAD_MODE,
@@ -193,6 +193,10 @@ impl Kernel for Unproject {
     type Table = UnprojectFrame;
     type Item = UnprojectItem;
     type Out = UnprojectOut;
+
+    fn check_table(params: &UnprojectParams, table: &[UnprojectFrame]) -> Result<(), BatchError> {
+        table_count::<Self>("frame_count", params.frame_count, table.len())
+    }
 
     /// Per scalar, relative to `max(1, |value|)` (see [`Kernel::difference`]
     /// below): positions are metres or centimetres depending on the file.
