@@ -74,14 +74,18 @@ enum Command {
         out: PathBuf,
     },
     /// Which character, ghost and bodyline a stroke selects (docs/select.md).
+    #[command(allow_negative_numbers = true)]
     Select(select_cmd::SelectArgs),
     /// Animate key lines of action (action surface or angle-length) and
     /// write the per-frame lines as JSON and SVG (docs/surface.md).
+    #[command(allow_negative_numbers = true)]
     Surface(surface_cmd::SurfaceArgs),
     /// Apply one trajectory edit (a drawn path) to a glTF or BVH clip and
     /// write the edited clip plus an SVG of the trails (docs/trajectory.md).
+    #[command(allow_negative_numbers = true)]
     Trajectory(trajectory_cmd::TrajectoryArgs),
     /// Pose the demo character with a drawn line of action (§2).
+    #[command(allow_negative_numbers = true)]
     Pose(pose_cmd::PoseArgs),
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
@@ -196,6 +200,7 @@ fn run(cli: Cli) -> Result<bool, CliError> {
         Command::Pose(args) => {
             let mut engine = open_engine(backend)?;
             println!("{}", pose_cmd::run(&mut engine, &args)?);
+            print_steps("pose", &mut engine);
             Ok(validation_clean(&engine))
         }
         Command::Surface(args) => {

@@ -95,4 +95,26 @@ mod tests {
         assert!(svg.contains(SVG_INTERPOLATED_COLOUR), "{svg}");
         assert_eq!(svg.matches("<polyline").count(), 2, "{svg}");
     }
+
+    #[test]
+    fn figure_draws_one_line_per_frame_and_keys_in_green() {
+        let frames: Vec<FrameLoa> = (0..25)
+            .map(|f| FrameLoa {
+                frame: f as f32,
+                key: f % 12 == 0,
+                points: vec![Vec2::new(f as f32, 0.0), Vec2::new(f as f32, 10.0)],
+            })
+            .collect();
+        let svg = figure_svg(&frames);
+        assert_eq!(
+            svg.matches("<polyline").count(),
+            25,
+            "one polyline per frame"
+        );
+        assert_eq!(
+            svg.matches(SVG_KEY_COLOUR).count(),
+            3 + 1,
+            "three key curves and the legend in the key colour"
+        );
+    }
 }

@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 pub(crate) struct PoseArgs {
     /// The line of action as `x,y x,y ...` pixels in the demo camera's view
     /// (default: a C-curve from the left foot, leaning right).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     stroke: Option<String>,
     /// Replace the stroke by the cubic Bézier that fits it (§2.3.1).
     #[arg(long)]
@@ -36,7 +36,7 @@ pub(crate) struct PoseArgs {
     #[arg(long)]
     in_place: bool,
     /// Two-cans twist: start and end angles in degrees, e.g. `0,45`.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     twist: Option<String>,
     /// Any controller may end the bodyline, not only maximal ends.
     #[arg(long)]

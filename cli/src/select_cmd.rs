@@ -40,7 +40,7 @@ pub(crate) struct SelectArgs {
     scene: Option<PathBuf>,
     /// A stroke as `x,y x,y ...` pixels; repeat for several strokes.
     /// Overrides the scene's strokes.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     stroke: Vec<String>,
     /// Selection mode (default: the scene's, else `pick`).
     #[arg(long, value_enum)]

@@ -372,3 +372,45 @@ fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
         );
     }
 }
+
+/// Frame numbers near the i32 limits are refused before any per-frame work
+/// (no hang, no huge allocation), negative values parse as values, and the
+/// error names the clip's range.
+#[test]
+fn huge_or_negative_frames_are_refused_at_once() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let input = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    let dir = scratch("huge-frames");
+    let start = std::time::Instant::now();
+    for (first, last) in [
+        ("-2000000000", "2000000000"),
+        ("-5", "20"),
+        ("10", "2147483647"),
+    ] {
+        let out = croquis()
+            .args(["--backend", "cpu", "trajectory"])
+            .arg(&input)
+            .args(["--controller", "LeftWrist", "--offset", "0,-40"])
+            .args(["--first", first, "--last", last, "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{first}..{last} refused");
+        assert!(
+            err.contains("outside the clip's frames"),
+            "{first}..{last}: {err}"
+        );
+    }
+    assert!(
+        start.elapsed().as_secs() < 10,
+        "refused at once, not after a per-frame loop: {:?}",
+        start.elapsed()
+    );
+    assert!(
+        std::fs::read_dir(&dir).unwrap().next().is_none(),
+        "nothing written"
+    );
+}

@@ -871,7 +871,7 @@ unsafe fn simd_blocks_avx512<S: Shape, const N: usize>(
     simd_blocks::<S, N, 16, { SIMD_LANES / 16 }>(t, params, items, out);
 }
 
-/// The widest build of [`simd_blocks`] this CPU runs.
+/// The widest build of `simd_blocks` this CPU runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SimdBuild {
     /// 16-lane registers.
@@ -984,7 +984,7 @@ fn simd_dispatch(
 }
 
 /// The FABRIK batch on one thread, [`SIMD_LANES`] chains per step (lanes
-/// across chains, blocked structure of arrays; see [`simd_dispatch`] for
+/// across chains, blocked structure of arrays; see `simd_dispatch` for
 /// which shapes get the specialised block kernel); bit-identical to
 /// `run_seq::<Fabrik>`.
 pub fn fabrik_simd(

@@ -188,6 +188,13 @@ impl CameraTrack {
 /// the file's units), for tools that get no camera (the CLI).
 pub fn framing_camera(rig: &Rig, clip: &Clip, frames: (i32, i32), viewport: Vec2) -> Camera {
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    // Only frames the clip animates: a frame range from user input may be
+    // near the i32 limits, and sampling past the ends repeats them anyway.
+    let (first, last) = clip.frame_range().unwrap_or((0.0, 0.0));
+    let frames = (
+        frames.0.max(first.floor() as i32),
+        frames.1.min(last.ceil() as i32),
+    );
     for f in frames.0..=frames.1 {
         for p in clip.sample(rig, f as f32).world_positions(rig) {
             if p.is_finite() {

@@ -8,7 +8,7 @@
 //! edited controller is an end of one chain tree, so several ends sharing
 //! a sub-base are solved together); any [`Runner`] runs it; [`FollowPlan::finish`]
 //! reduces the per-frame rotations to keys with the same RDP rule as the
-//! translation edit ([`keys::rdp_indices`] on each rotation's log map
+//! translation edit ([`rdp_indices`] on each rotation's log map
 //! relative to its first frame) and writes them into a copy of the base clip.
 
 use super::keys::rdp_indices;

@@ -256,6 +256,24 @@ fn sample_edited(
     .world_matrices(rig)
 }
 
+/// Checks that `first..=last` is an interval of the frames `clip_range`
+/// animates, before any per-frame work (a range from user input may span
+/// billions of frames).
+fn check_interval(clip_range: (f32, f32), first: i32, last: i32) -> Result<(), TrajectoryError> {
+    if first > last {
+        return Err(TrajectoryError::IntervalReversed { first, last });
+    }
+    if (first as f32) < clip_range.0 || (last as f32) > clip_range.1 {
+        return Err(TrajectoryError::IntervalOutsideClip {
+            first,
+            last,
+            clip_first: clip_range.0,
+            clip_last: clip_range.1,
+        });
+    }
+    Ok(())
+}
+
 /// Checks the controllers: known, distinct, not separators, not nested.
 fn resolve_controllers(rig: &Rig, names: &[String]) -> Result<Vec<usize>, TrajectoryError> {
     if names.is_empty() {
@@ -350,17 +368,7 @@ impl<'a> EditPlan<'a> {
                 (first, request.last_frame, None)
             }
         };
-        if first > last {
-            return Err(TrajectoryError::IntervalReversed { first, last });
-        }
-        if (first as f32) < clip_range.0 || (last as f32) > clip_range.1 {
-            return Err(TrajectoryError::IntervalOutsideClip {
-                first,
-                last,
-                clip_first: clip_range.0,
-                clip_last: clip_range.1,
-            });
-        }
+        check_interval(clip_range, first, last)?;
         let n = (last - first + 1) as usize;
         let primary = match primary {
             Some(p) => p,

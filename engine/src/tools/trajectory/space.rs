@@ -181,9 +181,8 @@ pub fn controller_trail(
     camera: &CameraTrack,
     space: &Space,
 ) -> Result<Trail, TrajectoryError> {
-    if first > last {
-        return Err(TrajectoryError::IntervalReversed { first, last });
-    }
+    let clip_range = clip.frame_range().ok_or(TrajectoryError::EmptyClip)?;
+    super::check_interval(clip_range, first, last)?;
     let c = rig
         .index_of(controller)
         .ok_or_else(|| TrajectoryError::UnknownController {
