@@ -88,7 +88,7 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
         .collect();
     let json = serde_json::json!({ "controllers": rig.names(), "frames": projected });
     write_new(&out.join("projected.json"), &json.to_string())?;
-    println!(
+    out!(
         "demo: {} controllers × {frames} frames projected; wrote {}",
         n,
         pose_svg.display()
@@ -96,7 +96,7 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
     print_steps("demo", engine);
     walk_surface(engine, out, &rig, frames, &at)?;
     hand_trajectory(engine, out, &rig, &clip)?;
-    println!(
+    out!(
         "demo: {}; wrote loa_pose.svg",
         crate::pose_cmd::demo(engine, out)?
     );
@@ -143,7 +143,7 @@ fn walk_surface(
     write_new(&out.join("surface.svg"), &figure_svg(&lines))?;
     let json = serde_json::json!({ "bodyline": bodyline.iter().map(|&c| rig.name(c)).collect::<Vec<_>>(), "frames": lines });
     write_new(&out.join("surface.json"), &json.to_string())?;
-    println!(
+    out!(
         "demo: {} key LOAs fitted to the walk (max deviation {worst:.1} px), {} frames of action surface; wrote surface.svg",
         keys.len(),
         times.len(),
@@ -212,7 +212,7 @@ fn hand_trajectory(
     );
     write_new(&out.join("arm_follow.svg"), &svg.finish())?;
     let keys: usize = followed.keys.iter().map(|k| k.1).sum();
-    println!(
+    out!(
         "demo: HandL trajectory over {} frames; arm follows by FABRIK: hand within {:.2e} m of the stroke, {keys} rotation keys; wrote trajectory.svg, arm_follow.svg",
         hand.targets.len(),
         followed.max_end_error

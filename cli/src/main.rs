@@ -1,5 +1,14 @@
 //! `croquis`: the command-line face of the engine.
 
+/// `println!` that never panics: a closed pipe (`croquis … | head`) ends
+/// the process quietly, any other write error (a full disk) ends it with
+/// the error and exit code 1.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::emit(format_args!($($arg)*))
+    };
+}
+
 mod demo_cmd;
 mod kernel_cmd;
 mod pictures;
@@ -177,10 +186,23 @@ pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliErr
         .map_err(|e| CliError::Io(path.display().to_string(), e))
 }
 
+/// Writes one line to stdout for [`out!`].
+pub(crate) fn emit(line: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = writeln!(stdout, "{line}").and_then(|()| stdout.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("croquis: writing to stdout: {e}");
+        std::process::exit(1);
+    }
+}
+
 /// Prints where each kernel step of `tool` ran since the last call.
 pub(crate) fn print_steps(tool: &str, engine: &mut Engine) {
     for step in engine.take_steps() {
-        println!("{tool}: kernel {step}");
+        out!("{tool}: kernel {step}");
     }
 }
 
@@ -199,7 +221,7 @@ fn run(cli: Cli) -> Result<bool, CliError> {
         Command::Info { json } => info(&open_engine(backend)?, json),
         Command::Pose(args) => {
             let mut engine = open_engine(backend)?;
-            println!("{}", pose_cmd::run(&mut engine, &args)?);
+            out!("{}", pose_cmd::run(&mut engine, &args)?);
             print_steps("pose", &mut engine);
             Ok(validation_clean(&engine))
         }
@@ -215,7 +237,7 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             command: RigCommand::Check { file },
         } => {
             let rig = croquis_engine::model::rig::Rig::from_json_file(&file)?;
-            println!(
+            out!(
                 "{}: ok, {} controllers, {} roots, {} leaves, {} fabrik effectors",
                 file.display(),
                 rig.len(),
@@ -260,7 +282,7 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             let (text, pass) = kernel_cmd::run(&engine, &name, &input, mode)?;
             match output {
                 Some(path) => write_new(&path, &text)?,
-                None => println!("{text}"),
+                None => out!("{text}"),
             }
             Ok(pass & validation_clean(&engine))
         }
@@ -291,43 +313,45 @@ fn info(engine: &Engine, json: bool) -> Result<bool, CliError> {
                 "gpu_min_works": engine.gpu_min_works(),
                 "kernels": kernels,
             });
-            println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+            out!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
         }
         (Some(d), false) => {
-            println!(
+            out!(
                 "backend: vulkan\ndevice: {} ({}, Vulkan {})",
-                d.name, d.device_type, d.api_version
+                d.name,
+                d.device_type,
+                d.api_version
             );
-            println!(
+            out!(
                 "maxStorageBufferRange: {} bytes",
                 d.max_storage_buffer_range
             );
-            println!("maxComputeWorkGroupCount[0]: {}", d.max_workgroup_count_x);
-            println!("unified memory (no staging copies): {}", d.unified_memory);
-            println!(
+            out!("maxComputeWorkGroupCount[0]: {}", d.max_workgroup_count_x);
+            out!("unified memory (no staging copies): {}", d.unified_memory);
+            out!(
                 "timestamps: {}",
                 d.timestamp_period_ns
                     .map_or("no".into(), |p| format!("{p} ns/tick"))
             );
-            println!(
+            out!(
                 "batches under {} work items stay on the CPU",
                 engine.gpu_min_works()
             );
-            println!("kernels: {}", kernels.join(", "));
+            out!("kernels: {}", kernels.join(", "));
         }
         (None, true) => {
             let v = serde_json::json!({ "backend": "cpu", "reason": engine.fallback_reason(), "kernels": kernels });
-            println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+            out!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
         }
         (None, false) => {
-            println!(
+            out!(
                 "backend: cpu (rayon, {} threads)",
                 std::thread::available_parallelism().map_or(1, |n| n.get())
             );
             if let Some(r) = engine.fallback_reason() {
-                println!("no Vulkan device: {r}");
+                out!("no Vulkan device: {r}");
             }
-            println!("kernels: {}", kernels.join(", "));
+            out!("kernels: {}", kernels.join(", "));
         }
     }
     Ok(true)

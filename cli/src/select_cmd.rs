@@ -269,7 +269,7 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
         }
     };
     crate::print_steps("select", engine);
-    println!(
+    out!(
         "{} characters, {} instances each at most, mode {mode:?}, {set:?} bodylines",
         scene.characters.len(),
         scene
@@ -292,17 +292,20 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
                 inst.offset.to_array()
             )
         };
-        println!(
+        out!(
             "piece {}: character `{}` (#{}), {what}, score {:.2} px",
-            p.piece, ch.name, p.character, p.selection.score
+            p.piece,
+            ch.name,
+            p.character,
+            p.selection.score
         );
-        println!(
+        out!(
             "  bodyline: {}",
             p.selection.bodyline.names(&ch.rig).join(" -> ")
         );
         for (k, s) in p.selection.bodyline.sub_bodylines().iter().enumerate() {
             let names: Vec<&str> = s.controllers.iter().map(|&c| ch.rig.name(c)).collect();
-            println!(
+            out!(
                 "  sub-bodyline {k} ({:?}): {}",
                 s.direction,
                 names.join(" -> ")
@@ -310,10 +313,10 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
         }
     }
     if picks.is_empty() {
-        println!("nothing selected: no character shows a controller in front of the camera");
+        out!("nothing selected: no character shows a controller in front of the camera");
     }
     write_new(&args.svg, &draw(&scene, &points, &picks))?;
-    println!("wrote {}", args.svg.display());
+    out!("wrote {}", args.svg.display());
     Ok(!picks.is_empty())
 }
 

@@ -141,7 +141,7 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
     let text = serde_json::to_string_pretty(&json).unwrap_or_default();
     match &args.output {
         Some(p) => write_new(p, &text)?,
-        None => println!("{text}"),
+        None => out!("{text}"),
     }
     Ok(true)
 }

@@ -189,7 +189,7 @@ fn follows(rig: &Rig, args: &TrajectoryArgs) -> Result<bool, CliError> {
     for name in &args.controller {
         let c = rig.require(name)?;
         if rig.parent(c).is_none() {
-            println!("{name}: a root has no chain to carry; moved by translation keys");
+            out!("{name}: a root has no chain to carry; moved by translation keys");
             all = false;
         }
     }
@@ -362,7 +362,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     );
     write_new(&svg_path, &svg)?;
     report(rig, &result, followed.as_ref());
-    println!(
+    out!(
         "wrote {}, {} and {}",
         clip_path.display(),
         camera_path.display(),
@@ -386,8 +386,8 @@ fn report(rig: &Rig, result: &EditResult, followed: Option<&FollowResult>) {
             result.first_frame + c.targets.len() as i32 - 1
         );
         match followed {
-            Some(_) => println!("{}: {frames}, chain followed by FABRIK", rig.name(c.controller)),
-            None => println!(
+            Some(_) => out!("{}: {frames}, chain followed by FABRIK", rig.name(c.controller)),
+            None => out!(
                 "{}: {frames}, {} translation keys in the interval, max fit error {:.4} (tolerance {:.4})",
                 rig.name(c.controller),
                 c.keys.interval_keys.len(),
@@ -402,7 +402,7 @@ fn report(rig: &Rig, result: &EditResult, followed: Option<&FollowResult>) {
             .iter()
             .map(|&(c, n)| format!("{} {n}", rig.name(c)))
             .collect();
-        println!(
+        out!(
             "chain: ends within {:.3e} of their targets, at most {} iterations per frame; rotation keys: {}",
             f.max_end_error,
             f.iterations.iter().max().copied().unwrap_or(0),

@@ -414,3 +414,36 @@ fn huge_or_negative_frames_are_refused_at_once() {
         "nothing written"
     );
 }
+
+/// Output to a closed pipe ends the command quietly (exit 0), output to a
+/// full disk ends it with the I/O error (exit 1); neither panics.
+#[test]
+fn closed_pipes_and_full_disks_end_cleanly() {
+    use std::process::Stdio;
+    let mut child = croquis()
+        .args(["--backend", "cpu", "info"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "closed pipe: {:?} {err}", out.status);
+    assert!(!err.contains("panicked"), "no panic: {err}");
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = croquis()
+        .args(["--backend", "cpu", "info"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "full disk: {err}");
+    assert!(
+        err.contains("writing to stdout") && !err.contains("panicked"),
+        "a typed I/O error: {err}"
+    );
+}
