@@ -23,7 +23,7 @@ pub(crate) const KERNELS: &[&str] = &[
 ];
 
 #[derive(Deserialize)]
-#[serde(bound = "")]
+#[serde(deny_unknown_fields, bound = "")]
 struct Batch<K: Kernel> {
     params: K::Params,
     table: Vec<K::Table>,

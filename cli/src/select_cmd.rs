@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 /// How the stroke(s) select.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub(crate) enum SelectMode {
     /// §3.1/§6: one stroke, the best character × ghost.
     #[default]

@@ -447,3 +447,59 @@ fn closed_pipes_and_full_disks_end_cleanly() {
         "a typed I/O error: {err}"
     );
 }
+
+/// A `CROQUIS_*` variable with a value it cannot take is an error naming
+/// the variable and what it takes, not silently the default.
+#[test]
+fn invalid_environment_values_are_errors() {
+    for (var, value, expected) in [
+        ("CROQUIS_BACKEND", "bogus", "auto, cpu-seq"),
+        ("CROQUIS_VALIDATION", "yes", "0 or 1"),
+        ("CROQUIS_GPU_MIN_WORKS", "lots", "whole number"),
+        ("CROQUIS_SIMD", "sse9", "avx2 or baseline"),
+    ] {
+        let out = croquis().arg("info").env(var, value).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{var}={value}: {err}");
+        assert!(
+            err.contains(var) && err.contains(expected),
+            "{var}={value}: {err}"
+        );
+    }
+}
+
+/// A typo in a JSON key is refused with the valid names, not ignored.
+#[test]
+fn unknown_json_keys_are_refused() {
+    let dir = scratch("unknown-keys");
+    let batch = dir.join("batch.json");
+    std::fs::write(
+        &batch,
+        r#"{"params": {"camera_count": 0, "pad": [0,0,0]}, "table": [], "items": [], "extra": 1}"#,
+    )
+    .unwrap();
+    let out = croquis()
+        .args(["kernel", "project", "--input"])
+        .arg(&batch)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "refused");
+    assert!(
+        err.contains("unknown field `extra`") && err.contains("params"),
+        "names the key and the valid ones: {err}"
+    );
+    let keys = dir.join("keys.json");
+    std::fs::write(
+        &keys,
+        r#"{"keys": [{"frame": 0, "curv": {"polyline": [[0,0],[1,1]]}}]}"#,
+    )
+    .unwrap();
+    let out = croquis().arg("surface").arg(&keys).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "refused");
+    assert!(
+        err.contains("unknown field `curv`") && err.contains("curve"),
+        "{err}"
+    );
+}

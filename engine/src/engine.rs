@@ -68,18 +68,46 @@ pub struct EngineOptions {
 
 impl EngineOptions {
     /// Options from `CROQUIS_BACKEND`, `CROQUIS_DEVICE`, `CROQUIS_VALIDATION`
-    /// and `CROQUIS_GPU_MIN_WORKS`.
+    /// and `CROQUIS_GPU_MIN_WORKS` (`CROQUIS_SIMD` is checked too); a value
+    /// a variable cannot take is an [`EngineError::Environment`], never
+    /// silently the default.
     pub fn from_env() -> Result<Self, EngineError> {
         let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        let bad =
+            |var: &'static str, value: String, expected: &'static str| EngineError::Environment {
+                var,
+                value,
+                expected,
+            };
         let backend = match var("CROQUIS_BACKEND") {
-            Some(b) => b.parse().map_err(EngineError::Unavailable)?,
+            Some(b) => b.parse().map_err(|_| {
+                bad(
+                    "CROQUIS_BACKEND",
+                    b,
+                    "auto, cpu-seq, cpu-rayon, cpu or vulkan",
+                )
+            })?,
             None => BackendChoice::Auto,
         };
         let validation = match var("CROQUIS_VALIDATION").as_deref() {
             Some("1") => Validation::Required,
-            _ => Validation::Off,
+            Some("0") | None => Validation::Off,
+            Some(other) => return Err(bad("CROQUIS_VALIDATION", other.into(), "0 or 1")),
         };
-        let gpu_min_works = var("CROQUIS_GPU_MIN_WORKS").and_then(|v| v.parse().ok());
+        // Read by the FABRIK SIMD driver itself; checked here so that a
+        // typo is an error rather than the default build.
+        if let Some(v) = var("CROQUIS_SIMD") {
+            if !matches!(v.as_str(), "avx2" | "baseline") {
+                return Err(bad("CROQUIS_SIMD", v, "avx2 or baseline"));
+            }
+        }
+        let gpu_min_works =
+            match var("CROQUIS_GPU_MIN_WORKS") {
+                Some(v) => Some(v.trim().parse::<usize>().map_err(|_| {
+                    bad("CROQUIS_GPU_MIN_WORKS", v, "a whole number of work items")
+                })?),
+                None => None,
+            };
         Ok(Self {
             backend,
             validation,

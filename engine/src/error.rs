@@ -60,6 +60,16 @@ pub enum EngineError {
         /// The device limit.
         limit: u64,
     },
+    /// A `CROQUIS_*` environment variable holds a value it cannot take.
+    #[error("{var}={value:?} is not valid: expected {expected}")]
+    Environment {
+        /// The variable.
+        var: &'static str,
+        /// Its value.
+        value: String,
+        /// What it takes.
+        expected: &'static str,
+    },
     /// The Vulkan backend was asked for but is not available.
     #[error("the Vulkan backend is unavailable: {0}")]
     Unavailable(String),

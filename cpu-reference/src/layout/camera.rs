@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 /// One frame's camera as the kernels see it. Mirrors `shaders/common/camera.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CameraGpu {
     /// Projection × view (world → clip), Vulkan depth 0..1, NDC y up.
     pub view_proj: Mat4,

@@ -32,6 +32,7 @@ pub const FABRIK_BAD_BATCH: u32 = u32::MAX;
 /// Push constants of the FABRIK kernel. Mirrors `shaders/common/fabrik.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FabrikParams {
     /// Joints per work item (rows in and out); the table holds as many links.
     pub joints: u32,
@@ -54,6 +55,7 @@ field_layout!(FabrikParams {
 /// `shaders/common/fabrik.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FabrikLink {
     /// Index of the parent joint (smaller than this joint's), or
     /// [`FABRIK_ROOT`]. Joint 0 must be a root; several roots make a forest.
@@ -68,6 +70,7 @@ field_layout!(FabrikLink { parent, flags });
 /// also keeps the item stride off powers of two).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FabrikJoint {
     /// World position before solving; bone lengths are measured from these.
     pub position: [f32; 3],
@@ -79,6 +82,7 @@ field_layout!(FabrikJoint { position, target });
 /// One solved joint (output row). Mirrors `shaders/common/fabrik.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FabrikOut {
     /// Solved world position.
     pub position: [f32; 3],

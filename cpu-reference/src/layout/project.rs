@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 /// Mirrors `shaders/common/project.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ProjectItem {
     /// World position (metres).
     pub position: [f32; 3],
@@ -18,6 +19,7 @@ field_layout!(ProjectItem { position, camera });
 /// A projected point. Mirrors `shaders/common/project.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScreenPoint {
     /// Pixel position, origin top-left, y down.
     pub pixel: [f32; 2],
@@ -40,6 +42,7 @@ pub const SCREEN_BAD_CAMERA: u32 = 2;
 /// Push constants of the projection kernel. Mirrors `shaders/common/project.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ProjectParams {
     /// Number of cameras in the table (bounds check on the GPU).
     pub camera_count: u32,

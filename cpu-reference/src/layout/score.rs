@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 /// Mirrors `shaders/common/score.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScoreParams {
     /// Projection × view of the viewport camera (as `CameraGpu::view_proj`).
     pub view_proj: Mat4,
@@ -54,6 +55,7 @@ impl Default for ScoreParams {
 /// (binding 0). Mirrors `shaders/common/score.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScoreCandidate {
     /// First end of the stroke piece (pixels).
     pub start: [f32; 2],
@@ -76,6 +78,7 @@ field_layout!(ScoreCandidate {
 /// Mirrors `shaders/common/score.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScoreItem {
     /// World position of the controller (metres).
     pub position: [f32; 3],
@@ -93,6 +96,7 @@ field_layout!(ScoreItem {
 /// Mirrors `shaders/common/score.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScoreOut {
     /// `start_distance + end_distance` (§3.1; lower is better), or
     /// [`SCORE_NONE`] when no candidate of the tile could be scored.

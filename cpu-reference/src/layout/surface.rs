@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 /// 2` the two intermediate curves.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SurfacePatch {
     /// The 16 control points `Pᵢⱼ` in pixels, curve by curve.
     pub points: [[f32; 2]; 16],
@@ -37,6 +38,7 @@ field_layout!(SurfacePatch {
 /// Mirrors `shaders/common/surface.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SurfaceItem {
     /// Index of the patch in the table.
     pub patch_index: u32,
@@ -48,6 +50,7 @@ field_layout!(SurfaceItem { patch_index, frame });
 /// One sample of a line of action. Mirrors `shaders/common/surface.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SurfacePoint {
     /// `S(u, t)` in pixels; (0, 0) when `flags` is not 0.
     pub pixel: [f32; 2],
@@ -67,6 +70,7 @@ pub const SURFACE_BAD_FRAME: u32 = 2;
 /// `shaders/common/surface.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SurfaceParams {
     /// Patches in the table (bounds check on the GPU).
     pub patch_count: u32,

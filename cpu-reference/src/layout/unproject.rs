@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 /// Mirrors `shaders/common/unproject.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct UnprojectFrame {
     /// The camera the stroke was drawn over for this frame.
     pub camera: CameraGpu,
@@ -43,6 +44,7 @@ pub const MODE_AXIS_LINE: u32 = 2;
 /// One controller at one frame. Mirrors `shaders/common/unproject.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct UnprojectItem {
     /// World → parent-local at this frame (inverse of the parent's world
     /// matrix), so the kernel also returns the animation-curve value.
@@ -75,6 +77,7 @@ field_layout!(UnprojectItem {
 /// The controller's new position. Mirrors `shaders/common/unproject.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct UnprojectOut {
     /// New world position; the old one when `flags` is not 0.
     pub world: [f32; 3],
@@ -112,6 +115,7 @@ pub const UNPROJECT_BAD_MODE: u32 = 16;
 /// Mirrors `shaders/common/unproject.glsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct UnprojectParams {
     /// Rows in the frame table (bounds check on the GPU).
     pub frame_count: u32,

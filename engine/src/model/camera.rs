@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 /// How a camera maps view space to clip space.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
 pub enum Projection {
     /// Pinhole camera.
     Perspective {
@@ -36,6 +36,7 @@ pub enum Projection {
 
 /// A camera at one frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Camera {
     /// World → view transform.
     pub view: Mat4,
@@ -159,6 +160,7 @@ pub fn screen_ray(cam: &CameraGpu, pixel: Vec2) -> Ray {
 
 /// A camera per frame; frames outside the track hold the nearest end.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CameraTrack {
     /// First frame the track covers.
     pub first_frame: i32,

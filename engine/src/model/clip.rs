@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 /// One rotation key.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RotationKey {
     /// Frame of the key.
     pub frame: f32,
@@ -134,6 +135,7 @@ impl RotationTrack {
 
 /// The curves of one controller; absent curves keep the base value.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ControllerTrack {
     /// Translation x, y, z curves (metres, parent space).
     pub translation: [Option<Curve>; 3],
@@ -222,6 +224,7 @@ fn track_slot(tracks: &mut Vec<ControllerTrack>, i: usize) -> &mut ControllerTra
 
 /// An animation of one rig: one track per controller index.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Clip {
     /// Name (from the file, or given by the tool that made it).
     pub name: String,
@@ -302,6 +305,7 @@ impl Clip {
 /// An additive animation layer: offset curves per controller (see
 /// [`ControllerTrack::apply_offset`] for how each channel combines).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Layer {
     /// Name of the layer.
     pub name: String,

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 /// One key of a curve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Key {
     /// Frame of the key (may be fractional, e.g. imported seconds × fps).
     pub frame: f32,

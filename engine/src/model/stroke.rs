@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// One captured sample of a stroke.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StrokeSample {
     /// Screen x in pixels (origin top-left).
     pub x: f32,

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 /// A transform relative to the parent: `T * R * S` applied to column vectors.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Transform {
     /// Offset from the parent, in the parent's space (metres).
     pub translation: Vec3,

@@ -37,7 +37,7 @@ use std::f32::consts::{PI, TAU};
 
 /// How segment angles are interpolated between keys.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum AngleMode {
     /// Absolute angles, each the shortest way (§4.2 as the report did it).
     #[default]

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 
 /// Pixels of screen offset per frame of distance from the current frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScreenSpaceOffset {
     /// Offset per frame (pixels, y down); zero draws ghosts in place.
     pub per_frame: Vec2,

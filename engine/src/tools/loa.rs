@@ -117,6 +117,7 @@ pub enum LoaError {
 
 /// A 2D cubic Bézier: one line of action in screen pixels (y down).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CubicBez2 {
     /// Start point.
     pub p0: Vec2,
@@ -308,7 +309,7 @@ fn solve4(mut m: [[f64; 4]; 4], mut r: [DVec2; 4]) -> Option<[DVec2; 4]> {
 /// The shape of one key line of action: a cubic, or a polyline (a stroke
 /// kept as drawn, or already resampled).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum KeyCurve {
     /// A cubic Bézier line of action.
     Bezier(CubicBez2),
@@ -337,6 +338,7 @@ impl KeyCurve {
 /// A key line of action at a key frame (§4.1). All keys of an animation
 /// are drawn from the same viewpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct KeyLoa {
     /// The key frame (fractional frames allowed).
     pub frame: f32,
@@ -350,6 +352,7 @@ pub struct KeyLoa {
 
 /// The key-LOA file the CLI reads (`docs/surface.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct KeyLoaFile {
     /// The key lines of action, in any order.
     pub keys: Vec<KeyLoa>,
@@ -389,6 +392,7 @@ pub fn sorted_keys(keys: &[KeyLoa]) -> Result<Vec<&KeyLoa>, LoaError> {
 /// The line of action at one frame, as sampled points: what both
 /// interpolation methods hand to posing (§2) and to the CLI.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FrameLoa {
     /// The frame.
     pub frame: f32,

@@ -48,7 +48,7 @@ use serde::{Deserialize, Serialize};
 /// X/Y/Z/Local"). One locked axis: the motion stays in the plane normal to
 /// it; two: along the remaining axis; three are refused.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct AxisLock {
     /// Lock X.
     pub x: bool,
@@ -69,7 +69,7 @@ impl AxisLock {
 
 /// Where the edit is written.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum EditOutput {
     /// A copy of the clip with the controller's curves replaced.
     #[default]
@@ -80,7 +80,7 @@ pub enum EditOutput {
 
 /// The options of annex A.2.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct EditOptions {
     /// Record mode: the samples carry their frames, which give the
     /// interval (§5.2).
@@ -129,6 +129,7 @@ impl EditOptions {
 
 /// One trajectory edit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EditRequest {
     /// Controllers to edit; the stroke is the first one's new trail.
     pub controllers: Vec<String>,

@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 /// Where a trajectory is drawn (see the module docs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
 pub enum Space {
     /// World space, seen by the camera at the reference frame.
     Global,

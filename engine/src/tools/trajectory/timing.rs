@@ -18,7 +18,7 @@ use glam::Vec2;
 
 /// How stroke points are spread over the frames.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum Timing {
     /// Equal arc length per frame.
     Uniform,
