@@ -6,7 +6,7 @@
 
 use crate::pictures::{edit_svg, figure_svg};
 use crate::svg::{Style, Svg};
-use crate::{print_steps, write_new, CliError};
+use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::demo;
 use croquis_engine::kernels::project::Project;
 use croquis_engine::layout::{ProjectItem, ProjectParams, ScreenPoint};
@@ -18,9 +18,23 @@ use croquis_engine::{Engine, Runner};
 use glam::Vec2;
 use std::path::Path;
 
+/// Every file the demo writes, checked before the first is written.
+const OUTPUTS: [&str; 9] = [
+    "pose.svg",
+    "rig.json",
+    "projected.json",
+    "surface.svg",
+    "surface.json",
+    "trajectory.svg",
+    "arm_follow.svg",
+    "loa_pose.svg",
+    "select.svg",
+];
+
 /// Runs the demo, writing its files into `out` (created if needed; files
 /// already there are never overwritten).
 pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
+    check_new(&OUTPUTS.map(|name| out.join(name)))?;
     std::fs::create_dir_all(out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
     let (rig, clip) = demo::character();
     let camera = demo::camera();

@@ -174,16 +174,38 @@ fn main() -> ExitCode {
     }
 }
 
-/// Writes `text` to a new file; an existing file is never overwritten.
+/// Writes `text` to a new file; an existing file is never overwritten and
+/// no half-written file is ever left at `path`: the text goes to a
+/// temporary file in the same folder, synced, then linked to `path` (which
+/// fails if `path` exists, unlike a rename) and the temporary removed.
 pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliError> {
     use std::io::Write;
-    let mut f = std::fs::OpenOptions::new()
+    let io = |e| CliError::Io(path.display().to_string(), e);
+    if path.exists() {
+        return Err(io(std::io::ErrorKind::AlreadyExists.into()));
+    }
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let written = std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
-        .open(path)
-        .map_err(|e| CliError::Io(path.display().to_string(), e))?;
-    f.write_all(text.as_bytes())
-        .map_err(|e| CliError::Io(path.display().to_string(), e))
+        .open(&tmp)
+        .and_then(|mut f| f.write_all(text.as_bytes()).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::hard_link(&tmp, path));
+    let _ = std::fs::remove_file(&tmp);
+    written.map_err(io)
+}
+
+/// Fails when any of `paths` exists, before a command writes the first of
+/// them: a command never stops half-way through its outputs.
+pub(crate) fn check_new(paths: &[std::path::PathBuf]) -> Result<(), CliError> {
+    match paths.iter().find(|p| p.exists()) {
+        Some(p) => Err(CliError::Usage(format!(
+            "{} exists; outputs are never overwritten (choose another --out)",
+            p.display()
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Writes one line to stdout for [`out!`].

@@ -10,7 +10,7 @@
 //! the camera the stroke is drawn in, and an SVG of the trails.
 
 use crate::pictures::edit_svg;
-use crate::{print_steps, write_new, CliError};
+use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::import::{self, ImportOptions};
 use croquis_engine::model::camera::{framing_camera, Camera, CameraTrack};
 use croquis_engine::model::clip::{Clip, Layer};
@@ -310,14 +310,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     let clip_path = args.out.join(format!("{stem}_trajectory.{clip_ext}"));
     let camera_path = args.out.join(format!("{stem}_trajectory_camera.json"));
     let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
-    for p in [&clip_path, &camera_path, &svg_path] {
-        if p.exists() {
-            return Err(CliError::Usage(format!(
-                "{} exists; outputs are never overwritten (choose another --out)",
-                p.display()
-            )));
-        }
-    }
+    check_new(&[clip_path.clone(), camera_path.clone(), svg_path.clone()])?;
 
     let (result, followed) = if follows(rig, args)? {
         let options = FollowOptions {

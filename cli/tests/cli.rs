@@ -503,3 +503,30 @@ fn unknown_json_keys_are_refused() {
         "{err}"
     );
 }
+
+/// A command with several outputs checks them all before writing any: one
+/// existing file (the demo's last) stops it with nothing else written, and
+/// no temporary file is left behind.
+#[test]
+fn an_existing_output_stops_the_command_before_it_writes() {
+    let dir = scratch("partial");
+    std::fs::write(dir.join("select.svg"), "mine").unwrap();
+    let out = croquis()
+        .args(["--backend", "cpu", "demo", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "refused");
+    assert!(err.contains("select.svg exists"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left, ["select.svg"], "nothing else written");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("select.svg")).unwrap(),
+        "mine",
+        "the user's file is untouched"
+    );
+}
