@@ -679,3 +679,63 @@ fn one_character_stays_on_the_cpu() {
     assert_eq!(ran, Ran::Vulkan, "{works} candidates go to the device");
     assert_no_validation_messages(&engine);
 }
+
+/// Degenerate cameras (zero field of view, zero viewport, near past far)
+/// are typed errors, not a NaN score that still "selects".
+#[test]
+fn degenerate_cameras_are_refused_not_scored_as_nan() {
+    use croquis_engine::model::camera::{CameraError, Projection};
+    let scene = croquis_engine::demo::scene(2, 1.5, 0.0, &[], ScreenSpaceOffset::default());
+    let stroke = Stroke::from_points(&[Vec2::new(100.0, 400.0), Vec2::new(300.0, 100.0)]).unwrap();
+    let mut zero_fov = scene.clone();
+    zero_fov.camera.projection = Projection::Perspective {
+        fov_y: 0.0,
+        near: 0.01,
+        far: 100.0,
+    };
+    let mut zero_viewport = scene.clone();
+    zero_viewport.camera.viewport = Vec2::ZERO;
+    let mut planes = scene.clone();
+    planes.camera.projection = Projection::Perspective {
+        fov_y: 0.8,
+        near: 10.0,
+        far: 1.0,
+    };
+    for (what, s, want) in [
+        ("zero fov", &zero_fov, CameraError::FieldOfView(0.0)),
+        (
+            "zero viewport",
+            &zero_viewport,
+            CameraError::Viewport(0.0, 0.0),
+        ),
+        (
+            "near past far",
+            &planes,
+            CameraError::Planes {
+                near: 10.0,
+                far: 1.0,
+            },
+        ),
+    ] {
+        let got = select::pick(&mut CpuRunner::Fast, s, &stroke, EndSet::Maximal);
+        assert!(
+            matches!(&got, Err(SelectError::Camera(e)) if *e == want),
+            "{what}: {got:?}"
+        );
+        let ch = &s.characters[0];
+        let world = ch.instances[0].world.clone();
+        let one = bodyline::select(
+            &mut CpuRunner::Fast,
+            &ch.rig,
+            &world,
+            &s.camera,
+            Vec2::ZERO,
+            &stroke,
+            EndSet::Maximal,
+        );
+        assert!(
+            matches!(one, Err(SelectError::Camera(_))),
+            "{what}: {one:?}"
+        );
+    }
+}

@@ -90,7 +90,71 @@ impl Ray {
     }
 }
 
+/// Why a camera cannot be used: it would project every point to NaN or to
+/// one pixel, and every tool reading it would give a silently wrong answer.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CameraError {
+    /// The viewport is empty or not finite.
+    #[error("camera viewport {0}×{1} px must be finite and positive")]
+    Viewport(f32, f32),
+    /// The field of view is not in (0, π).
+    #[error("camera field of view {0} rad must be in (0, π)")]
+    FieldOfView(f32),
+    /// The orthographic view height is not finite and positive.
+    #[error("orthographic view height {0} must be finite and positive")]
+    Height(f32),
+    /// The clipping planes are not 0 < near < far (finite).
+    #[error("camera clipping planes near {near}, far {far} must be finite with 0 < near < far (orthographic: near < far)")]
+    Planes {
+        /// Near plane distance.
+        near: f32,
+        /// Far plane distance.
+        far: f32,
+    },
+    /// The view matrix is not finite or not invertible.
+    #[error("camera view matrix is not finite or not invertible")]
+    View,
+}
+
 impl Camera {
+    /// Checks the camera can project: finite positive viewport, a field of
+    /// view in (0, π) (or a positive orthographic height), ordered finite
+    /// clipping planes, and an invertible finite view matrix.
+    pub fn check(&self) -> Result<(), CameraError> {
+        let vp = self.viewport;
+        if !(vp.is_finite() && vp.x > 0.0 && vp.y > 0.0) {
+            return Err(CameraError::Viewport(vp.x, vp.y));
+        }
+        let (near, far, perspective) = match self.projection {
+            Projection::Perspective { fov_y, near, far } => {
+                if !(fov_y > 0.0 && fov_y < std::f32::consts::PI) {
+                    return Err(CameraError::FieldOfView(fov_y));
+                }
+                (near, far, true)
+            }
+            Projection::Orthographic { height, near, far } => {
+                if !(height.is_finite() && height > 0.0) {
+                    return Err(CameraError::Height(height));
+                }
+                (near, far, false)
+            }
+        };
+        let near_ok = if perspective {
+            near > 0.0
+        } else {
+            near.is_finite()
+        };
+        if !(near_ok && far.is_finite() && near < far) {
+            return Err(CameraError::Planes { near, far });
+        }
+        let det = self.view.determinant();
+        if !(self.view.is_finite() && det.is_finite() && det.abs() > f32::EPSILON) {
+            return Err(CameraError::View);
+        }
+        Ok(())
+    }
+
     /// A perspective camera at `eye` looking at `target`, Y up.
     pub fn look_at(eye: Vec3, target: Vec3, fov_y: f32, viewport: Vec2) -> Self {
         Self {

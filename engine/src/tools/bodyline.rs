@@ -23,7 +23,7 @@
 //!   the "one limb" bodyline ending there ([`Bodyline::from_end`]): the
 //!   non-maximal selection by its extremity the animators asked for (§7.1).
 
-use crate::model::camera::Camera;
+use crate::model::camera::{Camera, CameraError};
 use crate::model::rig::Rig;
 use crate::model::stroke::{Stroke, StrokeError};
 use croquis_reference::kernel::{RunError, Runner};
@@ -92,6 +92,9 @@ pub enum SelectError {
     /// The scoring kernel's run failed.
     #[error("scoring kernel: {0}")]
     Run(#[from] RunError),
+    /// The camera cannot project.
+    #[error(transparent)]
+    Camera(#[from] CameraError),
 }
 
 /// The way a sub-bodyline runs in the hierarchy, read along the bodyline.
@@ -390,6 +393,7 @@ pub fn select<R: Runner>(
     stroke: &Stroke,
     set: EndSet,
 ) -> Result<Selection, SelectError> {
+    camera.check()?;
     if world.len() != rig.len() {
         return Err(SelectError::PoseSize {
             what: "character pose".into(),

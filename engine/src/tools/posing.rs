@@ -14,7 +14,7 @@
 //! the IK handle and pole vector go (§2.4) so switching back to IK keeps
 //! the pose.
 
-use crate::model::camera::{screen_ray, Camera, Plane};
+use crate::model::camera::{screen_ray, Camera, CameraError, Plane};
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::model::stroke::{Stroke, StrokeError};
@@ -118,6 +118,9 @@ pub enum PoseError {
     /// A non-finite lock axis or twist angle.
     #[error("lock axis and twist angles must be finite and the axis non-zero")]
     BadOption,
+    /// The camera cannot project.
+    #[error(transparent)]
+    Camera(#[from] CameraError),
 }
 
 /// Poses `bodyline` of `pose` so it follows the LOA `loa` (screen pixels,
@@ -140,6 +143,7 @@ pub fn pose_with_loa(
             found: pose.len(),
         });
     }
+    camera.check()?;
     let loa = Stroke::from_points(loa)?;
     let cam = camera.to_gpu();
     let world = pose.world_positions(rig);

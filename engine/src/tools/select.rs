@@ -200,6 +200,7 @@ fn check(scene: &Scene) -> Result<(), SelectError> {
     if scene.characters.is_empty() {
         return Err(SelectError::NoCharacters);
     }
+    scene.camera.check()?;
     Ok(())
 }
 

@@ -4,6 +4,7 @@
 //! bad stroke, an impossible interval, a name that is not in the rig, or
 //! options that contradict each other.
 
+use crate::model::camera::CameraError;
 use crate::model::error::ModelError;
 use crate::model::stroke::StrokeError;
 use crate::tools::fabrik::FabrikError;
@@ -136,6 +137,14 @@ pub enum TrajectoryError {
         "the chain follow writes a new clip, not a layer (use the translation edit for a layer)"
     )]
     FollowNeedsClip,
+    /// A camera of the edit cannot project.
+    #[error("frame {frame}: {source}")]
+    Camera {
+        /// First frame the camera covers.
+        frame: i32,
+        /// What is wrong with it.
+        source: CameraError,
+    },
     /// The chain of an FK end could not follow its trajectory (§5.5).
     #[error("chain follow: {0}")]
     ChainFollow(#[from] FabrikError),

@@ -275,6 +275,17 @@ fn check_interval(clip_range: (f32, f32), first: i32, last: i32) -> Result<(), T
     Ok(())
 }
 
+/// Checks every camera of the track can project (see [`Camera::check`](crate::model::camera::Camera::check)).
+fn check_cameras(track: &CameraTrack) -> Result<(), TrajectoryError> {
+    for (k, camera) in track.cameras.iter().enumerate() {
+        camera.check().map_err(|source| TrajectoryError::Camera {
+            frame: track.first_frame + k as i32,
+            source,
+        })?;
+    }
+    Ok(())
+}
+
 /// Checks the controllers: known, distinct, not separators, not nested.
 fn resolve_controllers(rig: &Rig, names: &[String]) -> Result<Vec<usize>, TrajectoryError> {
     if names.is_empty() {
@@ -370,6 +381,7 @@ impl<'a> EditPlan<'a> {
             }
         };
         check_interval(clip_range, first, last)?;
+        check_cameras(&request.camera)?;
         let n = (last - first + 1) as usize;
         let primary = match primary {
             Some(p) => p,

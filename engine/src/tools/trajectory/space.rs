@@ -183,6 +183,7 @@ pub fn controller_trail(
 ) -> Result<Trail, TrajectoryError> {
     let clip_range = clip.frame_range().ok_or(TrajectoryError::EmptyClip)?;
     super::check_interval(clip_range, first, last)?;
+    super::check_cameras(camera)?;
     let c = rig
         .index_of(controller)
         .ok_or_else(|| TrajectoryError::UnknownController {
