@@ -92,7 +92,7 @@ pub trait Kernel: Sized + 'static {
 }
 
 /// Why a batch cannot run.
-#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[derive(Debug, thiserror::Error, PartialEq)]
 #[non_exhaustive]
 pub enum BatchError {
     /// The item count is not a whole number of work items.
@@ -134,6 +134,18 @@ pub enum BatchError {
         params: usize,
         /// Rows in the table.
         table: usize,
+    },
+    /// A real-valued parameter is NaN, infinite or out of its range.
+    #[error("kernel {kernel}: params.{field} is {value}, expected {expected}")]
+    ParamValue {
+        /// Kernel name.
+        kernel: &'static str,
+        /// The parameter.
+        field: &'static str,
+        /// Its value.
+        value: f32,
+        /// What it takes.
+        expected: &'static str,
     },
     /// A parameter is past what the kernel supports.
     #[error("kernel {kernel}: params.{field} is {value}, at most {max} is supported")]

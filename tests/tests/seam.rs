@@ -176,6 +176,25 @@ fn inconsistent_batches_get_the_same_typed_error_on_every_backend() {
             max: u64::from(FABRIK_MAX_JOINTS),
         },
     );
+    // A negative tolerance would read as converged before the first pass.
+    let params = FabrikParams {
+        joints: 2,
+        tolerance: -1.0,
+        ..params
+    };
+    rejected_everywhere::<Fabrik>(
+        &mut gpu,
+        params,
+        &[FabrikLink::default(); 2],
+        &[FabrikJoint::default(); 4],
+        4,
+        &BatchError::ParamValue {
+            kernel: "fabrik",
+            field: "tolerance",
+            value: -1.0,
+            expected: "a finite tolerance >= 0",
+        },
+    );
     // Row counts: a ragged input and a short output are caught the same way.
     let params = ProjectParams {
         camera_count: 1,

@@ -711,8 +711,18 @@ impl Kernel for Fabrik {
     type Item = FabrikJoint;
     type Out = FabrikOut;
 
-    /// One link per joint, and no more joints than a work item holds.
+    /// One link per joint, no more joints than a work item holds, and a
+    /// finite non-negative tolerance (a negative one would read as
+    /// converged before the first pass).
     fn check_table(params: &FabrikParams, table: &[FabrikLink]) -> Result<(), BatchError> {
+        if !(params.tolerance.is_finite() && params.tolerance >= 0.0) {
+            return Err(BatchError::ParamValue {
+                kernel: Self::NAME,
+                field: "tolerance",
+                value: params.tolerance,
+                expected: "a finite tolerance >= 0",
+            });
+        }
         if params.joints > FABRIK_MAX_JOINTS {
             return Err(BatchError::ParamRange {
                 kernel: Self::NAME,
