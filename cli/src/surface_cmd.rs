@@ -57,6 +57,10 @@ pub(crate) struct SurfaceArgs {
     /// Frame step between output lines (key frames are always included).
     #[arg(long, default_value_t = 1.0)]
     step: f32,
+    /// Most points the command may compute (frames × points per line or
+    /// segments): bounds the memory a key file or flags can ask for.
+    #[arg(long, default_value_t = 50_000_000)]
+    max_points: u64,
     /// Where to write the per-frame JSON (default: stdout). Never overwritten.
     #[arg(long)]
     output: Option<PathBuf>,
@@ -69,8 +73,15 @@ fn loa_error(path: &Path, e: LoaError) -> CliError {
     CliError::Usage(format!("{}: {e}", path.display()))
 }
 
-/// Every `step` frames from the first to the last key, plus the key frames.
-fn frame_list(key_frames: &[f32], step: f32) -> Result<Vec<f32>, CliError> {
+/// Every `step` frames from the first to the last key, plus the key frames;
+/// refused before anything is allocated when the lines of `per_line`
+/// points would exceed `max_points`.
+fn frame_list(
+    key_frames: &[f32],
+    step: f32,
+    per_line: u64,
+    max_points: u64,
+) -> Result<Vec<f32>, CliError> {
     if !(step.is_finite() && step > 0.0) {
         return Err(CliError::Usage(format!(
             "--step must be a positive number, got {step}"
@@ -80,7 +91,14 @@ fn frame_list(key_frames: &[f32], step: f32) -> Result<Vec<f32>, CliError> {
         (Some(&a), Some(&b)) => (a, b),
         _ => return Ok(Vec::new()),
     };
-    let count = ((f64::from(last) - f64::from(first)) / f64::from(step)).floor() as usize;
+    let lines = ((f64::from(last) - f64::from(first)) / f64::from(step)).floor() + 1.0;
+    let points = (lines + key_frames.len() as f64) * per_line.max(1) as f64;
+    if !(points <= max_points as f64) {
+        return Err(CliError::Usage(format!(
+            "{lines} lines of {per_line} points exceed --max-points {max_points}; raise it or use a larger --step"
+        )));
+    }
+    let count = lines as usize - 1;
     let mut frames: Vec<f32> = (0..=count)
         .map(|i| (f64::from(first) + i as f64 * f64::from(step)) as f32)
         .chain(key_frames.iter().copied())
@@ -101,7 +119,12 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
         Method::Surface => {
             let surface =
                 ActionSurface::new(&file.keys, args.alpha).map_err(|e| loa_error(path, e))?;
-            let frames = frame_list(surface.key_frames(), args.step)?;
+            let frames = frame_list(
+                surface.key_frames(),
+                args.step,
+                u64::from(args.u_samples),
+                args.max_points,
+            )?;
             let lines = surface
                 .evaluate(engine, &frames, args.u_samples)
                 .map_err(|e| loa_error(path, e))?;
@@ -116,7 +139,12 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
                 },
             };
             let al = AngleLength::new(&file.keys, &options).map_err(|e| loa_error(path, e))?;
-            let frames = frame_list(al.key_frames(), args.step)?;
+            let frames = frame_list(
+                al.key_frames(),
+                args.step,
+                args.segments as u64 + 1,
+                args.max_points,
+            )?;
             ("angle_length", al.key_frames().to_vec(), al.frames(&frames))
         }
     };

@@ -530,3 +530,41 @@ fn an_existing_output_stops_the_command_before_it_writes() {
         "the user's file is untouched"
     );
 }
+
+/// Sizes derived from input are bounded before anything is allocated: keys
+/// 10⁹ frames apart, a 1e-30 step or 2³²−1 points per line are refused
+/// with the limit's name, at once.
+#[test]
+fn surface_sizes_from_input_are_bounded() {
+    let dir = scratch("surface-bounds");
+    let keys = dir.join("keys.json");
+    let key =
+        |f: u64| format!(r#"{{"frame": {f}, "curve": {{"polyline": [[0,0],[10,5],[20,0]]}}}}"#);
+    std::fs::write(
+        &keys,
+        format!(r#"{{"keys": [{}, {}]}}"#, key(0), key(1_000_000_000)),
+    )
+    .unwrap();
+    let start = std::time::Instant::now();
+    for extra in [
+        &[][..],
+        &["--step", "1e-30"][..],
+        &["--u-samples", "4294967295"][..],
+        &["--method", "angle-length"][..],
+    ] {
+        let out = croquis()
+            .arg("surface")
+            .arg(&keys)
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{extra:?} refused");
+        assert!(err.contains("--max-points"), "{extra:?}: {err}");
+    }
+    assert!(
+        start.elapsed().as_secs() < 10,
+        "at once: {:?}",
+        start.elapsed()
+    );
+}
