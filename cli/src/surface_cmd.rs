@@ -93,7 +93,7 @@ fn frame_list(
     };
     let lines = ((f64::from(last) - f64::from(first)) / f64::from(step)).floor() + 1.0;
     let points = (lines + key_frames.len() as f64) * per_line.max(1) as f64;
-    if !(points <= max_points as f64) {
+    if points.is_nan() || points > max_points as f64 {
         return Err(CliError::Usage(format!(
             "{lines} lines of {per_line} points exceed --max-points {max_points}; raise it or use a larger --step"
         )));
