@@ -401,6 +401,13 @@ fn report(rig: &Rig, result: &EditResult, followed: Option<&FollowResult>) {
             f.iterations.iter().max().copied().unwrap_or(0),
             keys.join(", ")
         );
+        if f.unreached_frames > 0 {
+            eprintln!(
+                "croquis: at {} of {} frames the stroke was out of the chain's reach: the chain was stretched straight towards it (raise --chain-base or --chain-stop, or draw closer)",
+                f.unreached_frames,
+                f.iterations.len()
+            );
+        }
     }
     if flagged > 0 {
         eprintln!("croquis: {flagged} frame(s) kept their old position (ray parallel to the plane or behind the camera)");
@@ -424,6 +431,7 @@ fn clip_json(
         serde_json::json!({
             "rotation_keys": f.keys.iter().map(|&(c, n)| (rig.name(c), n)).collect::<Vec<_>>(),
             "max_end_error": f.max_end_error,
+            "unreached_frames": f.unreached_frames,
             "iterations": f.iterations,
         })
     });

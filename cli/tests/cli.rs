@@ -263,8 +263,9 @@ fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
     let Some(data) = croquis_tests::data_dir() else {
         return;
     };
-    let gpu = std::env::var("CROQUIS_REQUIRE_GPU").as_deref() == Ok("1");
-    let backends: &[&str] = if gpu {
+    // A device is required under CROQUIS_REQUIRE_GPU=1; elsewhere its
+    // absence is reported loudly by `gpu_engine` and the leg is left out.
+    let backends: &[&str] = if croquis_tests::gpu_engine().is_some() {
         &["cpu-seq", "cpu", "vulkan"]
     } else {
         &["cpu-seq", "cpu"]
@@ -306,6 +307,10 @@ fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
                 out.status.success(),
                 "{file} on {backend}: {}{stdout}",
                 String::from_utf8_lossy(&out.stderr)
+            );
+            assert!(
+                !String::from_utf8_lossy(&out.stderr).contains("out of the chain's reach"),
+                "40 px is within the arm's reach"
             );
             let want = if *backend == "vulkan" {
                 "on vulkan"

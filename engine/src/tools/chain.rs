@@ -32,7 +32,8 @@ pub enum ChainStop {
     /// Below the nearest separator or the nearest *branching* ancestor
     /// (one with several children: the chest for a hand, the pelvis for a
     /// foot), whichever is nearer: the limb alone, for imported skeletons
-    /// that have no separators (BVH, glTF).
+    /// that have no separators (BVH, glTF). A controller whose own parent
+    /// branches (a shoulder) takes that parent as its base.
     Branch,
     /// At the root of the hierarchy (a hand then carries the torso too).
     Root,
@@ -279,10 +280,16 @@ fn path_up(rig: &Rig, end: usize, stop: ChainStop) -> Result<Vec<usize>, ChainEr
         }
         ChainStop::Branch => {
             for a in rig.ancestors(end) {
-                if rig.is_separator(a) || rig.children(a).len() > 1 {
+                let branches = rig.children(a).len() > 1;
+                // A controller just below the branch (a shoulder under the
+                // chest) still bends: the branching ancestor is its base.
+                if rig.is_separator(a) || (branches && path.len() > 1) {
                     break;
                 }
                 path.push(a);
+                if branches {
+                    break;
+                }
             }
         }
         ChainStop::At(s) => {
@@ -400,6 +407,12 @@ mod tests {
             names(&rig, &t),
             ["ShoulderL", "ElbowL", "FingerL", "ShoulderR", "HandR"],
             "each arm stops below `sep`, where the hierarchy branches"
+        );
+        let shoulder = ChainTree::single(&rig, rig.require("ShoulderL").unwrap(), &branch).unwrap();
+        assert_eq!(
+            names(&rig, &shoulder),
+            ["sep", "ShoulderL"],
+            "a controller right below the branch bends from it"
         );
         let separator = ChainTree::from_limbs(&rig, &["ArmL"], &ChainOptions::default()).unwrap();
         assert_eq!(

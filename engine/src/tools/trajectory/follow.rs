@@ -55,6 +55,10 @@ pub struct FollowResult {
     pub keys: Vec<(usize, usize)>,
     /// Largest distance between an end's solved position and its target.
     pub max_end_error: f32,
+    /// Frames where an end missed its target by more than the solver's
+    /// tolerance × its chain's reach: the target was out of reach and the
+    /// chain was stretched straight towards it (FABRIK's fallback).
+    pub unreached_frames: usize,
     /// Iterations the solver ran at each frame.
     pub iterations: Vec<u32>,
 }
@@ -114,12 +118,15 @@ impl<'a> FollowPlan<'a> {
         let edit = self.problem.finish(self.rig, outs)?;
         let tree = &self.problem.tree;
         let mut max_end_error = 0.0f32;
+        let mut missed = vec![false; edit.solved.len()];
         for (end, targets) in self.ends.iter().zip(&self.targets) {
             let Some(j) = tree.joint_of(*end) else {
                 continue;
             };
-            for (solved, target) in edit.solved.iter().zip(targets) {
-                max_end_error = max_end_error.max(solved[j].distance(*target));
+            for (k, (solved, target)) in edit.solved.iter().zip(targets).enumerate() {
+                let miss = solved[j].distance(*target);
+                max_end_error = max_end_error.max(miss);
+                missed[k] |= miss > self.problem.params.tolerance * chain_reach(tree, solved, j);
             }
         }
         let mut clip = self.clip.clone();
@@ -172,7 +179,19 @@ impl<'a> FollowPlan<'a> {
             clip,
             keys,
             max_end_error,
+            unreached_frames: missed.iter().filter(|&&m| m).count(),
             iterations: edit.iterations,
         })
     }
+}
+
+/// Summed bone lengths from joint `j` up to its tree root (bones keep
+/// their lengths, so any frame's solved positions give the same sum).
+fn chain_reach(tree: &ChainTree, solved: &[Vec3], mut j: usize) -> f32 {
+    let mut reach = 0.0;
+    while let Some(p) = tree.parents()[j] {
+        reach += solved[j].distance(solved[p]);
+        j = p;
+    }
+    reach
 }
