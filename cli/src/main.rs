@@ -63,6 +63,52 @@ impl From<BackendFlag> for BackendChoice {
     }
 }
 
+/// `--format` of the editing subcommands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(crate) enum FormatArg {
+    /// Binary glTF.
+    Glb,
+    /// glTF JSON + .bin.
+    Gltf,
+    /// Biovision hierarchy.
+    Bvh,
+    /// Croquis JSON: the clip, its layers and the edit records, lossless.
+    Json,
+}
+
+impl FormatArg {
+    /// `--format`, else the format of `input`.
+    pub(crate) fn resolve(format: Option<Self>, input: &std::path::Path) -> Result<Self, CliError> {
+        use croquis_engine::export::Format;
+        match (format, Format::from_path(input)) {
+            (Some(f), _) => Ok(f),
+            (None, Some(Format::Glb)) => Ok(Self::Glb),
+            (None, Some(Format::Gltf)) => Ok(Self::Gltf),
+            (None, Some(Format::Bvh)) => Ok(Self::Bvh),
+            (None, None) => Ok(Self::Json),
+        }
+    }
+
+    /// The file extension.
+    pub(crate) fn extension(self) -> &'static str {
+        match self.export() {
+            Some(f) => f.extension(),
+            None => "json",
+        }
+    }
+
+    /// The exporter's format (`None` for Croquis JSON).
+    pub(crate) fn export(self) -> Option<croquis_engine::export::Format> {
+        use croquis_engine::export::Format;
+        match self {
+            Self::Glb => Some(Format::Glb),
+            Self::Gltf => Some(Format::Gltf),
+            Self::Bvh => Some(Format::Bvh),
+            Self::Json => None,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Backend, device name and limits.
@@ -136,6 +182,8 @@ pub(crate) enum CliError {
     Run(RunError),
     /// A model error (rig, clip, import).
     Model(croquis_engine::model::error::ModelError),
+    /// An export failed.
+    Export(croquis_engine::export::ExportError),
 }
 
 impl std::fmt::Display for CliError {
@@ -147,6 +195,7 @@ impl std::fmt::Display for CliError {
             Self::Engine(e) => write!(f, "{e}"),
             Self::Run(e) => write!(f, "{e}"),
             Self::Model(e) => write!(f, "{e}"),
+            Self::Export(e) => write!(f, "export: {e}"),
         }
     }
 }
@@ -154,6 +203,12 @@ impl std::fmt::Display for CliError {
 impl From<EngineError> for CliError {
     fn from(e: EngineError) -> Self {
         Self::Engine(e)
+    }
+}
+
+impl From<croquis_engine::export::ExportError> for CliError {
+    fn from(e: croquis_engine::export::ExportError) -> Self {
+        Self::Export(e)
     }
 }
 
@@ -174,26 +229,11 @@ fn main() -> ExitCode {
     }
 }
 
-/// Writes `text` to a new file; an existing file is never overwritten and
-/// no half-written file is ever left at `path`: the text goes to a
-/// temporary file in the same folder, synced, then linked to `path` (which
-/// fails if `path` exists, unlike a rename) and the temporary removed.
+/// Writes `text` to a new file (never over an existing one, never
+/// half-written: [`croquis_engine::export::write_new`]).
 pub(crate) fn write_new(path: &std::path::Path, text: &str) -> Result<(), CliError> {
-    use std::io::Write;
-    let io = |e| CliError::Io(path.display().to_string(), e);
-    if path.exists() {
-        return Err(io(std::io::ErrorKind::AlreadyExists.into()));
-    }
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-        .and_then(|mut f| f.write_all(text.as_bytes()).and_then(|()| f.sync_all()))
-        .and_then(|()| std::fs::hard_link(&tmp, path));
-    let _ = std::fs::remove_file(&tmp);
-    written.map_err(io)
+    croquis_engine::export::write_new(path, text.as_bytes())
+        .map_err(|e| CliError::Io(path.display().to_string(), e))
 }
 
 /// Fails when any of `paths` exists, before a command writes the first of

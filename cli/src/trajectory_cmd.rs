@@ -5,12 +5,15 @@
 //! is solved at every frame (kernel 2), the positions become parent
 //! rotations and those are reduced to keys — the library's
 //! [`edit_following`], the same path as the demo. `--no-follow` moves the
-//! controllers alone (translation keys). Writes the edited clip (BVH for
-//! BVH input, the JSON clip format of `docs/trajectory.md` for glTF input),
-//! the camera the stroke is drawn in, and an SVG of the trails.
+//! controllers alone (translation keys). Writes the edited clip in the
+//! input's format (or `--format`: glb, gltf, bvh, or the lossless JSON of
+//! `docs/trajectory.md` with the edit records), the camera the stroke is
+//! drawn in, and an SVG of the trails.
 
 use crate::pictures::edit_svg;
+use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
+use croquis_engine::export::{self, AnimationSlot, ExportOptions};
 use croquis_engine::import::{self, ImportOptions};
 use croquis_engine::model::camera::{framing_camera, Camera, CameraTrack};
 use croquis_engine::model::clip::{Clip, Layer};
@@ -23,8 +26,7 @@ use croquis_engine::tools::trajectory::{
     EditedAnimation, FollowOptions, FollowResult, Space, TrajectoryError,
 };
 use croquis_engine::Engine;
-use glam::{EulerRot, Vec2};
-use std::fmt::Write as _;
+use glam::Vec2;
 use std::path::{Path, PathBuf};
 
 /// Viewport of the generated camera and of the SVG.
@@ -116,8 +118,9 @@ pub(crate) struct TrajectoryArgs {
     /// The locked axes are the controller's own.
     #[arg(long)]
     lock_local: bool,
-    /// Write an additive layer of translation offsets instead of a new clip
-    /// (JSON output; implies --no-follow).
+    /// Make the edit an additive layer of translation offsets instead of a
+    /// new clip (implies --no-follow; kept as a layer in JSON, baked onto
+    /// the clip in glTF and BVH).
     #[arg(long)]
     layer: bool,
     /// Move the controllers alone by translation keys instead of carrying
@@ -135,6 +138,14 @@ pub(crate) struct TrajectoryArgs {
     /// every output); default: a camera framing the clip over the interval.
     #[arg(long)]
     camera: Option<PathBuf>,
+    /// Format of the edited file (default: the input's). glTF and BVH
+    /// have no layers: a --layer edit is baked onto its clip for them.
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
+    /// glTF: add the edited animation under this name beside the original
+    /// instead of replacing it.
+    #[arg(long)]
+    as_new_animation: Option<String>,
     /// Output folder (created if needed; existing files are never overwritten).
     #[arg(long)]
     out: PathBuf,
@@ -302,15 +313,18 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("clip");
-    let is_bvh = args
-        .input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
-    let clip_ext = if is_bvh && !args.layer { "bvh" } else { "json" };
-    let clip_path = args.out.join(format!("{stem}_trajectory.{clip_ext}"));
+    let format = FormatArg::resolve(args.format, &args.input)?;
+    let clip_path = args
+        .out
+        .join(format!("{stem}_trajectory.{}", format.extension()));
     let camera_path = args.out.join(format!("{stem}_trajectory_camera.json"));
     let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
-    check_new(&[clip_path.clone(), camera_path.clone(), svg_path.clone()])?;
+    let mut outputs = vec![clip_path.clone(), camera_path.clone(), svg_path.clone()];
+    if format == FormatArg::Gltf {
+        outputs.push(clip_path.with_extension("bin"));
+    }
+    check_new(&outputs)?;
+    scene.check_editable(args.clip)?;
 
     let (result, followed) = if follows(rig, args)? {
         let options = FollowOptions {
@@ -331,14 +345,27 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
 
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::Io(args.out.display().to_string(), e))?;
-    let edited: Option<&Clip> = match (&followed, &result.animation) {
-        (Some(f), _) => Some(&f.clip),
-        (None, EditedAnimation::Clip(c)) => Some(c),
-        (None, EditedAnimation::Layer(_)) => None,
+    let (edited, layers): (&Clip, &[Layer]) = match (&followed, &result.animation) {
+        (Some(f), _) => (&f.clip, &[]),
+        (None, EditedAnimation::Clip(c)) => (c, &[]),
+        (None, EditedAnimation::Layer(l)) => (clip, std::slice::from_ref(l)),
     };
-    match (clip_ext, edited) {
-        ("bvh", Some(c)) => write_new(&clip_path, &write_bvh(rig, c, &[]))?,
-        _ => write_new(
+    match format.export() {
+        Some(format) => {
+            let options = ExportOptions {
+                format,
+                source_clip: args.clip,
+                slot: match &args.as_new_animation {
+                    Some(name) => AnimationSlot::New(name.clone()),
+                    None => AnimationSlot::Replace,
+                },
+            };
+            let done = export::write(&scene, edited, layers, &options, &clip_path)?;
+            for note in &done.notes {
+                out!("export: {note}");
+            }
+        }
+        None => write_new(
             &clip_path,
             &clip_json(rig, &result, followed.as_ref(), &request, &args.input),
         )?,
@@ -475,109 +502,10 @@ fn clip_json(
     serde_json::to_string_pretty(&json).unwrap_or_default()
 }
 
-/// Whether controller `i` was a BVH `End Site` when imported (a childless
-/// `<parent>_end` controller with nothing animated).
-fn is_end_site(rig: &Rig, clip: &Clip, i: usize) -> bool {
-    let name = rig.name(i);
-    let parent_end = rig
-        .parent(i)
-        .is_some_and(|p| name.starts_with(&format!("{}_end", rig.name(p))));
-    parent_end && rig.children(i).is_empty() && clip.track(i).is_none_or(|t| t.is_empty())
-}
-
-/// BVH text of `clip` (with `layers`), one line per whole frame of its
-/// range; every joint gets `Xposition Yposition Zposition Zrotation
-/// Xrotation Yrotation` (positions relative to the OFFSET, the rest
-/// translation), so edited translations survive. Scale is not written.
-pub(crate) fn write_bvh(rig: &Rig, clip: &Clip, layers: &[Layer]) -> String {
-    let mut text = String::from("HIERARCHY\n");
-    let joints: Vec<usize> = rig
-        .topological_order()
-        .filter(|&i| !is_end_site(rig, clip, i))
-        .collect();
-    // Depth-first with explicit closing braces.
-    fn emit(rig: &Rig, clip: &Clip, i: usize, depth: usize, text: &mut String) {
-        let pad = "  ".repeat(depth);
-        let o = rig.rest(i).translation;
-        if is_end_site(rig, clip, i) {
-            let _ = writeln!(
-                text,
-                "{pad}End Site\n{pad}{{\n{pad}  OFFSET {} {} {}\n{pad}}}",
-                o.x, o.y, o.z
-            );
-            return;
-        }
-        let kind = if rig.parent(i).is_none() {
-            "ROOT"
-        } else {
-            "JOINT"
-        };
-        let _ = writeln!(text, "{pad}{kind} {}\n{pad}{{", rig.name(i));
-        let _ = writeln!(text, "{pad}  OFFSET {} {} {}", o.x, o.y, o.z);
-        let _ = writeln!(
-            text,
-            "{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
-        );
-        for &c in rig.children(i) {
-            emit(rig, clip, c, depth + 1, text);
-        }
-        let _ = writeln!(text, "{pad}}}");
-    }
-    for r in rig.roots() {
-        emit(rig, clip, r, 0, &mut text);
-    }
-    let (first, last) = clip.frame_range().unwrap_or((0.0, 0.0));
-    let (first, last) = (first.ceil() as i32, last.floor() as i32);
-    let frames = (last - first + 1).max(0);
-    let _ = writeln!(
-        text,
-        "MOTION\nFrames: {frames}\nFrame Time: {}",
-        1.0 / clip.frame_rate()
-    );
-    for f in first..=last {
-        let pose = clip.sample_layered(rig, layers, f as f32);
-        let mut line = Vec::with_capacity(joints.len() * 6);
-        for &i in &joints {
-            let t = pose.local_of(rig, i);
-            let p = t.translation - rig.rest(i).translation;
-            let (z, x, y) = t.rotation.to_euler(EulerRot::ZXY);
-            line.extend([
-                p.x,
-                p.y,
-                p.z,
-                z.to_degrees(),
-                x.to_degrees(),
-                y.to_degrees(),
-            ]);
-        }
-        let words: Vec<String> = line.iter().map(|v| format!("{v}")).collect();
-        let _ = writeln!(text, "{}", words.join(" "));
-    }
-    text
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use croquis_engine::import::bvh;
-
-    const SMALL: &str = "HIERARCHY\nROOT hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT knee\n  {\n    OFFSET 0 -1 0\n    CHANNELS 3 Zrotation Yrotation Xrotation\n    End Site\n    {\n      OFFSET 0 -1 0\n    }\n  }\n}\nMOTION\nFrames: 3\nFrame Time: 0.5\n0 1 0 0 0 0 0 0 0\n1 1 0 10 20 30 40 50 60\n2 1 1 0 0 0 0 0 90\n";
-
-    #[test]
-    fn bvh_round_trip_keeps_world_positions() {
-        let a = bvh::parse(SMALL, "t").expect("valid");
-        let text = write_bvh(&a.rig, &a.clips[0], &[]);
-        let b = bvh::parse(&text, "t").expect("own output parses");
-        assert_eq!(a.rig.names(), b.rig.names(), "same joints, end site kept");
-        for f in 0..3 {
-            let pa = a.clips[0].sample(&a.rig, f as f32).world_positions(&a.rig);
-            let pb = b.clips[0].sample(&b.rig, f as f32).world_positions(&b.rig);
-            for (x, y) in pa.iter().zip(&pb) {
-                assert!(x.abs_diff_eq(*y, 1e-4), "frame {f}: {x} vs {y}");
-            }
-        }
-    }
 
     #[test]
     fn lock_and_pair_parsing() {

@@ -17,6 +17,7 @@
 pub mod demo;
 mod engine;
 mod error;
+pub mod export;
 pub mod import;
 pub mod layout_check;
 pub mod model;

@@ -139,3 +139,160 @@ pub fn data_dir() -> Option<std::path::PathBuf> {
     );
     None
 }
+
+/// The folder of the JavaScript checks (`tests/js`: the Khronos glTF
+/// validator and three.js), when `node` and the npm packages are there
+/// (`npm ci --prefix tests/js`, which `.ci/run` does).
+///
+/// Returns `None` after a loud notice when they are missing and
+/// `CROQUIS_REQUIRE_NODE` is not `1`; with it set (`.ci/run`), a missing
+/// node or package fails the test.
+pub fn js_dir() -> Option<std::path::PathBuf> {
+    let dir = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/js"));
+    let node = std::process::Command::new("node").arg("--version").output();
+    let missing = match node {
+        Err(e) => Some(format!("node does not run: {e}")),
+        Ok(_) => ["gltf-validator", "three"]
+            .iter()
+            .find(|p| !dir.join("node_modules").join(p).is_dir())
+            .map(|p| format!("npm package {p} is missing (npm ci --prefix tests/js)")),
+    };
+    let Some(why) = missing else {
+        return Some(dir);
+    };
+    assert!(
+        std::env::var("CROQUIS_REQUIRE_NODE").as_deref() != Ok("1"),
+        "CROQUIS_REQUIRE_NODE=1 but {why}"
+    );
+    eprintln!("!!!!! SKIPPED: {why}; set CROQUIS_REQUIRE_NODE=1 to make this a failure !!!!!");
+    None
+}
+
+/// A fresh, empty scratch folder in the temporary directory.
+pub fn scratch_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("croquis-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    dir
+}
+
+/// The shared files the export tests edit: file (under the data folder),
+/// clip index, controller, edit interval.
+pub const EDITS: [(&str, usize, &str, i32, i32); 6] = [
+    ("gltf/CesiumMan.glb", 0, "Skeleton_arm_joint_L__2_", 2, 20),
+    ("gltf/Fox.glb", 1, "b_LeftForeArm_010", 2, 15),
+    ("gltf/RiggedSimple.glb", 0, "Bone.001", 2, 20),
+    ("gltf/SimpleSkin.gltf", 0, "node2", 2, 20),
+    (
+        "bvh/cmu_131_01_start_walk_stop.bvh",
+        0,
+        "LeftWrist",
+        200,
+        260,
+    ),
+    (
+        "bvh/cmu_131_03_start_hop_stop.bvh",
+        0,
+        "LeftWrist",
+        100,
+        160,
+    ),
+];
+
+/// A trajectory edit as an animator draws one: the controller's own trail
+/// over `first..=last`, shifted and waved by a few percent of the frame,
+/// with its chain following by FABRIK (CPU). Returns the edited clip.
+pub fn drawn_edit(
+    rig: &croquis_engine::model::rig::Rig,
+    clip: &croquis_engine::model::clip::Clip,
+    controller: &str,
+    first: i32,
+    last: i32,
+) -> croquis_engine::model::clip::Clip {
+    use croquis_engine::model::camera::{framing_camera, CameraTrack};
+    use croquis_engine::model::stroke::StrokeSample;
+    use croquis_engine::tools::trajectory::{
+        edit_following, space::controller_trail, EditOptions, EditRequest, FollowOptions, Space,
+    };
+    let viewport = glam::Vec2::new(1280.0, 720.0);
+    let camera = CameraTrack::fixed(framing_camera(rig, clip, (first, last), viewport));
+    let trail = controller_trail(
+        rig,
+        clip,
+        &[],
+        controller,
+        first,
+        last,
+        first,
+        &camera,
+        &Space::Global,
+    )
+    .expect("trail");
+    let stroke = trail
+        .pixels()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let s = k as f32 / 3.0;
+            StrokeSample {
+                x: p.x + 12.0 + 10.0 * s.sin(),
+                y: p.y - 15.0 + 8.0 * s.cos(),
+                t: k as f32 / clip.frame_rate(),
+                frame: None,
+            }
+        })
+        .collect();
+    let request = EditRequest {
+        controllers: vec![controller.into()],
+        first_frame: first,
+        last_frame: last,
+        current_frame: first,
+        stroke,
+        camera,
+        space: Space::Global,
+        options: EditOptions {
+            rdp_tolerance: 1.0,
+            ..EditOptions::default()
+        },
+    };
+    let mut runner = croquis_engine::CpuRunner::Fast;
+    edit_following(
+        &mut runner,
+        rig,
+        clip,
+        &[],
+        &request,
+        &FollowOptions::default(),
+    )
+    .expect("edit")
+    .follow
+    .clip
+}
+
+/// World positions of every controller at each whole frame of `frames`.
+pub fn world_positions(
+    rig: &croquis_engine::model::rig::Rig,
+    clip: &croquis_engine::model::clip::Clip,
+    frames: std::ops::RangeInclusive<i32>,
+) -> Vec<Vec<glam::Vec3>> {
+    frames
+        .map(|f| clip.sample(rig, f as f32).world_positions(rig))
+        .collect()
+}
+
+/// Diagonal of the box holding every controller over the clip's frames.
+pub fn clip_diagonal(
+    rig: &croquis_engine::model::rig::Rig,
+    clip: &croquis_engine::model::clip::Clip,
+) -> f32 {
+    let (a, b) = clip.frame_range().unwrap_or((0.0, 0.0));
+    let mut lo = glam::Vec3::splat(f32::INFINITY);
+    let mut hi = glam::Vec3::splat(f32::NEG_INFINITY);
+    for frame in world_positions(rig, clip, a.floor() as i32..=b.ceil() as i32) {
+        for p in frame {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+    }
+    (hi - lo).length()
+}

@@ -14,9 +14,11 @@
 //!   rotations are slerped, translations linear, between frames.
 //! - Units are kept as in the file (CMU files are not in metres).
 //!
-//! Every error gives the 1-based line where it was found.
+//! Every error gives the 1-based line where it was found. The channel
+//! layout and the motion values are kept ([`BvhLayout`]) so that
+//! `crate::export` writes a clip back with the file's own channels.
 
-use crate::import::ImportedScene;
+use crate::import::{ImportedScene, Source};
 use crate::model::clip::{Clip, RotationKey, RotationTrack};
 use crate::model::curve::Curve;
 use crate::model::error::ModelError;
@@ -50,6 +52,49 @@ struct Joint {
     parent: Option<usize>,
     offset: Vec3,
     channels: Vec<Channel>,
+    end_site: bool,
+}
+
+/// A BVH file's hierarchy as written (joints in file order, each with its
+/// channels) and its motion values: what the BVH exporter writes back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BvhLayout {
+    /// Joints and End Sites in file order (depth first).
+    pub joints: Vec<BvhJoint>,
+    /// `Frame Time:` as written.
+    pub frame_time: f32,
+    /// `Frames:`.
+    pub frames: usize,
+    /// The motion values, `frames` rows of every joint's channels.
+    pub values: Vec<f32>,
+}
+
+/// One joint of a [`BvhLayout`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BvhJoint {
+    /// Its controller in the imported rig.
+    pub controller: usize,
+    /// Index of the parent in [`BvhLayout::joints`].
+    pub parent: Option<usize>,
+    /// `OFFSET`.
+    pub offset: Vec3,
+    /// `CHANNELS`, in file order.
+    pub channels: Vec<Channel>,
+    /// Whether this is an `End Site`.
+    pub end_site: bool,
+}
+
+/// The local translation and rotation one joint's channel values give.
+pub fn channel_transform(offset: Vec3, channels: &[Channel], values: &[f32]) -> (Vec3, Quat) {
+    let mut t = offset;
+    let mut q = Quat::IDENTITY;
+    for (&c, &v) in channels.iter().zip(values) {
+        match c {
+            Channel::Position(a) => t[a] += v,
+            Channel::Rotation(a) => q *= Quat::from_axis_angle(Vec3::AXES[a], v.to_radians()),
+        }
+    }
+    (t, q)
 }
 
 struct Tokens<'a> {
@@ -194,6 +239,7 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
                     parent: open.last().copied(),
                     offset: Vec3::ZERO,
                     channels: Vec::new(),
+                    end_site: false,
                 });
                 open.push(joints.len() - 1);
             }
@@ -219,6 +265,7 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
                     parent: Some(parent),
                     offset,
                     channels: Vec::new(),
+                    end_site: true,
                 });
             }
             w if w.eq_ignore_ascii_case("OFFSET") => {
@@ -304,16 +351,17 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
             format!("unexpected `{extra}` after {frames} frames"),
         ));
     }
-    build(joints, &values, frames, 1.0 / frame_time, name)
+    build(joints, values, frames, frame_time, name)
 }
 
 fn build(
     joints: Vec<Joint>,
-    values: &[f32],
+    values: Vec<f32>,
     frames: usize,
-    fps: f32,
+    frame_time: f32,
     name: &str,
 ) -> Result<ImportedScene, ModelError> {
+    let fps = 1.0 / frame_time;
     let per_frame: usize = joints.iter().map(|j| j.channels.len()).sum();
     let specs = joints
         .iter()
@@ -338,16 +386,7 @@ fn build(
         let mut rot_keys = Vec::with_capacity(frames);
         for f in 0..frames {
             let row = &values[f * per_frame + first..f * per_frame + first + n_ch];
-            let mut t = joint.offset;
-            let mut q = Quat::IDENTITY;
-            for (&c, &v) in joint.channels.iter().zip(row) {
-                match c {
-                    Channel::Position(a) => t[a] += v,
-                    Channel::Rotation(a) => {
-                        q *= Quat::from_axis_angle(Vec3::AXES[a], v.to_radians())
-                    }
-                }
-            }
+            let (t, q) = channel_transform(joint.offset, &joint.channels, row);
             let frame = f as f32;
             for (a, pts) in points.iter_mut().enumerate() {
                 if joint.channels.contains(&Channel::Position(a)) {
@@ -373,9 +412,26 @@ fn build(
         }
         first += n_ch;
     }
+    let layout = BvhLayout {
+        joints: joints
+            .into_iter()
+            .enumerate()
+            .map(|(j, joint)| BvhJoint {
+                controller: new_index[j],
+                parent: joint.parent,
+                offset: joint.offset,
+                channels: joint.channels,
+                end_site: joint.end_site,
+            })
+            .collect(),
+        frame_time,
+        frames,
+        values,
+    };
     Ok(ImportedScene {
         rig,
         clips: vec![clip],
+        source: Source::Bvh(Box::new(layout)),
     })
 }
 

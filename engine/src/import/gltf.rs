@@ -10,7 +10,10 @@
 //!   matrix serves them all. Unnamed nodes are called `node<index>`, and a
 //!   repeated name gets `#<index>` appended, since rig names are unique.
 //! - **Clips**: one per animation. Key times (seconds) become frames at
-//!   [`ImportOptions::frame_rate`] (snapped to whole frames within 1e-3);
+//!   [`ImportOptions::frame_rate`], or at the rate an animation's extras
+//!   give as `croquis_frame_rate` (what Croquis writes, so that a BVH clip
+//!   at 120 fps comes back with its own frames), snapped to whole frames
+//!   within 1e-4;
 //!   keys are converted, not resampled:
 //!   LINEAR → linear Hermite keys / slerp keys, STEP → a held key just
 //!   before each next key, CUBICSPLINE → Hermite keys with the file's
@@ -18,8 +21,15 @@
 //!   frame and slerped, since the quaternion track is slerp-only. Channels
 //!   on nodes that are not controllers (above the root) and morph-weight
 //!   channels are ignored.
+//! - **Checks before reading**: every accessor an animation reads is
+//!   checked against its buffer view and buffer (bounds, element type), so
+//!   that a malformed file is a typed error, never a reader panic. Sparse
+//!   animation accessors are refused (none of the exporters we know write
+//!   them; densify the file first).
+//! - **Source**: the document and its buffers are kept ([`GltfSource`]) so
+//!   that `crate::export` writes an edited clip back into the same file.
 
-use crate::import::{ImportOptions, ImportedScene};
+use crate::import::{ImportOptions, ImportedScene, Source};
 use crate::model::clip::{Clip, RotationKey, RotationTrack};
 use crate::model::curve::{Curve, Key};
 use crate::model::error::ModelError;
@@ -30,6 +40,51 @@ use gltf::animation::util::ReadOutputs;
 use gltf::animation::Interpolation;
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
+
+/// A glTF document as read, with its buffers and how its nodes map to the
+/// rig: what the glTF exporter writes an edited clip back into.
+#[derive(Clone, Debug)]
+pub struct GltfSource {
+    /// The document (unknown extensions and extras included).
+    pub(crate) root: gltf::json::Root,
+    /// Each buffer's bytes, by buffer index.
+    pub(crate) buffers: Vec<Vec<u8>>,
+    /// Folder of the file, for images referred to by relative URI.
+    pub(crate) folder: Option<PathBuf>,
+    /// The file, for messages.
+    pub(crate) path: PathBuf,
+    /// Node index of each controller.
+    pub(crate) nodes: Vec<usize>,
+    /// The rig's controller names at import, to recognise its rig.
+    pub(crate) names: Vec<String>,
+    /// Per animation: nodes above the skeleton that it moves.
+    pub(crate) moving_ancestors: Vec<Vec<usize>>,
+}
+
+impl GltfSource {
+    /// The file the document was read from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Node index of each controller, by controller index.
+    pub fn controller_nodes(&self) -> &[usize] {
+        &self.nodes
+    }
+
+    /// See [`ImportedScene::check_editable`].
+    pub(crate) fn check_editable(&self, animation: usize) -> Result<(), ModelError> {
+        match self.moving_ancestors.get(animation).and_then(|m| m.first()) {
+            Some(&node) => Err(ModelError::GltfContent {
+                path: self.path.clone(),
+                message: format!(
+                    "animation {animation} moves node {node}, which is above the skeleton and not a joint: the rig holds it still, so an edit of this animation would be wrong (make the node a joint, or remove its channels)"
+                ),
+            }),
+            None => Ok(()),
+        }
+    }
+}
 
 /// Loads a glTF file; external buffers are read relative to its folder.
 pub fn load(path: &Path, options: &ImportOptions) -> Result<ImportedScene, ModelError> {
@@ -56,23 +111,100 @@ fn decode(
         source,
     };
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_err)?;
+    if let Some(folder) = base {
+        for buffer in document.buffers() {
+            if let gltf::buffer::Source::Uri(uri) = buffer.source() {
+                if !uri.starts_with("data:") && !folder.join(uri_unescape(uri)).is_file() {
+                    return Err(ModelError::GltfContent {
+                        path: path.to_path_buf(),
+                        message: format!(
+                            "buffer {} is the file `{uri}`, which is missing next to it",
+                            buffer.index()
+                        ),
+                    });
+                }
+            }
+        }
+    }
     // Images are not needed: load buffers only.
     let buffers = gltf::import_buffers(&document, base, blob).map_err(gltf_err)?;
     let cx = Context {
         path: path.to_path_buf(),
     };
-    let (rig, controller_of_node) = cx.rig(&document)?;
+    let (rig, map) = cx.rig(&document)?;
     let mut clips = Vec::new();
+    let mut moving_ancestors = Vec::new();
     for anim in document.animations() {
+        cx.check_animation(&anim, &buffers)?;
         clips.push(cx.clip(
             &anim,
             &buffers,
             &rig,
-            &controller_of_node,
-            options.frame_rate,
+            &map.controller_of_node,
+            frame_rate(&anim).unwrap_or(options.frame_rate),
         )?);
+        let mut moving: Vec<usize> = anim
+            .channels()
+            .map(|c| c.target().node().index())
+            .filter(|&n| map.above.get(n).copied().unwrap_or(false))
+            .collect();
+        moving.dedup();
+        moving_ancestors.push(moving);
     }
-    Ok(ImportedScene { rig, clips })
+    let mut nodes = vec![0; rig.len()];
+    for (node, c) in map.controller_of_node.iter().enumerate() {
+        if let Some(c) = *c {
+            nodes[c] = node;
+        }
+    }
+    let source = GltfSource {
+        root: document.into_json(),
+        buffers: buffers.into_iter().map(|d| d.0).collect(),
+        folder: base.map(Path::to_path_buf),
+        path: path.to_path_buf(),
+        nodes,
+        names: rig.names().to_vec(),
+        moving_ancestors,
+    };
+    Ok(ImportedScene {
+        rig,
+        clips,
+        source: Source::Gltf(Box::new(source)),
+    })
+}
+
+/// How the document's nodes map to the rig.
+struct NodeMap {
+    /// Controller index of each node in the rig.
+    controller_of_node: Vec<Option<usize>>,
+    /// Whether each node is above the rig (an ancestor that is not in it).
+    above: Vec<bool>,
+}
+
+/// What an accessor read by an animation channel must hold.
+#[derive(Clone, Copy)]
+enum Expect {
+    Times,
+    Vec3,
+    Rotation,
+    Weights,
+}
+
+impl Expect {
+    fn allows(self, acc: &gltf::Accessor<'_>) -> bool {
+        use gltf::accessor::{DataType as D, Dimensions as N};
+        let (n, d) = (acc.dimensions(), acc.data_type());
+        match self {
+            Self::Times => n == N::Scalar && d == D::F32,
+            Self::Vec3 => n == N::Vec3 && d == D::F32,
+            Self::Rotation => {
+                n == N::Vec4
+                    && (d == D::F32
+                        || (acc.normalized() && matches!(d, D::I8 | D::U8 | D::I16 | D::U16)))
+            }
+            Self::Weights => n == N::Scalar && d != D::U32,
+        }
+    }
 }
 
 struct Context {
@@ -92,7 +224,7 @@ impl Context {
     }
 
     /// The rig and, per node index, its controller index.
-    fn rig(&self, doc: &gltf::Document) -> Result<(Rig, Vec<Option<usize>>), ModelError> {
+    fn rig(&self, doc: &gltf::Document) -> Result<(Rig, NodeMap), ModelError> {
         let nodes: Vec<gltf::Node<'_>> = doc.nodes().collect();
         let n = nodes.len();
         let mut parent: Vec<Option<usize>> = vec![None; n];
@@ -193,7 +325,94 @@ impl Context {
         let (mut rig, new_index) = Rig::build(specs, BTreeMap::new())?;
         rig.set_root_parent(root_parent);
         let controller_of_node = (0..n).map(|i| position[i].map(|k| new_index[k])).collect();
-        Ok((rig, controller_of_node))
+        let mut above = vec![false; n];
+        for &m in &members {
+            for a in ancestors(m) {
+                above[a] = !in_rig[a];
+            }
+        }
+        let map = NodeMap {
+            controller_of_node,
+            above,
+        };
+        Ok((rig, map))
+    }
+
+    /// Checks every accessor `anim` reads, so that the readers never index
+    /// out of a buffer.
+    fn check_animation(
+        &self,
+        anim: &gltf::Animation<'_>,
+        buffers: &[gltf::buffer::Data],
+    ) -> Result<(), ModelError> {
+        use gltf::animation::Property as P;
+        for channel in anim.channels() {
+            let sampler = channel.sampler();
+            let output = match channel.target().property() {
+                P::Translation | P::Scale => Expect::Vec3,
+                P::Rotation => Expect::Rotation,
+                P::MorphTargetWeights => Expect::Weights,
+            };
+            let what = format!("animation {}, channel {}", anim.index(), channel.index());
+            self.check_accessor(&sampler.input(), buffers, &what, Expect::Times)?;
+            self.check_accessor(&sampler.output(), buffers, &what, output)?;
+        }
+        Ok(())
+    }
+
+    fn check_accessor(
+        &self,
+        acc: &gltf::Accessor<'_>,
+        buffers: &[gltf::buffer::Data],
+        what: &str,
+        expect: Expect,
+    ) -> Result<(), ModelError> {
+        let i = acc.index();
+        let fail = |why: &str| Err(self.err(format!("{what}: accessor {i} {why}")));
+        if acc.sparse().is_some() {
+            return fail("is sparse; sparse animation accessors are not supported (write the file with dense accessors)");
+        }
+        if !expect.allows(acc) {
+            return fail(&format!(
+                "holds {:?} {:?}, which this channel cannot read",
+                acc.dimensions(),
+                acc.data_type()
+            ));
+        }
+        let Some(view) = acc.view() else {
+            return fail("has no buffer view");
+        };
+        let buffer_len = buffers.get(view.buffer().index()).map_or(0, |d| d.0.len());
+        let view_end = view.offset().checked_add(view.length());
+        if view_end.is_none_or(|end| end > buffer_len) {
+            return fail(&format!(
+                "reads buffer view {}, which runs past its buffer ({buffer_len} bytes)",
+                view.index()
+            ));
+        }
+        let size = acc.size();
+        let stride = view.stride().unwrap_or(size);
+        if stride < size {
+            return fail(&format!(
+                "has a byte stride {stride} under its element size {size}"
+            ));
+        }
+        let end = match acc.count() {
+            0 => Some(acc.offset()),
+            count => (count - 1)
+                .checked_mul(stride)
+                .and_then(|b| b.checked_add(acc.offset()))
+                .and_then(|b| b.checked_add(size)),
+        };
+        if end.is_none_or(|end| end > view.length()) {
+            return fail(&format!(
+                "of {} elements runs past buffer view {} ({} bytes)",
+                acc.count(),
+                view.index(),
+                view.length()
+            ));
+        }
+        Ok(())
     }
 
     fn clip(
@@ -246,11 +465,23 @@ impl Context {
     }
 }
 
+/// The extras key holding the frame rate an animation was written at.
+pub const FRAME_RATE_KEY: &str = "croquis_frame_rate";
+
+/// The `croquis_frame_rate` of an animation's extras, if positive.
+fn frame_rate(anim: &gltf::Animation<'_>) -> Option<f32> {
+    let extras = anim.extras().as_ref()?;
+    let value: serde_json::Value = serde_json::from_str(extras.get()).ok()?;
+    let rate = value.get(FRAME_RATE_KEY)?.as_f64()? as f32;
+    (rate.is_finite() && rate > 0.0).then_some(rate)
+}
+
 /// Key times in seconds × fps land a hair off whole frames in f32
-/// (0.041667 s × 24 = 0.9999989); snap those within 1e-3 of an integer.
+/// (0.041667 s × 24 = 0.9999989); snap those within 1e-4 of an integer
+/// (less than the STEP hold offset, so a held key never lands on the next).
 fn snap(frame: f32) -> f32 {
     let r = frame.round();
-    if (frame - r).abs() < 1e-3 {
+    if (frame - r).abs() < 1e-4 {
         r
     } else {
         frame
@@ -389,4 +620,28 @@ fn rotation_track(
         }
     };
     RotationTrack::new(keys)
+}
+
+/// Decodes `%XX` escapes of a relative URI.
+pub(crate) fn uri_unescape(uri: &str) -> String {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let hex = bytes
+            .get(i + 1..i + 3)
+            .and_then(|h| std::str::from_utf8(h).ok())
+            .and_then(|h| u8::from_str_radix(h, 16).ok());
+        match (bytes[i], hex) {
+            (b'%', Some(v)) => {
+                out.push(v);
+                i += 3;
+            }
+            (b, _) => {
+                out.push(b);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
 }

@@ -19,6 +19,41 @@ pub struct ImportedScene {
     pub rig: Rig,
     /// The file's animations, for `rig`.
     pub clips: Vec<Clip>,
+    /// What the exporters need to write the file back (`crate::export`).
+    pub source: Source,
+}
+
+/// The parts of the source file that the rig and clips do not hold, kept
+/// so that an edited clip is written back into the file it came from.
+#[derive(Clone, Debug)]
+pub enum Source {
+    /// The whole glTF document and its buffers.
+    Gltf(Box<gltf::GltfSource>),
+    /// The BVH channel layout and motion values.
+    Bvh(Box<bvh::BvhLayout>),
+    /// Built in code (the demo, a rig JSON): exporters start from the rig.
+    Generated,
+}
+
+impl ImportedScene {
+    /// A scene built in code, with no source file.
+    pub fn generated(rig: Rig, clips: Vec<Clip>) -> Self {
+        Self {
+            rig,
+            clips,
+            source: Source::Generated,
+        }
+    }
+
+    /// Fails when an edit of clip `clip` could not be right: a glTF
+    /// animation that moves a node above the skeleton, which the rig holds
+    /// still ([`Rig::root_parent`]).
+    pub fn check_editable(&self, clip: usize) -> Result<(), ModelError> {
+        match &self.source {
+            Source::Gltf(g) => g.check_editable(clip),
+            Source::Bvh(_) | Source::Generated => Ok(()),
+        }
+    }
 }
 
 /// Settings for importers whose files carry time in seconds.

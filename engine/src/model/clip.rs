@@ -302,6 +302,73 @@ impl Clip {
     }
 }
 
+/// Most frames [`Clip::baked`] samples (over 11 hours at 24 fps): past
+/// it, a stray key time is far likelier than a real range.
+pub const MAX_BAKED_FRAMES: f32 = 1_000_000.0;
+
+impl Clip {
+    /// This clip with `layers` baked in, for formats without layers: the
+    /// controllers a layer animates get one key per whole frame of the
+    /// clip's and the layers' range (translation and scale linear,
+    /// rotation slerped: what sampling gives between frames); the others
+    /// keep their own curves.
+    pub fn baked(&self, rig: &Rig, layers: &[Layer]) -> Result<Clip, ModelError> {
+        let ranges = layers
+            .iter()
+            .flat_map(|l| &l.tracks)
+            .filter_map(ControllerTrack::frame_range)
+            .chain(self.frame_range());
+        let (first, last) = ranges
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+            .unwrap_or((0.0, 0.0));
+        if last - first > MAX_BAKED_FRAMES {
+            return Err(ModelError::InvalidKeys {
+                reason: format!(
+                    "baking frames {first}..{last} would write more than {MAX_BAKED_FRAMES} keys per channel"
+                ),
+            });
+        }
+        let frames: Vec<f32> = (first.floor() as i64..=last.ceil() as i64)
+            .map(|f| f as f32)
+            .collect();
+        let poses: Vec<Pose> = frames
+            .iter()
+            .map(|&f| self.sample_layered(rig, layers, f))
+            .collect();
+        let mut out = self.clone();
+        for c in 0..rig.len() {
+            let layered = layers
+                .iter()
+                .any(|l| l.tracks.get(c).is_some_and(|t| !t.is_empty()));
+            if !layered {
+                continue;
+            }
+            let local: Vec<Transform> = poses.iter().map(|p| p.local[c]).collect();
+            let axis = |a: usize, scale: bool| -> Result<Option<Curve>, ModelError> {
+                let pts: Vec<(f32, f32)> = frames
+                    .iter()
+                    .zip(&local)
+                    .map(|(&f, t)| (f, if scale { t.scale[a] } else { t.translation[a] }))
+                    .collect();
+                Curve::linear(&pts).map(Some)
+            };
+            let track = out.track_mut(c);
+            track.translation = [axis(0, false)?, axis(1, false)?, axis(2, false)?];
+            track.scale = [axis(0, true)?, axis(1, true)?, axis(2, true)?];
+            let keys = frames
+                .iter()
+                .zip(&local)
+                .map(|(&frame, t)| RotationKey {
+                    frame,
+                    value: t.rotation,
+                })
+                .collect();
+            track.rotation = Some(RotationTrack::new(keys)?);
+        }
+        Ok(out)
+    }
+}
+
 /// An additive animation layer: offset curves per controller (see
 /// [`ControllerTrack::apply_offset`] for how each channel combines).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -217,6 +217,37 @@ impl Curve {
         let (k0, k1) = (&self.keys[hi - 1], &self.keys[hi]);
         hermite(k0, k1, frame)
     }
+
+    /// The slope (value per frame) at `frame`: the key's out-tangent at a
+    /// key, the cubic's derivative between keys, 0 outside the keys (where
+    /// the curve is constant). Exporters use it to split a span exactly.
+    pub fn slope(&self, frame: f32) -> f32 {
+        let (Some(first), Some(last)) = (self.keys.first(), self.keys.last()) else {
+            return 0.0;
+        };
+        if frame.is_nan() || frame < first.frame || frame > last.frame {
+            return 0.0;
+        }
+        let hi = self.keys.partition_point(|k| k.frame <= frame);
+        let k0 = &self.keys[hi - 1];
+        match self.keys.get(hi) {
+            _ if k0.frame == frame => k0.out_tangent,
+            Some(k1) => hermite_slope(k0, k1, frame),
+            None => k0.out_tangent,
+        }
+    }
+}
+
+/// The derivative (value per frame) of one span's Hermite cubic at `frame`.
+fn hermite_slope(k0: &Key, k1: &Key, frame: f32) -> f32 {
+    let h = k1.frame - k0.frame;
+    let s = (frame - k0.frame) / h;
+    let s2 = s * s;
+    let d00 = 6.0 * s2 - 6.0 * s;
+    let d10 = 3.0 * s2 - 4.0 * s + 1.0;
+    let d01 = -6.0 * s2 + 6.0 * s;
+    let d11 = 3.0 * s2 - 2.0 * s;
+    (d00 * k0.value + d01 * k1.value) / h + d10 * k0.out_tangent + d11 * k1.in_tangent
 }
 
 /// The Hermite cubic of one span at `frame` (`k0.frame ≤ frame ≤ k1.frame`).
@@ -251,20 +282,20 @@ mod tests {
         }
     }
 
+    /// One span, frames 2..8, values 1..4, slopes 0.5 out and −1 in.
+    fn span() -> [Key; 2] {
+        let key = |frame, value, in_tangent, out_tangent| Key {
+            frame,
+            value,
+            in_tangent,
+            out_tangent,
+        };
+        [key(2.0, 1.0, 0.0, 0.5), key(8.0, 4.0, -1.0, 0.0)]
+    }
+
     #[test]
     fn bezier_form_matches_hermite() {
-        let k0 = Key {
-            frame: 2.0,
-            value: 1.0,
-            in_tangent: 0.0,
-            out_tangent: 0.5,
-        };
-        let k1 = Key {
-            frame: 8.0,
-            value: 4.0,
-            in_tangent: -1.0,
-            out_tangent: 0.0,
-        };
+        let [k0, k1] = span();
         let c = Curve::new(vec![k0, k1]).expect("valid");
         let (p0, p1, p2, p3) = (1.0, 1.0 + 6.0 * 0.5 / 3.0, 4.0 + 6.0 / 3.0, 4.0);
         for i in 0..=10 {
@@ -273,6 +304,29 @@ mod tests {
             let bez = u * u * u * p0 + 3.0 * u * u * s * p1 + 3.0 * u * s * s * p2 + s * s * s * p3;
             let f = 2.0 + 6.0 * s;
             assert!((c.eval(f) - bez).abs() < 1e-5, "at {f}");
+        }
+    }
+
+    #[test]
+    fn slope_splits_a_span_exactly() {
+        let [k0, k1] = span();
+        let c = Curve::new(vec![k0, k1]).expect("valid");
+        let d = 1e-2;
+        let numeric = (c.eval(5.0 + d) - c.eval(5.0 - d)) / (2.0 * d);
+        assert!((c.slope(5.0) - numeric).abs() < 1e-3, "derivative");
+        assert_eq!(c.slope(2.0), 0.5, "out-tangent at a key");
+        assert_eq!(c.slope(9.0), 0.0, "flat past the keys");
+        // A key inserted with the curve's value and slope changes nothing.
+        let mid = Key {
+            frame: 5.0,
+            value: c.eval(5.0),
+            in_tangent: c.slope(5.0),
+            out_tangent: c.slope(5.0),
+        };
+        let split = Curve::new(vec![k0, mid, k1]).expect("valid");
+        for i in 0..=60 {
+            let f = 2.0 + i as f32 / 10.0;
+            assert!((split.eval(f) - c.eval(f)).abs() < 1e-5, "at {f}");
         }
     }
 
