@@ -9,6 +9,10 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# node + npm run the independent glTF checks (Khronos validator, three.js).
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  missing+=(nodejs npm)
+fi
 if [ ${#missing[@]} -gt 0 ]; then
   echo "croquis setup: installing ${missing[*]}" >&2
   sudo_cmd=""
@@ -28,4 +32,9 @@ if [ -z "${VK_ICD_FILENAMES:-}${VK_DRIVER_FILES:-}" ] && [ -n "$lvp" ]; then
 fi
 export LP_NUM_THREADS="${LP_NUM_THREADS:-2}"
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# The npm packages of tests/js, at the versions of its package-lock.json.
+if [ ! -d "$repo/tests/js/node_modules/three" ] || [ ! -d "$repo/tests/js/node_modules/gltf-validator" ]; then
+  echo "croquis setup: npm ci in tests/js" >&2
+  npm ci --prefix "$repo/tests/js" --no-audit --no-fund --loglevel=error >&2
+fi
 export CROQUIS_TEST_DATA="${CROQUIS_TEST_DATA:-$repo/../shared/data}"

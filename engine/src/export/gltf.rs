@@ -14,7 +14,10 @@
 //!   and no children moves to its scene's roots. The spec says parent
 //!   transforms do not affect a skinned mesh, so it renders the same, and
 //!   the Khronos validator stops warning about it
-//!   (`NODE_SKINNED_MESH_NON_ROOT`, as it does for CesiumMan).
+//!   (`NODE_SKINNED_MESH_NON_ROOT`, as it does for CesiumMan). And a
+//!   node given as a `matrix` that the edit animates is written as the
+//!   translation, rotation and scale that matrix decomposes into (glTF
+//!   forbids animating a matrix node; RiggedSimple has one).
 //! - **The edited animation** replaces its source animation under the same
 //!   name (its old accessors stay, unused) or is added as a new one. The
 //!   source animation's channels on nodes outside the rig (props, morph
@@ -292,6 +295,7 @@ fn push_floats(
     let width = match type_ {
         Type::Vec3 => 3,
         Type::Vec4 => 4,
+        Type::Mat4 => 16,
         _ => 1,
     };
     let view = push_view(root, bin, bytemuck::cast_slice(values));
@@ -357,6 +361,16 @@ fn animation(
         let node = source.nodes[c];
         let name = rig.name(c);
         let rest = rig.rest(c);
+        if !track.is_empty() {
+            if let Some(n) = root.nodes.get_mut(node).filter(|n| n.matrix.is_some()) {
+                n.matrix = None;
+                n.translation = Some(rest.translation.to_array());
+                n.rotation = Some(json::scene::UnitQuaternion(
+                    rest.rotation.normalize().to_array(),
+                ));
+                n.scale = Some(rest.scale.to_array());
+            }
+        }
         let mut add = |root: &mut json::Root,
                        bin: &mut Vec<u8>,
                        times: Vec<f32>,
