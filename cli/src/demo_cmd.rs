@@ -8,6 +8,8 @@ use crate::pictures::{edit_svg, figure_svg};
 use crate::svg::{Style, Svg};
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::demo;
+use croquis_engine::export::{self, AnimationSlot, ExportOptions, Format};
+use croquis_engine::import::ImportedScene;
 use croquis_engine::kernels::project::Project;
 use croquis_engine::layout::{ProjectItem, ProjectParams, ScreenPoint};
 use croquis_engine::model::stroke::Stroke;
@@ -19,7 +21,7 @@ use glam::Vec2;
 use std::path::Path;
 
 /// Every file the demo writes, checked before the first is written.
-const OUTPUTS: [&str; 9] = [
+const OUTPUTS: [&str; 10] = [
     "pose.svg",
     "rig.json",
     "projected.json",
@@ -27,6 +29,7 @@ const OUTPUTS: [&str; 9] = [
     "surface.json",
     "trajectory.svg",
     "arm_follow.svg",
+    "arm_follow.glb",
     "loa_pose.svg",
     "select.svg",
 ];
@@ -225,9 +228,24 @@ fn hand_trajectory(
         "#3d405b",
     );
     write_new(&out.join("arm_follow.svg"), &svg.finish())?;
+    // The edited walk as a glTF any viewer plays (a document built from
+    // the demo rig).
+    let scene = ImportedScene::generated(rig.clone(), vec![clip.clone()]);
+    let options = ExportOptions {
+        format: Format::Glb,
+        source_clip: 0,
+        slot: AnimationSlot::Replace,
+    };
+    export::write(
+        &scene,
+        &followed.clip,
+        &[],
+        &options,
+        &out.join("arm_follow.glb"),
+    )?;
     let keys: usize = followed.keys.iter().map(|k| k.1).sum();
     out!(
-        "demo: HandL trajectory over {} frames; arm follows by FABRIK: hand within {:.2e} m of the stroke, {keys} rotation keys; wrote trajectory.svg, arm_follow.svg",
+        "demo: HandL trajectory over {} frames; arm follows by FABRIK: hand within {:.2e} m of the stroke, {keys} rotation keys; wrote trajectory.svg, arm_follow.svg, arm_follow.glb",
         hand.targets.len(),
         followed.max_end_error
     );

@@ -4,9 +4,11 @@
 //! action, and a picture shows the pose before and after.
 
 use crate::svg::{Style, Svg};
-use crate::{write_new, CliError};
+use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
 use croquis_engine::demo;
+use croquis_engine::export::{self, AnimationSlot, ExportOptions};
+use croquis_engine::import::ImportedScene;
 use croquis_engine::kernels::project::project_point;
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::pose::Pose;
@@ -47,6 +49,10 @@ pub(crate) struct PoseArgs {
     /// Where to write the picture (never overwritten).
     #[arg(long)]
     svg: PathBuf,
+    /// Also write the walk with the pose keyed at --frame, next to the
+    /// picture (same name, this format's extension).
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
 }
 
 /// The default stroke: a "C" from the left foot leaning right, as long as
@@ -134,6 +140,12 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     };
     let posed = pose_with_loa(&rig, &pose, &camera, &selection.bodyline, &loa, &options)
         .map_err(|e| usage(&e))?;
+    let clip_path = args
+        .format
+        .map(|f| (f, args.svg.with_extension(f.extension())));
+    if let Some((_, path)) = &clip_path {
+        check_new(&[args.svg.clone(), path.clone(), path.with_extension("bin")])?;
+    }
     write_new(
         &args.svg,
         &picture(
@@ -145,8 +157,35 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             selection.bodyline.controllers(),
         ),
     )?;
+    let mut keyed = String::new();
+    if let Some((format, path)) = clip_path {
+        let mut walk = clip.clone();
+        let channels = walk
+            .key_pose(&rig, args.frame, &posed.pose)
+            .map_err(|e| usage(&e))?;
+        match format.export() {
+            Some(format) => {
+                let scene = ImportedScene::generated(rig.clone(), vec![clip.clone()]);
+                let options = ExportOptions {
+                    format,
+                    source_clip: 0,
+                    slot: AnimationSlot::Replace,
+                };
+                export::write(&scene, &walk, &[], &options, &path)?;
+            }
+            None => write_new(
+                &path,
+                &serde_json::to_string_pretty(&walk).unwrap_or_default(),
+            )?,
+        }
+        keyed = format!(
+            "; keyed {channels} channels at frame {}: wrote {}",
+            args.frame,
+            path.display()
+        );
+    }
     Ok(format!(
-        "posed bodyline {} ({} sub-bodylines) with a {}-point line of action; IK handles: {}",
+        "posed bodyline {} ({} sub-bodylines) with a {}-point line of action; IK handles: {}{keyed}",
         selection.bodyline.names(&rig).join(" -> "),
         selection.bodyline.sub_bodylines().len(),
         loa.len(),
@@ -155,7 +194,7 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             .iter()
             .map(|h| h.ik_controller.as_str())
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", "),
     ))
 }
 
@@ -220,6 +259,7 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
             all: false,
             frame: 6.0,
             svg: out.join("loa_pose.svg"),
+            format: None,
         },
     )
 }

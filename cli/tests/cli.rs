@@ -573,3 +573,130 @@ fn surface_sizes_from_input_are_bounded() {
         start.elapsed()
     );
 }
+
+/// `croquis trajectory` writes the edit in the input's format (glb in, glb
+/// out), or as `--format` asks; `--as-new-animation` keeps the original
+/// beside it; a `--layer` edit is baked for glTF and says so; the written
+/// file is a valid input of the next edit.
+#[test]
+fn trajectory_writes_the_inputs_format() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let fox = data.join("gltf/Fox.glb");
+    let edit = |dir: &PathBuf, input: &std::path::Path, extra: &[&str]| {
+        let out = croquis()
+            .args(["--backend", "cpu", "trajectory"])
+            .arg(input)
+            .args([
+                "--clip",
+                "1",
+                "--controller",
+                "b_LeftForeArm_010",
+                "--offset",
+                "6,-8",
+            ])
+            .args(["--first", "2", "--last", "15", "--out"])
+            .arg(dir)
+            .args(extra)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{extra:?}: {}{stdout}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        stdout
+    };
+    let load = |p: PathBuf| {
+        croquis_engine::import::load(&p, &croquis_engine::import::ImportOptions::default()).unwrap()
+    };
+    let dir = scratch("export-default");
+    edit(&dir, &fox, &[]);
+    let written = dir.join("Fox_trajectory.glb");
+    assert_eq!(
+        load(written.clone()).clips.len(),
+        3,
+        "same three animations"
+    );
+    // The output is an input: edit it again, as glTF + .bin.
+    let again = scratch("export-again");
+    edit(&again, &written, &["--format", "gltf"]);
+    assert!(
+        again.join("Fox_trajectory_trajectory.gltf").is_file(),
+        "gltf"
+    );
+    assert!(
+        again.join("Fox_trajectory_trajectory.bin").is_file(),
+        "its bin"
+    );
+    let beside = scratch("export-beside");
+    edit(&beside, &fox, &["--as-new-animation", "Walk edited"]);
+    let scene = load(beside.join("Fox_trajectory.glb"));
+    assert_eq!(scene.clips.len(), 4, "original kept");
+    assert_eq!(scene.clips[3].name, "Walk edited", "named");
+    let layer = scratch("export-layer");
+    let stdout = edit(&layer, &fox, &["--layer", "--format", "bvh"]);
+    assert!(stdout.contains("baked 1 additive layer"), "{stdout}");
+    assert!(
+        load(layer.join("Fox_trajectory.bvh")).clips.len() == 1,
+        "bvh"
+    );
+    let json = scratch("export-json");
+    edit(&json, &fox, &["--format", "json"]);
+    let text = std::fs::read_to_string(json.join("Fox_trajectory.json")).unwrap();
+    assert!(text.contains("croquis-trajectory-clip"), "lossless JSON");
+}
+
+/// `croquis pose --format` writes the walk with the pose keyed at
+/// `--frame` next to its picture; its glTF reads back with the pose there.
+#[test]
+fn pose_writes_the_keyed_clip() {
+    let dir = scratch("pose-format");
+    let svg = dir.join("pose.svg");
+    let out = croquis()
+        .args([
+            "--backend",
+            "cpu",
+            "pose",
+            "--frame",
+            "6",
+            "--format",
+            "glb",
+            "--svg",
+        ])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("keyed"), "{stdout}");
+    let scene = croquis_engine::import::load(
+        &dir.join("pose.glb"),
+        &croquis_engine::import::ImportOptions::default(),
+    )
+    .unwrap();
+    let (rig, walk) = croquis_engine::demo::character();
+    assert_eq!(scene.rig.names(), rig.names(), "the demo rig");
+    let before = walk.sample(&rig, 6.0).world_positions(&rig);
+    let after = scene.clips[0]
+        .sample(&scene.rig, 6.0)
+        .world_positions(&scene.rig);
+    let moved = before
+        .iter()
+        .zip(&after)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0f32, f32::max);
+    assert!(moved > 0.01, "the pose is keyed at frame 6 (moved {moved})");
+    let again = croquis()
+        .args(["pose", "--format", "glb", "--svg"])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(!again.status.success(), "never overwritten");
+}

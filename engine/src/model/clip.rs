@@ -12,7 +12,7 @@
 //! Tracks are indexed by controller index of the rig the clip was made
 //! for; controllers beyond the clip's tracks keep their rest transform.
 
-use crate::model::curve::Curve;
+use crate::model::curve::{Curve, Key};
 use crate::model::error::ModelError;
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
@@ -299,6 +299,56 @@ impl Clip {
             layer.apply(&mut pose, frame);
         }
         pose
+    }
+}
+
+impl Clip {
+    /// Keys `pose` at `frame`, as a DCC keys a posed character: every
+    /// channel whose value differs from the clip's at that frame gets a key
+    /// (flat tangents; replacing a key already there), so the clip passes
+    /// through the pose. A channel without curve gets its first key, which
+    /// holds everywhere. Returns how many channels were keyed.
+    pub fn key_pose(&mut self, rig: &Rig, frame: f32, pose: &Pose) -> Result<usize, ModelError> {
+        const EPS: f32 = 1e-6;
+        let before = self.sample(rig, frame);
+        let mut keyed = 0;
+        for (c, (old, new)) in before.local.iter().zip(&pose.local).enumerate() {
+            let track = self.track_mut(c);
+            for a in 0..3 {
+                for (curve, was, now) in [
+                    (
+                        &mut track.translation[a],
+                        old.translation[a],
+                        new.translation[a],
+                    ),
+                    (&mut track.scale[a], old.scale[a], new.scale[a]),
+                ] {
+                    if (was - now).abs() <= EPS * now.abs().max(1.0) {
+                        continue;
+                    }
+                    let key = Key::flat(frame, now);
+                    match curve {
+                        Some(c) => c.set_key(key)?,
+                        None => *curve = Some(Curve::new(vec![key])?),
+                    }
+                    keyed += 1;
+                }
+            }
+            if !old.rotation.abs_diff_eq(new.rotation, EPS)
+                && !old.rotation.abs_diff_eq(-new.rotation, EPS)
+            {
+                let key = RotationKey {
+                    frame,
+                    value: new.rotation,
+                };
+                match &mut track.rotation {
+                    Some(r) => r.set_key(key)?,
+                    None => track.rotation = Some(RotationTrack::new(vec![key])?),
+                }
+                keyed += 1;
+            }
+        }
+        Ok(keyed)
     }
 }
 
