@@ -253,6 +253,18 @@ fn edited_gltf_keeps_the_untouched_document() {
                 );
             }
             assert_eq!(ia, ib, "{file}: image bytes");
+            // Node transforms: the same matrix (a matrix node the edit
+            // animates is written as its TRS).
+            for (x, y) in da.nodes().zip(db.nodes()) {
+                let (mx, my) = (x.transform().matrix(), y.transform().matrix());
+                for (a, b) in mx.as_flattened().iter().zip(my.as_flattened()) {
+                    assert!(
+                        (a - b).abs() <= 1e-5 * a.abs().max(1.0),
+                        "{file}: node {} transform",
+                        x.index()
+                    );
+                }
+            }
             let (ja, jb) = (
                 serde_json::to_value(da.into_json()).unwrap(),
                 serde_json::to_value(db.into_json()).unwrap(),
@@ -275,15 +287,7 @@ fn edited_gltf_keeps_the_untouched_document() {
                 "{file}: nodes"
             );
             for (x, y) in na.as_array().unwrap().iter().zip(nb.as_array().unwrap()) {
-                for key in [
-                    "name",
-                    "translation",
-                    "rotation",
-                    "scale",
-                    "matrix",
-                    "mesh",
-                    "skin",
-                ] {
+                for key in ["name", "mesh", "skin", "camera", "extras", "extensions"] {
                     assert_eq!(x.get(key), y.get(key), "{file}: node `{key}` changed");
                 }
             }
