@@ -20,7 +20,7 @@ use croquis_engine::model::clip::{Clip, Layer};
 use croquis_engine::model::rig::Rig;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop};
-use croquis_engine::tools::trajectory::space::controller_trail;
+use croquis_engine::tools::trajectory::space::offset_stroke;
 use croquis_engine::tools::trajectory::{
     edit, edit_following, AxisLock, EditOptions, EditOutput, EditRequest, EditResult,
     EditedAnimation, FollowOptions, FollowResult, Space, TrajectoryError,
@@ -253,31 +253,18 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     let lead = args.controller.first().cloned().unwrap_or_default();
     let stroke = match (&args.stroke, args.offset) {
         (Some(path), _) => read_json::<Vec<StrokeSample>>(path)?,
-        (None, Some([dx, dy])) => {
-            let trail = controller_trail(
-                rig,
-                clip,
-                &[],
-                &lead,
-                args.first,
-                args.last,
-                current,
-                &camera,
-                &space,
-            )
-            .map_err(edit_error)?;
-            trail
-                .pixels()
-                .iter()
-                .enumerate()
-                .map(|(k, p)| StrokeSample {
-                    x: p.x + dx,
-                    y: p.y + dy,
-                    t: k as f32 / clip.frame_rate(),
-                    frame: args.record.then_some(args.first + k as i32),
-                })
-                .collect()
-        }
+        (None, Some(offset)) => offset_stroke(
+            rig,
+            clip,
+            &[],
+            &lead,
+            (args.first, args.last, current),
+            &camera,
+            &space,
+            offset,
+            args.record,
+        )
+        .map_err(edit_error)?,
         (None, None) => {
             return Err(CliError::Usage(
                 "give --stroke FILE or --offset DX,DY".into(),

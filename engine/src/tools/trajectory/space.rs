@@ -25,6 +25,7 @@ use super::error::TrajectoryError;
 use crate::model::camera::CameraTrack;
 use crate::model::clip::{Clip, Layer};
 use crate::model::rig::Rig;
+use crate::model::stroke::StrokeSample;
 use croquis_reference::kernels::project::project_point;
 use croquis_reference::kernels::unproject::{mul_point, pixel_ray, ray_plane};
 use croquis_reference::layout::{ScreenPoint, UnprojectFrame};
@@ -164,6 +165,38 @@ pub fn trail(rows: &[UnprojectFrame], first_frame: i32, positions: &[Vec3]) -> T
             .map(|(row, &p)| project_point(&row.camera, mul_point(&row.to_space, p)))
             .collect(),
     }
+}
+
+/// A stroke that redraws `controller`'s own trail over `first..=last`
+/// shifted by `offset_px` pixels, with timestamps at the frame times (and
+/// frames, for record mode): what an animator draws to move a path aside,
+/// and what batch jobs and the CLI's `--offset` use.
+#[allow(clippy::too_many_arguments)]
+pub fn offset_stroke(
+    rig: &Rig,
+    clip: &Clip,
+    layers: &[Layer],
+    controller: &str,
+    (first, last, reference): (i32, i32, i32),
+    camera: &CameraTrack,
+    space: &Space,
+    offset_px: [f32; 2],
+    record: bool,
+) -> Result<Vec<StrokeSample>, TrajectoryError> {
+    let trail = controller_trail(
+        rig, clip, layers, controller, first, last, reference, camera, space,
+    )?;
+    Ok(trail
+        .pixels()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| StrokeSample {
+            x: p.x + offset_px[0],
+            y: p.y + offset_px[1],
+            t: k as f32 / clip.frame_rate(),
+            frame: record.then_some(first + k as i32),
+        })
+        .collect())
 }
 
 /// The trail of `controller` over `first..=last` in `space`, with the
