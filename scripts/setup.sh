@@ -9,6 +9,10 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# python3 + venv hold openjd-cli, which runs the farm template in tests.
+if ! command -v python3 >/dev/null 2>&1 || ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
+  missing+=(python3 python3-venv)
+fi
 # node + npm run the independent glTF checks (Khronos validator, three.js).
 if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
   missing+=(nodejs npm)
@@ -32,6 +36,13 @@ if [ -z "${VK_ICD_FILENAMES:-}${VK_DRIVER_FILES:-}" ] && [ -n "$lvp" ]; then
 fi
 export LP_NUM_THREADS="${LP_NUM_THREADS:-2}"
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# openjd-cli (Open Job Description) in a virtual environment of its own.
+if [ ! -x "$repo/.venv-openjd/bin/openjd" ]; then
+  echo "croquis setup: openjd-cli into .venv-openjd" >&2
+  python3 -m venv "$repo/.venv-openjd" >&2
+  "$repo/.venv-openjd/bin/pip" install --quiet --disable-pip-version-check openjd-cli==0.8.0 >&2
+fi
+export CROQUIS_OPENJD="${CROQUIS_OPENJD:-$repo/.venv-openjd/bin/openjd}"
 # The npm packages of tests/js, at the versions of its package-lock.json.
 if [ ! -d "$repo/tests/js/node_modules/three" ] || [ ! -d "$repo/tests/js/node_modules/gltf-validator" ]; then
   echo "croquis setup: npm ci in tests/js" >&2

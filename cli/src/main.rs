@@ -9,6 +9,7 @@ macro_rules! out {
     };
 }
 
+mod batch_cmd;
 mod demo_cmd;
 mod kernel_cmd;
 mod pictures;
@@ -142,6 +143,11 @@ enum Command {
     /// Pose the demo character with a drawn line of action (§2).
     #[command(allow_negative_numbers = true)]
     Pose(pose_cmd::PoseArgs),
+    /// Re-animate many clips from a manifest: one engine, kernel work
+    /// pooled across jobs, resumable, shardable (docs/batch.md). Exit 0
+    /// all done, 2 some jobs failed, 1 invalid manifest.
+    #[command(allow_negative_numbers = true)]
+    Batch(batch_cmd::BatchArgs),
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
         /// Kernel name (e.g. `project`).
@@ -220,8 +226,7 @@ impl From<croquis_engine::model::error::ModelError> for CliError {
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::FAILURE,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("croquis: {e}");
             ExitCode::FAILURE
@@ -277,9 +282,23 @@ fn open_engine(backend: Option<BackendFlag>) -> Result<Engine, CliError> {
     Ok(Engine::new(&options)?)
 }
 
-fn run(cli: Cli) -> Result<bool, CliError> {
+fn run(cli: Cli) -> Result<ExitCode, CliError> {
     let backend = cli.backend;
-    match cli.command {
+    let ok = match cli.command {
+        Command::Batch(args) => {
+            let mut options = EngineOptions::from_env()?;
+            if let Some(b) = backend {
+                options.backend = b.into();
+            }
+            let name = format!("{:?}", options.backend);
+            let mut engine = Engine::new(&options)?;
+            let outcome = batch_cmd::run(&mut engine, &args, &name)?;
+            return Ok(match (outcome, validation_clean(&engine)) {
+                (batch_cmd::Outcome::AllDone, true) => ExitCode::SUCCESS,
+                (batch_cmd::Outcome::AllDone, false) => ExitCode::FAILURE,
+                (batch_cmd::Outcome::SomeFailed, _) => ExitCode::from(2),
+            });
+        }
         Command::Info { json } => info(&open_engine(backend)?, json),
         Command::Pose(args) => {
             let mut engine = open_engine(backend)?;
@@ -348,7 +367,12 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             }
             Ok(pass & validation_clean(&engine))
         }
-    }
+    }?;
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Prints any validation-layer messages (`CROQUIS_VALIDATION=1`); false if any.

@@ -13,10 +13,10 @@ use croquis_engine::kernels::project::project_point;
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
-use croquis_engine::model::stroke::Stroke;
-use croquis_engine::tools::bodyline::{select, EndSet};
-use croquis_engine::tools::loa::{CubicBez2, DEFAULT_ALPHA};
-use croquis_engine::tools::posing::{pose_with_loa, LoaPoseOptions, RootTranslation};
+use croquis_engine::tools::bodyline::EndSet;
+use croquis_engine::tools::loa::CubicBez2;
+use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
+use croquis_engine::tools::sketch_pose::{pose_by_stroke, SketchOptions, SketchPose};
 use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
@@ -99,25 +99,16 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     let (rig, clip) = demo::character();
     let camera = demo::camera();
     let pose = clip.sample(&rig, args.frame);
-    let mut loa = match &args.stroke {
+    let points = match &args.stroke {
         Some(text) => parse_points(text)?,
         None => default_stroke(&rig, &pose, &camera)?,
     };
     let usage = |e: &dyn std::fmt::Display| CliError::Usage(format!("pose: {e}"));
-    let stroke = Stroke::from_points(&loa).map_err(|e| usage(&e))?;
-    if args.fit {
-        loa = CubicBez2::fit_stroke(&stroke, DEFAULT_ALPHA)
-            .map_err(|e| usage(&e))?
-            .flatten(64);
-    }
-    let set = if args.all {
+    let ends = if args.all {
         EndSet::All
     } else {
         EndSet::Maximal
     };
-    let world = pose.world_positions(&rig);
-    let selection =
-        select(engine, &rig, &world, &camera, Vec2::ZERO, &stroke, set).map_err(|e| usage(&e))?;
     let twist = match &args.twist {
         Some(t) => {
             let p = parse_points(t)?;
@@ -128,18 +119,25 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
         }
         None => None,
     };
-    let options = LoaPoseOptions {
-        squash_stretch: args.stretch,
-        root: if args.in_place {
-            RootTranslation::None
-        } else {
-            RootTranslation::Starts
+    let options = SketchOptions {
+        fit: args.fit,
+        ends,
+        pose: LoaPoseOptions {
+            squash_stretch: args.stretch,
+            root: if args.in_place {
+                RootTranslation::None
+            } else {
+                RootTranslation::Starts
+            },
+            lock_axis: None,
+            twist,
         },
-        lock_axis: None,
-        twist,
     };
-    let posed = pose_with_loa(&rig, &pose, &camera, &selection.bodyline, &loa, &options)
-        .map_err(|e| usage(&e))?;
+    let SketchPose {
+        selection,
+        loa,
+        posed,
+    } = pose_by_stroke(engine, &rig, &pose, &camera, &points, &options).map_err(|e| usage(&e))?;
     let clip_path = args
         .format
         .map(|f| (f, args.svg.with_extension(f.extension())));

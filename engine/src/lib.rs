@@ -13,6 +13,7 @@
 //! [`EngineOptions`]), load a file with [`import::load`], and hand the
 //! engine to a tool, e.g. [`tools::trajectory::edit`].
 
+pub mod batch;
 #[cfg(any(test, feature = "demo"))]
 pub mod demo;
 mod engine;

@@ -17,5 +17,6 @@ pub mod ghost;
 pub mod loa;
 pub mod posing;
 pub mod select;
+pub mod sketch_pose;
 pub mod surface;
 pub mod trajectory;

@@ -1,0 +1,387 @@
+//! Batch manifests (docs/batch.md): JSON or TOML, a list of jobs with
+//! defaults set once. The whole manifest is read and checked before any
+//! work: every problem is reported at once, with its line and job id.
+
+use super::spec::EditSpec;
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+use std::collections::HashSet;
+use std::path::{Component, Path, PathBuf};
+
+/// Output formats of a job.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputFormat {
+    /// Binary glTF.
+    Glb,
+    /// glTF + .bin.
+    Gltf,
+    /// BVH.
+    Bvh,
+    /// The edited clip as Croquis JSON (`Clip`).
+    Json,
+}
+
+impl OutputFormat {
+    /// The file extension.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::Glb => "glb",
+            Self::Gltf => "gltf",
+            Self::Bvh => "bvh",
+            Self::Json => "json",
+        }
+    }
+
+    fn of_path(path: &Path) -> Option<Self> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "glb" => Some(Self::Glb),
+            "gltf" => Some(Self::Gltf),
+            "bvh" => Some(Self::Bvh),
+            "json" => Some(Self::Json),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JobFile {
+    id: String,
+    input: PathBuf,
+    #[serde(default)]
+    clip: usize,
+    edits: Vec<EditSpec>,
+    #[serde(default)]
+    output: Option<PathBuf>,
+    #[serde(default)]
+    format: Option<OutputFormat>,
+}
+
+/// One job, checked: paths resolved, output inside the output folder.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Job {
+    /// Unique id (names the job in reports and the ledger).
+    pub id: String,
+    /// The input clip file (resolved against the manifest's folder).
+    pub input: PathBuf,
+    /// Which animation of the input.
+    pub clip: usize,
+    /// Edits, applied in order.
+    pub edits: Vec<EditSpec>,
+    /// Output path relative to the output folder.
+    pub output: PathBuf,
+    /// Output format.
+    pub format: OutputFormat,
+    /// Line of the job in the manifest (1-based; 0 when unknown).
+    pub line: usize,
+}
+
+/// A checked manifest.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Manifest {
+    /// The jobs, in manifest order.
+    pub jobs: Vec<Job>,
+    /// The manifest's folder: relative paths in it start here.
+    pub folder: PathBuf,
+}
+
+/// One problem of a manifest.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Problem {
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// The job, when the problem is one job's.
+    pub job: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(line) = self.line {
+            write!(f, "line {line}: ")?;
+        }
+        if let Some(job) = &self.job {
+            write!(f, "job `{job}`: ")?;
+        }
+        write!(f, "{}", self.message)
+    }
+}
+
+/// Every problem of an invalid manifest.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{} problem(s) in {}:\n  {}", problems.len(), path.display(), problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n  "))]
+pub struct ManifestError {
+    /// The manifest file.
+    pub path: PathBuf,
+    /// The problems, in manifest order.
+    pub problems: Vec<Problem>,
+}
+
+/// Most jobs one manifest may hold: past it, a generated manifest has
+/// gone wrong.
+pub const MAX_JOBS: usize = 1_000_000;
+
+impl Manifest {
+    /// Reads and checks a manifest (`.toml`, else JSON).
+    pub fn load(path: &Path) -> Result<Self, ManifestError> {
+        let fail = |line, message: String| ManifestError {
+            path: path.to_path_buf(),
+            problems: vec![Problem {
+                line,
+                job: None,
+                message,
+            }],
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| fail(None, e.to_string()))?;
+        let folder = path.parent().map_or_else(PathBuf::new, Path::to_path_buf);
+        let toml = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        Self::parse(&text, toml, &folder).map_err(|problems| ManifestError {
+            path: path.to_path_buf(),
+            problems,
+        })
+    }
+
+    /// Parses and checks manifest text; relative paths start at `folder`.
+    pub fn parse(text: &str, toml: bool, folder: &Path) -> Result<Self, Vec<Problem>> {
+        let one = |line, message: String| {
+            vec![Problem {
+                line,
+                job: None,
+                message,
+            }]
+        };
+        let value: Value = if toml {
+            let table: toml::Table = toml::from_str(text).map_err(|e| {
+                let line = e
+                    .span()
+                    .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+                one(line, e.message().to_owned())
+            })?;
+            serde_json::to_value(table).map_err(|e| one(None, e.to_string()))?
+        } else {
+            serde_json::from_str(text).map_err(|e| one(Some(e.line()), e.to_string()))?
+        };
+        let Value::Object(mut top) = value else {
+            return Err(one(Some(1), "a manifest is a table with `jobs`".into()));
+        };
+        let defaults = match top.remove("defaults") {
+            None => Map::new(),
+            Some(Value::Object(d)) => d,
+            Some(_) => return Err(one(None, "`defaults` must be a table".into())),
+        };
+        let Some(Value::Array(jobs)) = top.remove("jobs") else {
+            return Err(one(None, "a manifest needs a `jobs` list".into()));
+        };
+        if let Some(key) = top.keys().next() {
+            return Err(one(
+                None,
+                format!("unknown key `{key}` (expected `defaults`, `jobs`)"),
+            ));
+        }
+        if let Some(key) = defaults
+            .keys()
+            .find(|k| !["clip", "format", "trajectory", "pose"].contains(&k.as_str()))
+        {
+            return Err(one(
+                None,
+                format!("unknown key `defaults.{key}` (expected clip, format, trajectory, pose)"),
+            ));
+        }
+        if jobs.len() > MAX_JOBS {
+            return Err(one(
+                None,
+                format!("{} jobs (at most {MAX_JOBS})", jobs.len()),
+            ));
+        }
+        let mut problems = Vec::new();
+        let mut checked = Vec::with_capacity(jobs.len());
+        let mut ids = HashSet::new();
+        let mut outputs = HashSet::new();
+        let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+        for (k, raw) in jobs.into_iter().enumerate() {
+            let id = raw
+                .get("id")
+                .and_then(Value::as_str)
+                .map_or_else(|| format!("#{}", k + 1), str::to_owned);
+            let nth = seen.entry(id.clone()).or_insert(0usize);
+            let line = line_of(text, &id, *nth);
+            *nth += 1;
+            let mut report = |message: String| {
+                problems.push(Problem {
+                    line,
+                    job: Some(id.clone()),
+                    message,
+                })
+            };
+            let job = match with_defaults(raw, &defaults)
+                .and_then(|v| serde_json::from_value::<JobFile>(v).map_err(|e| e.to_string()))
+            {
+                Ok(job) => job,
+                Err(e) => {
+                    report(e);
+                    continue;
+                }
+            };
+            match check_job(job, folder, line.unwrap_or(0)) {
+                Ok(job) => {
+                    if !ids.insert(job.id.clone()) {
+                        report("a job with this id comes earlier".into());
+                    } else if !outputs.insert(job.output.clone()) {
+                        report(format!(
+                            "output {} is another job's output too",
+                            job.output.display()
+                        ));
+                    } else {
+                        checked.push(job);
+                    }
+                }
+                Err(messages) => messages.into_iter().for_each(&mut report),
+            }
+        }
+        if problems.is_empty() {
+            Ok(Self {
+                jobs: checked,
+                folder: folder.to_path_buf(),
+            })
+        } else {
+            Err(problems)
+        }
+    }
+
+    /// The jobs of shard `k` of `n` (1-based): every `n`-th job from the
+    /// `k`-th, in manifest order, so that `n` shards cover the manifest
+    /// exactly once whatever the jobs' sizes.
+    pub fn shard(&self, k: usize, n: usize) -> Vec<&Job> {
+        self.jobs
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| n > 0 && i % n == k.wrapping_sub(1))
+            .map(|(_, j)| j)
+            .collect()
+    }
+}
+
+/// The line of the `nth` (from 0) `id = "..."` naming `id`.
+fn line_of(text: &str, id: &str, nth: usize) -> Option<usize> {
+    let quoted = format!("\"{id}\"");
+    let single = format!("'{id}'");
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.contains("id") && (l.contains(&quoted) || l.contains(&single)))
+        .nth(nth)
+        .map(|(i, _)| i + 1)
+}
+
+/// `job` with the manifest's defaults filled in (edits get the defaults
+/// of their kind, merged table by table).
+fn with_defaults(job: Value, defaults: &Map<String, Value>) -> Result<Value, String> {
+    let Value::Object(mut job) = job else {
+        return Err("a job is a table".into());
+    };
+    for key in ["clip", "format"] {
+        if let (Some(v), false) = (defaults.get(key), job.contains_key(key)) {
+            job.insert(key.into(), v.clone());
+        }
+    }
+    if let Some(Value::Array(edits)) = job.get_mut("edits") {
+        for edit in edits.iter_mut() {
+            let kind = edit.get("kind").and_then(Value::as_str).unwrap_or_default();
+            if let Some(d) = defaults.get(kind) {
+                let mut merged = d.clone();
+                merge(&mut merged, edit.take());
+                *edit = merged;
+            }
+        }
+    }
+    Ok(Value::Object(job))
+}
+
+/// Deep merge: `over`'s keys win, tables merge key by key.
+fn merge(base: &mut Value, over: Value) {
+    match (base, over) {
+        (Value::Object(b), Value::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+fn check_job(job: JobFile, folder: &Path, line: usize) -> Result<Job, Vec<String>> {
+    let mut problems = Vec::new();
+    if job.id.is_empty()
+        || job
+            .id
+            .chars()
+            .any(|c| c.is_control() || c == '/' || c == '\\')
+    {
+        problems.push(format!(
+            "id `{}` must be non-empty, without slashes",
+            job.id
+        ));
+    }
+    if job.edits.is_empty() {
+        problems.push("a job needs at least one edit".into());
+    }
+    for (k, edit) in job.edits.iter().enumerate() {
+        if let EditSpec::Trajectory(t) = edit {
+            if let Err(e) = t.check() {
+                problems.push(format!("edit {}: {e}", k + 1));
+            }
+        }
+    }
+    let input_format = OutputFormat::of_path(&job.input).filter(|f| *f != OutputFormat::Json);
+    if input_format.is_none() {
+        problems.push(format!(
+            "input {} is not a .glb, .gltf or .bvh file",
+            job.input.display()
+        ));
+    }
+    let format = job
+        .format
+        .or_else(|| job.output.as_deref().and_then(OutputFormat::of_path))
+        .or(input_format)
+        .unwrap_or(OutputFormat::Json);
+    let output = job
+        .output
+        .unwrap_or_else(|| PathBuf::from(format!("{}.{}", job.id, format.extension())));
+    let inside = output
+        .components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+        && output.file_name().is_some();
+    if !inside {
+        problems.push(format!(
+            "output {} must be a relative path inside the output folder",
+            output.display()
+        ));
+    }
+    if OutputFormat::of_path(&output) != Some(format) {
+        problems.push(format!(
+            "output {} does not end in .{} (its format)",
+            output.display(),
+            format.extension()
+        ));
+    }
+    if !problems.is_empty() {
+        return Err(problems);
+    }
+    Ok(Job {
+        id: job.id,
+        input: folder.join(job.input),
+        clip: job.clip,
+        edits: job.edits,
+        output,
+        format,
+        line,
+    })
+}

@@ -1,0 +1,220 @@
+//! The edits a batch job applies, as written in a manifest, and how each
+//! becomes a tool request.
+
+use crate::model::camera::{framing_camera, Camera, CameraTrack};
+use crate::model::clip::Clip;
+use crate::model::rig::Rig;
+use crate::model::stroke::StrokeSample;
+use crate::tools::chain::{ChainOptions, ChainStop};
+use crate::tools::trajectory::space::offset_stroke;
+use crate::tools::trajectory::{EditOptions, EditRequest, FollowOptions, Space};
+use glam::Vec2;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Viewport of the camera generated for a job without a camera file (the
+/// CLI's too): stroke pixels are in it.
+pub const VIEWPORT: Vec2 = Vec2::new(1280.0, 720.0);
+
+/// One edit of a job, applied in order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EditSpec {
+    /// A trajectory edit (report §5; `croquis trajectory`).
+    Trajectory(TrajectorySpec),
+    /// A line-of-action pose keyed at one frame (report §2; `croquis pose`).
+    Pose(PoseSpec),
+}
+
+/// Where a followed chain stops (see [`ChainStop`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainStopSpec {
+    /// The limb: below the nearest separator or branching ancestor.
+    #[default]
+    Branch,
+    /// Below the nearest separator, else the root.
+    Separator,
+    /// The root.
+    Root,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A trajectory edit: the controllers' new path over `first..=last`, from
+/// a stroke file or the first controller's own trail shifted by `offset`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    /// Controllers to edit; the stroke is the first one's.
+    pub controllers: Vec<String>,
+    /// First frame of the interval.
+    pub first: i32,
+    /// Last frame of the interval.
+    pub last: i32,
+    /// Current frame (default: `first`).
+    #[serde(default)]
+    pub current: Option<i32>,
+    /// Redraw the first controller's trail shifted by `[dx, dy]` pixels.
+    #[serde(default)]
+    pub offset: Option<[f32; 2]>,
+    /// Or a stroke JSON file (`[{"x","y","t","frame"?}]`), relative to the
+    /// manifest.
+    #[serde(default)]
+    pub stroke: Option<PathBuf>,
+    /// Camera JSON, relative to the manifest (default: a camera framing
+    /// the clip over the interval, [`VIEWPORT`]).
+    #[serde(default)]
+    pub camera: Option<PathBuf>,
+    /// Drawing space (default global).
+    #[serde(default)]
+    pub space: Option<Space>,
+    /// Annex A.2 options (`rdp_tolerance`, `keep_existing_keyframes`, ...).
+    #[serde(default)]
+    pub options: EditOptions,
+    /// Whether FK ends carry their chain by FABRIK (default true).
+    #[serde(default = "yes")]
+    pub follow: bool,
+    /// Where followed chains stop.
+    #[serde(default)]
+    pub chain_stop: ChainStopSpec,
+    /// Or this base controller.
+    #[serde(default)]
+    pub chain_base: Option<String>,
+}
+
+/// A line-of-action pose: the stroke's ends choose the bodyline, the
+/// stroke poses it, the pose is keyed at `frame`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSpec {
+    /// Frame to pose and key.
+    pub frame: f32,
+    /// The line of action, pixels `[x, y]` in the job's camera.
+    pub stroke: Vec<[f32; 2]>,
+    /// Camera JSON, relative to the manifest (default: a camera framing
+    /// the clip around `frame`).
+    #[serde(default)]
+    pub camera: Option<PathBuf>,
+    /// Replace the stroke by its cubic Bézier fit (§2.3.1).
+    #[serde(default)]
+    pub fit: bool,
+    /// Squash and stretch.
+    #[serde(default)]
+    pub stretch: bool,
+    /// Keep the root in place.
+    #[serde(default)]
+    pub in_place: bool,
+}
+
+/// What a spec needs besides the rig and clip: files it names, read once
+/// when the manifest is checked.
+#[derive(Clone, Debug, Default)]
+pub struct SpecFiles {
+    /// The stroke file's samples.
+    pub stroke: Option<Vec<StrokeSample>>,
+    /// The camera file's camera.
+    pub camera: Option<Camera>,
+}
+
+/// Reads the files `spec` names, relative to `folder`.
+pub fn read_files(spec: &EditSpec, folder: &Path) -> Result<SpecFiles, String> {
+    fn json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+    let (stroke, camera) = match spec {
+        EditSpec::Trajectory(t) => (t.stroke.as_ref(), t.camera.as_ref()),
+        EditSpec::Pose(p) => (None, p.camera.as_ref()),
+    };
+    let camera: Option<Camera> = camera.map(|c| json(&folder.join(c))).transpose()?;
+    if let Some(c) = &camera {
+        c.check().map_err(|e| format!("camera: {e}"))?;
+    }
+    Ok(SpecFiles {
+        stroke: stroke.map(|s| json(&folder.join(s))).transpose()?,
+        camera,
+    })
+}
+
+impl TrajectorySpec {
+    /// Checks what can be checked without the clip.
+    pub fn check(&self) -> Result<(), String> {
+        if self.controllers.is_empty() {
+            return Err("a trajectory edit needs `controllers`".into());
+        }
+        match (&self.offset, &self.stroke) {
+            (Some(_), Some(_)) => Err("give `offset` or `stroke`, not both".into()),
+            (None, None) => Err("a trajectory edit needs `offset` or `stroke`".into()),
+            (Some(o), None) if !o.iter().all(|v| v.is_finite()) => {
+                Err(format!("offset {o:?} is not finite"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The tool request and, when chains follow, their options.
+    pub fn request(
+        &self,
+        rig: &Rig,
+        clip: &Clip,
+        files: &SpecFiles,
+    ) -> Result<(EditRequest, Option<FollowOptions>), String> {
+        let current = self.current.unwrap_or(self.first);
+        let range = (self.first.min(current), self.last.max(current));
+        let camera = CameraTrack::fixed(match &files.camera {
+            Some(c) => *c,
+            None => framing_camera(rig, clip, range, VIEWPORT),
+        });
+        let space = self.space.clone().unwrap_or(Space::Global);
+        let stroke = match (&files.stroke, self.offset) {
+            (Some(s), _) => s.clone(),
+            (None, Some(offset)) => offset_stroke(
+                rig,
+                clip,
+                &[],
+                &self.controllers[0],
+                (self.first, self.last, current),
+                &camera,
+                &space,
+                offset,
+                self.options.record_trajectory,
+            )
+            .map_err(|e| e.to_string())?,
+            (None, None) => return Err("no stroke".into()),
+        };
+        let mut follows = self.follow && self.options.output == Default::default();
+        for name in &self.controllers {
+            let c = rig.require(name).map_err(|e| e.to_string())?;
+            follows &= rig.parent(c).is_some();
+        }
+        let follow = follows
+            .then(|| -> Result<FollowOptions, String> {
+                let stop = match (&self.chain_base, self.chain_stop) {
+                    (Some(name), _) => ChainStop::At(rig.require(name).map_err(|e| e.to_string())?),
+                    (None, ChainStopSpec::Branch) => ChainStop::Branch,
+                    (None, ChainStopSpec::Separator) => ChainStop::Separator,
+                    (None, ChainStopSpec::Root) => ChainStop::Root,
+                };
+                Ok(FollowOptions {
+                    chain: ChainOptions { stop },
+                    rdp_percent: self.options.rdp_tolerance,
+                    ..Default::default()
+                })
+            })
+            .transpose()?;
+        let request = EditRequest {
+            controllers: self.controllers.clone(),
+            first_frame: self.first,
+            last_frame: self.last,
+            current_frame: current,
+            stroke,
+            camera,
+            space,
+            options: self.options,
+        };
+        Ok((request, follow))
+    }
+}
