@@ -511,3 +511,61 @@ fn openjd_runs_the_template_in_three_shards() {
         b.len()
     );
 }
+
+/// A pose edit after a trajectory edit, in one job: the output passes
+/// through the drawn pose at its frame and keeps the trajectory edit.
+#[test]
+fn pose_edits_key_the_drawn_pose() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let dir = scratch("pose");
+    let stroke = [
+        [600.0, 650.0],
+        [620.0, 450.0],
+        [680.0, 250.0],
+        [760.0, 120.0],
+    ];
+    let manifest = json!({"jobs": [{
+        "id": "walk-pose",
+        "input": data.join("bvh/cmu_131_01_start_walk_stop.bvh"),
+        "edits": [
+            {"kind": "trajectory", "controllers": ["LeftWrist"], "first": 200, "last": 260, "offset": [0, -40]},
+            {"kind": "pose", "frame": 300, "stroke": stroke, "fit": true},
+        ],
+    }]});
+    let path = write_manifest(&dir, "jobs.json", &manifest);
+    let out = batch(&path, &dir.join("out"), &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let load = |p: &Path| croquis_engine::import::load(p, &Default::default()).unwrap();
+    let before = load(&data.join("bvh/cmu_131_01_start_walk_stop.bvh"));
+    let after = load(&dir.join("out/walk-pose.bvh"));
+    let moved = |frame: f32| {
+        let a = before.clips[0]
+            .sample(&before.rig, frame)
+            .world_positions(&before.rig);
+        let b = after.clips[0]
+            .sample(&after.rig, frame)
+            .world_positions(&after.rig);
+        a.iter()
+            .zip(&b)
+            .map(|(x, y)| x.distance(*y))
+            .fold(0.0f32, f32::max)
+    };
+    assert!(moved(300.0) > 1.0, "posed at frame 300 ({})", moved(300.0));
+    assert!(
+        moved(230.0) > 1.0,
+        "the trajectory edit kept ({})",
+        moved(230.0)
+    );
+    assert!(
+        moved(100.0) < 1e-3,
+        "untouched far from both ({})",
+        moved(100.0)
+    );
+}

@@ -76,17 +76,26 @@ impl Ledger {
         self.last.get(job)
     }
 
-    /// Appends an entry and syncs it to disk.
-    pub fn append(&mut self, entry: Entry) -> std::io::Result<()> {
-        let mut line = serde_json::to_string(&entry).map_err(std::io::Error::other)?;
-        line.push('\n');
+    /// Appends entries and syncs them to disk (one sync for all).
+    pub fn append_all(&mut self, entries: impl IntoIterator<Item = Entry>) -> std::io::Result<()> {
+        let entries: Vec<Entry> = entries.into_iter().collect();
+        if entries.is_empty() {
+            return Ok(());
+        }
+        let mut text = String::new();
+        for entry in &entries {
+            text.push_str(&serde_json::to_string(entry).map_err(std::io::Error::other)?);
+            text.push('\n');
+        }
         let mut file = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&self.path)?;
-        file.write_all(line.as_bytes())?;
+        file.write_all(text.as_bytes())?;
         file.sync_data()?;
-        self.last.insert(entry.job.clone(), entry);
+        for entry in entries {
+            self.last.insert(entry.job.clone(), entry);
+        }
         Ok(())
     }
 }

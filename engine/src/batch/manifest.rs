@@ -385,3 +385,58 @@ fn check_job(job: JobFile, folder: &Path, line: usize) -> Result<Job, Vec<String
         line,
     })
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use crate::batch::spec::EditSpec;
+
+    /// The example of docs/batch.md parses, defaults applied.
+    #[test]
+    fn the_documented_example_parses() {
+        let doc = include_str!("../../../docs/batch.md");
+        let start = doc.find("```toml\n").expect("a TOML block") + 8;
+        let end = start + doc[start..].find("```").expect("closed");
+        let m = Manifest::parse(&doc[start..end], true, Path::new("/m")).expect("valid");
+        assert_eq!(m.jobs.len(), 2, "two jobs");
+        let walk = &m.jobs[0];
+        assert_eq!(
+            walk.input,
+            Path::new("/m/clips/walk.bvh"),
+            "relative to the manifest"
+        );
+        assert_eq!(walk.format, OutputFormat::Bvh, "default format");
+        assert_eq!(walk.edits.len(), 2, "trajectory then pose");
+        let EditSpec::Trajectory(t) = &walk.edits[0] else {
+            panic!("trajectory first")
+        };
+        assert_eq!(t.options.rdp_tolerance, 2.0, "defaults merged");
+        assert_eq!(
+            m.jobs[1].output,
+            Path::new("cesium-arm.glb"),
+            "default output"
+        );
+    }
+
+    #[test]
+    fn shards_cover_every_job_once() {
+        let jobs: Vec<String> = (0..10)
+            .map(|k| format!(r#"{{"id": "j{k}", "input": "a.bvh", "edits": [{{"kind": "pose", "frame": 1, "stroke": [[0, 0], [1, 1]]}}]}}"#))
+            .collect();
+        let text = format!(r#"{{"jobs": [{}]}}"#, jobs.join(","));
+        let m = Manifest::parse(&text, false, Path::new(".")).expect("valid");
+        let mut seen: Vec<&str> = (1..=3)
+            .flat_map(|k| m.shard(k, 3))
+            .map(|j| j.id.as_str())
+            .collect();
+        seen.sort();
+        let mut all: Vec<&str> = m.jobs.iter().map(|j| j.id.as_str()).collect();
+        all.sort();
+        assert_eq!(seen, all, "each job in exactly one shard");
+        assert!(
+            m.shard(0, 3).is_empty() && m.shard(4, 3).is_empty(),
+            "out of range"
+        );
+    }
+}

@@ -131,6 +131,9 @@ pub enum BatchError {
     Shard(usize, usize),
 }
 
+/// Jobs saved per ledger sync.
+const SAVE_CHUNK: usize = 16;
+
 /// A job's output files and their bytes.
 type Files = Vec<(PathBuf, Vec<u8>)>;
 
@@ -298,32 +301,73 @@ pub fn run<R: Runner>(
     end_stage(&mut report, "solve", &mut stage_start);
 
     on_event(Event::Stage("save"));
-    let encoded: Vec<Option<Result<Files, String>>> = work
-        .par_iter()
-        .enumerate()
-        .map(|(i, w)| (!failed.contains_key(&i)).then(|| encode(w)))
-        .collect();
-    for (i, (w, enc)) in work.iter().zip(encoded).enumerate() {
-        let id = &w.job.id;
-        let result = match (failed.remove(&i), enc) {
-            (Some(e), _) => Err(e),
-            (None, Some(Ok(files))) => save(w, out, &files, &mut ledger).map(|()| files),
-            (None, Some(Err(e))) => Err(e),
-            (None, None) => Err("not encoded".into()),
-        };
-        match result {
-            Ok(files) => {
-                let names = files.into_iter().map(|(p, _)| p).collect();
-                finish(&mut outcomes, id, Status::Done, names, w.frames, on_event);
+    // In chunks: the chunk's `writing` lines (one sync), its files encoded
+    // and written on all cores, its `done` lines (one sync), its events.
+    let order: Vec<usize> = (0..work.len()).collect();
+    for chunk in order.chunks(SAVE_CHUNK) {
+        let mut ready = Vec::new();
+        for &i in chunk {
+            match failed.remove(&i) {
+                Some(e) => {
+                    let id = &work[i].job.id;
+                    finish(
+                        &mut outcomes,
+                        id,
+                        Status::Failed(e),
+                        Vec::new(),
+                        0,
+                        on_event,
+                    );
+                }
+                None => ready.push(i),
             }
-            Err(e) => finish(
-                &mut outcomes,
-                id,
-                Status::Failed(e),
-                Vec::new(),
-                0,
-                on_event,
-            ),
+        }
+        let writing = ready.iter().map(|&i| Entry {
+            job: work[i].job.id.clone(),
+            state: State::Writing,
+            digest: None,
+            files: output_files(work[i].job),
+        });
+        if let Err(e) = ledger.append_all(writing) {
+            for &i in &ready {
+                let why = Status::Failed(format!("ledger: {e}"));
+                finish(&mut outcomes, &work[i].job.id, why, Vec::new(), 0, on_event);
+            }
+            continue;
+        }
+        let saved: Vec<Result<Vec<PathBuf>, String>> = ready
+            .par_iter()
+            .map(|&i| encode(&work[i]).and_then(|files| save(out, &files)))
+            .collect();
+        let done = ready.iter().zip(&saved).filter_map(|(&i, r)| {
+            r.as_ref().ok().map(|files| Entry {
+                job: work[i].job.id.clone(),
+                state: State::Done,
+                digest: Some(work[i].digest.clone()),
+                files: files.clone(),
+            })
+        });
+        let recorded = ledger.append_all(done).map_err(|e| format!("ledger: {e}"));
+        for (&i, result) in ready.iter().zip(saved) {
+            let w = &work[i];
+            match result.and_then(|files| recorded.clone().map(|()| files)) {
+                Ok(files) => finish(
+                    &mut outcomes,
+                    &w.job.id,
+                    Status::Done,
+                    files,
+                    w.frames,
+                    on_event,
+                ),
+                Err(e) => finish(
+                    &mut outcomes,
+                    &w.job.id,
+                    Status::Failed(e),
+                    Vec::new(),
+                    0,
+                    on_event,
+                ),
+            }
         }
     }
     end_stage(&mut report, "save", &mut stage_start);
@@ -632,25 +676,9 @@ fn encode(w: &Work<'_>) -> Result<Files, String> {
     Ok(files)
 }
 
-/// Writes the job's files (companion first, each atomically) between its
-/// `writing` and `done` ledger lines.
-fn save(
-    w: &Work<'_>,
-    out: &Path,
-    files: &[(PathBuf, Vec<u8>)],
-    ledger: &mut Ledger,
-) -> Result<(), String> {
-    let names: Vec<PathBuf> = files.iter().map(|(p, _)| p.clone()).collect();
-    let entry = |state, digest| Entry {
-        job: w.job.id.clone(),
-        state,
-        digest,
-        files: names.clone(),
-    };
-    let ledger_err = |e: std::io::Error| format!("ledger: {e}");
-    ledger
-        .append(entry(State::Writing, None))
-        .map_err(ledger_err)?;
+/// Writes a job's files (companion first, each atomically); returns
+/// their names.
+fn save(out: &Path, files: &[(PathBuf, Vec<u8>)]) -> Result<Vec<PathBuf>, String> {
     for (path, bytes) in files.iter().rev() {
         let full = out.join(path);
         if let Some(parent) = full.parent() {
@@ -658,7 +686,5 @@ fn save(
         }
         export::write_new(&full, bytes).map_err(|e| format!("{}: {e}", full.display()))?;
     }
-    ledger
-        .append(entry(State::Done, Some(w.digest.clone())))
-        .map_err(ledger_err)
+    Ok(files.iter().map(|(p, _)| p.clone()).collect())
 }

@@ -14,7 +14,8 @@
 //! - **Values**: one line per whole frame, from `min(first key, 0)` to the
 //!   last key (and the source's last frame), so frame numbers stay those of
 //!   the file. Where a joint's pose at a frame is the one the source's
-//!   values give, those values are written unchanged; elsewhere the
+//!   values give, those values are written unchanged (a frame where every
+//!   joint's is: the source's own line, copied); elsewhere the
 //!   rotation is decomposed in the joint's order and each angle unwrapped
 //!   to the nearest turn of the previous frame's, so that readers which
 //!   interpolate angles see no 360° jumps. Read → write → read is the same
@@ -81,7 +82,8 @@ pub(crate) fn encode(
     if has_scale {
         notes.push("scale is not written (BVH has no scale channels)".into());
     }
-    let plans = plan_channels(&layout, &motion, start, notes, &names);
+    let source = SourceRows::new(scene, clip, &layout, &motion, start);
+    let plans = plan_channels(&layout, &motion, &source, notes, &names);
     let mut text = hierarchy(&layout, &plans, &names);
     let frame_time = if (1.0 / layout.frame_time) == clip.frame_rate() {
         layout.frame_time
@@ -93,26 +95,139 @@ pub(crate) fn encode(
         "MOTION\nFrames: {}\nFrame Time: {frame_time}",
         end - start + 1
     );
+    let widened = plans.iter().any(|p| p.widened);
     let mut previous: Vec<Vec<f32>> = plans.iter().map(|p| vec![0.0; p.channels.len()]).collect();
     for (k, pose) in motion.iter().enumerate() {
-        let frame = start + k as i64;
-        let mut words: Vec<String> = Vec::new();
+        // A frame the source holds as it is: its own line, unchanged.
+        if let (false, Some(line)) = (widened, source.line(&layout, k)) {
+            text.push_str(line);
+            text.push('\n');
+            for (j, prev) in previous.iter_mut().enumerate() {
+                if let Some(row) = source.row(&layout, j, k) {
+                    prev.clear();
+                    prev.extend_from_slice(row);
+                }
+            }
+            continue;
+        }
+        let mut words = 0;
         for (j, joint) in layout.joints.iter().enumerate() {
             let plan = &plans[j];
             if joint.end_site || plan.channels.is_empty() {
                 continue;
             }
             let (t, q) = pose[joint.controller];
-            let values = match source_row(&layout, j, frame) {
-                Some(row) if !plan.widened && matches_row(joint, row, t, q) => row.to_vec(),
+            let values = match source.row(&layout, j, k) {
+                Some(row) if !plan.widened => row.to_vec(),
                 _ => channel_values(joint.offset, &plan.channels, t, q, &previous[j]),
             };
-            words.extend(values.iter().map(|v| format!("{v}")));
+            for v in &values {
+                if words > 0 {
+                    text.push(' ');
+                }
+                let _ = write!(text, "{v}");
+                words += 1;
+            }
             previous[j] = values;
         }
-        let _ = writeln!(text, "{}", words.join(" "));
+        text.push('\n');
     }
     Ok(text)
+}
+
+/// Where the source's values still give the clip's pose: per joint and
+/// written frame, whether its row may be copied. A joint whose track is
+/// the one read from the file matches at every source frame; an edited
+/// joint is compared frame by frame.
+struct SourceRows {
+    /// Index of each joint's first value in a source row.
+    starts: Vec<usize>,
+    /// Values per source frame.
+    per_frame: usize,
+    /// First written frame.
+    start: i64,
+    /// `matches[j][k]`: joint `j`'s source row at written frame `k` gives
+    /// its pose (empty for a scene not read from BVH).
+    matches: Vec<Vec<bool>>,
+}
+
+impl SourceRows {
+    fn new(
+        scene: &ImportedScene,
+        clip: &Clip,
+        layout: &BvhLayout,
+        motion: &[Vec<(Vec3, Quat)>],
+        start: i64,
+    ) -> Self {
+        let mut starts = Vec::with_capacity(layout.joints.len());
+        let mut at = 0;
+        for j in &layout.joints {
+            starts.push(at);
+            at += j.channels.len();
+        }
+        let mut rows = Self {
+            starts,
+            per_frame: at,
+            start,
+            matches: Vec::new(),
+        };
+        let Source::Bvh(_) = &scene.source else {
+            return rows;
+        };
+        let read = scene.clips.first();
+        rows.matches = layout
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, joint)| {
+                let c = joint.controller;
+                let unchanged = read.is_some_and(|r| r.track(c) == clip.track(c));
+                (0..motion.len())
+                    .map(|k| match rows.row(layout, j, k) {
+                        None => false,
+                        Some(_) if unchanged => true,
+                        Some(row) => {
+                            let (t, q) = motion[k][c];
+                            matches_row(joint, row, t, q)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        rows
+    }
+
+    /// Joint `j`'s source values at written frame `k`, when they give its
+    /// pose there.
+    fn row<'l>(&self, layout: &'l BvhLayout, j: usize, k: usize) -> Option<&'l [f32]> {
+        let frame = self.start + k as i64;
+        if frame < 0 || frame as usize >= layout.frames {
+            return None;
+        }
+        if self.matches.get(j).is_some_and(|m| !m[k]) {
+            return None;
+        }
+        let at = frame as usize * self.per_frame + self.starts[j];
+        layout.values.get(at..at + layout.joints[j].channels.len())
+    }
+
+    /// Whether joint `j`'s source row at written frame `k` gives its pose.
+    fn matches(&self, j: usize, k: usize) -> bool {
+        self.matches.get(j).is_some_and(|m| m[k])
+    }
+
+    /// The source's line for written frame `k`, when every joint matches.
+    fn line<'l>(&self, layout: &'l BvhLayout, k: usize) -> Option<&'l str> {
+        let frame = self.start + k as i64;
+        if frame < 0 || self.matches.is_empty() {
+            return None;
+        }
+        let all = (0..layout.joints.len())
+            .all(|j| layout.joints[j].channels.is_empty() || self.matches(j, k));
+        let lines = layout.lines.as_ref()?;
+        all.then(|| lines.get(frame as usize).map(String::as_str))
+            .flatten()
+    }
 }
 
 /// The channels one joint is written with.
@@ -149,17 +264,6 @@ fn local_motion(
         .collect()
 }
 
-/// The source's values of joint `j` at `frame`, if the source has them.
-fn source_row(layout: &BvhLayout, j: usize, frame: i64) -> Option<&[f32]> {
-    if frame < 0 || frame as usize >= layout.frames {
-        return None;
-    }
-    let per_frame: usize = layout.joints.iter().map(|j| j.channels.len()).sum();
-    let first: usize = layout.joints[..j].iter().map(|j| j.channels.len()).sum();
-    let at = frame as usize * per_frame + first;
-    layout.values.get(at..at + layout.joints[j].channels.len())
-}
-
 /// Whether the source's values `row` give the pose `(t, q)`.
 fn matches_row(joint: &BvhJoint, row: &[f32], t: Vec3, q: Quat) -> bool {
     let (rt, rq) = channel_transform(joint.offset, &joint.channels, row);
@@ -172,7 +276,7 @@ fn matches_row(joint: &BvhJoint, row: &[f32], t: Vec3, q: Quat) -> bool {
 fn plan_channels(
     layout: &BvhLayout,
     motion: &[Vec<(Vec3, Quat)>],
-    start: i64,
+    source: &SourceRows,
     notes: &mut Vec<String>,
     names: &[String],
 ) -> Vec<Plan> {
@@ -194,10 +298,9 @@ fn plan_channels(
             let fits = joint.end_site
                 || motion.iter().enumerate().all(|(k, pose)| {
                     let (t, q) = pose[joint.controller];
-                    let raw = source_row(layout, j, start + k as i64)
-                        .is_some_and(|row| matches_row(joint, row, t, q));
-                    raw || (translation_fits(joint, t)
-                        && (full_rotation || (rotations.is_empty() && is_identity(q))))
+                    source.matches(j, k)
+                        || (translation_fits(joint, t)
+                            && (full_rotation || (rotations.is_empty() && is_identity(q))))
                 });
             if fits {
                 return Plan {
@@ -354,6 +457,7 @@ fn from_rig(
         frame_time: 1.0 / clip.frame_rate(),
         frames: 0,
         values: Vec::new(),
+        lines: None,
     };
     Ok((layout, names))
 }

@@ -67,6 +67,8 @@ pub struct BvhLayout {
     pub frames: usize,
     /// The motion values, `frames` rows of every joint's channels.
     pub values: Vec<f32>,
+    /// The text of each frame's line, when each frame is one line.
+    pub lines: Option<Vec<String>>,
 }
 
 /// One joint of a [`BvhLayout`].
@@ -341,6 +343,7 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
                 format!("{frames} frames of {per_frame} values exceed the file"),
             )
         })?;
+    let first_value = tok.pos;
     let mut values = Vec::with_capacity(total);
     for _ in 0..total {
         values.push(tok.float("a channel value")?);
@@ -351,7 +354,38 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
             format!("unexpected `{extra}` after {frames} frames"),
         ));
     }
-    build(joints, values, frames, frame_time, name)
+    let lines = frame_lines(text, &tok.items[first_value..], frames, per_frame);
+    let mut scene = build(joints, values, frames, frame_time, name)?;
+    if let Source::Bvh(layout) = &mut scene.source {
+        layout.lines = lines;
+    }
+    Ok(scene)
+}
+
+/// The text of each motion line, when every frame is one line of its own
+/// (as every BVH writer we know does): the exporter copies a line it
+/// would write unchanged instead of printing its numbers again.
+fn frame_lines(
+    text: &str,
+    values: &[(&str, usize)],
+    frames: usize,
+    per_frame: usize,
+) -> Option<Vec<String>> {
+    if per_frame == 0 {
+        return None;
+    }
+    let all: Vec<&str> = text.split('\n').collect();
+    let mut lines = Vec::with_capacity(frames);
+    let mut previous = 0;
+    for row in values.chunks(per_frame) {
+        let line = row[0].1;
+        if line == previous || row.iter().any(|t| t.1 != line) {
+            return None;
+        }
+        previous = line;
+        lines.push(all.get(line - 1)?.trim().to_owned());
+    }
+    Some(lines)
 }
 
 fn build(
@@ -427,6 +461,7 @@ fn build(
         frame_time,
         frames,
         values,
+        lines: None,
     };
     Ok(ImportedScene {
         rig,
