@@ -74,6 +74,7 @@ pub struct Job {
     /// Output format.
     pub format: OutputFormat,
     /// Line of the job in the manifest (1-based; 0 when unknown).
+    #[serde(skip)]
     pub line: usize,
 }
 

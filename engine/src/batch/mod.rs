@@ -22,7 +22,7 @@ use crate::tools::bodyline::EndSet;
 use crate::tools::posing::{LoaPoseOptions, RootTranslation};
 use crate::tools::sketch_pose::{pose_by_stroke, SketchOptions};
 use crate::tools::trajectory::follow::FollowPlan;
-use crate::tools::trajectory::{EditPlan, EditedAnimation};
+use crate::tools::trajectory::{EditPlan, EditedAnimation, FollowOptions};
 use croquis_reference::kernel::Runner;
 use glam::Vec2;
 use ledger::{Entry, Ledger, State};
@@ -202,9 +202,22 @@ pub fn run<R: Runner>(
 
     // Read and digest every input on all cores.
     on_event(Event::Stage("read"));
+    let mut paths: Vec<&Path> = jobs.iter().map(|j| j.input.as_path()).collect();
+    paths.sort();
+    paths.dedup();
+    let input_digests: HashMap<&Path, Result<String, String>> = paths
+        .par_iter()
+        .map(|&p| {
+            let bytes = std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
+            (p, bytes.map(|b| ledger::digest(&[&b])))
+        })
+        .collect();
     let read: Vec<Result<(Vec<SpecFiles>, String), String>> = jobs
         .par_iter()
-        .map(|job| read_job(job, &manifest.folder, &options.backend))
+        .map(|job| {
+            let input = input_digests[job.input.as_path()].clone()?;
+            read_job(job, &manifest.folder, &options.backend, &input)
+        })
         .collect();
     let mut ready = Vec::new();
     for (job, read) in jobs.iter().zip(read) {
@@ -384,9 +397,13 @@ fn edit_frames(edit: &EditSpec) -> usize {
 }
 
 /// A job's spec files and its input digest (the job as written, the
-/// input and spec files' bytes, the backend).
-fn read_job(job: &Job, folder: &Path, backend: &str) -> Result<(Vec<SpecFiles>, String), String> {
-    let input = std::fs::read(&job.input).map_err(|e| format!("{}: {e}", job.input.display()))?;
+/// input file's digest, the spec files' bytes, the backend, the version).
+fn read_job(
+    job: &Job,
+    folder: &Path,
+    backend: &str,
+    input: &str,
+) -> Result<(Vec<SpecFiles>, String), String> {
     let files = job
         .edits
         .iter()
@@ -406,7 +423,7 @@ fn read_job(job: &Job, folder: &Path, backend: &str) -> Result<(Vec<SpecFiles>, 
     }
     let mut parts: Vec<&[u8]> = vec![
         &spec,
-        &input,
+        input.as_bytes(),
         backend.as_bytes(),
         env!("CARGO_PKG_VERSION").as_bytes(),
     ];
@@ -485,72 +502,97 @@ fn trajectory_round<R: Runner>(
 ) -> (usize, Vec<(usize, String)>) {
     let mut errors = Vec::new();
     let mut runs = 0;
-    let mut requests = Vec::new();
-    for (i, w) in work.iter().enumerate() {
-        let Some(EditSpec::Trajectory(spec)) = w.job.edits.get(k) else {
-            continue;
-        };
-        if failed.contains_key(&i) {
-            continue;
-        }
-        match spec.request(&w.scene.rig, &w.clip, &w.files[k]) {
-            Ok((request, follow)) => requests.push((i, spec, request, follow)),
-            Err(e) => errors.push((i, format!("edit {}: {e}", k + 1))),
+    let fail = |i: usize, e: &dyn std::fmt::Display| (i, Err(format!("edit {}: {e}", k + 1)));
+    // Per job on all cores: the request, its plan; then the pooled run.
+    let planned: Vec<(usize, Result<(EditPlan<'_>, Option<FollowOptions>), String>)> = work
+        .par_iter()
+        .enumerate()
+        .filter(|(i, _)| !failed.contains_key(i))
+        .filter_map(|(i, w)| match w.job.edits.get(k) {
+            Some(EditSpec::Trajectory(spec)) => Some((i, spec, w)),
+            _ => None,
+        })
+        .map(|(i, spec, w)| {
+            let plan =
+                spec.request(&w.scene.rig, &w.clip, &w.files[k])
+                    .and_then(|(request, follow)| {
+                        EditPlan::new(&w.scene.rig, &w.clip, &[], &request)
+                            .map(|plan| (plan, follow))
+                            .map_err(|e| e.to_string())
+                    });
+            (i, plan)
+        })
+        .collect();
+    let mut results: Vec<(usize, Result<Clip, String>)> = Vec::new();
+    let mut plans = Vec::new();
+    for (i, plan) in planned {
+        match plan {
+            Ok((plan, follow)) => plans.push((i, plan, follow)),
+            Err(e) => results.push(fail(i, &e)),
         }
     }
-    // Plans borrow the jobs' clips: results are collected, then applied.
-    let mut results: Vec<(usize, Result<Clip, String>)> = Vec::new();
-    {
-        let mut plans = Vec::new();
-        for (i, spec, request, follow) in &requests {
-            let w = &work[*i];
-            match EditPlan::new(&w.scene.rig, &w.clip, &[], request) {
-                Ok(plan) => plans.push((*i, *spec, plan, *follow)),
-                Err(e) => results.push((*i, Err(format!("edit {}: {e}", k + 1)))),
-            }
-        }
-        let refs: Vec<&EditPlan<'_>> = plans.iter().map(|p| &p.2).collect();
-        let pooled = pool::unproject(runner, &refs);
-        let outs = or_alone(pooled, &mut runs, refs.len(), |k| {
-            refs[k].run(runner).map_err(|e| e.to_string())
-        });
-        let mut follows = Vec::new();
-        for ((i, _spec, plan, follow), out) in plans.iter().zip(outs) {
+    let refs: Vec<&EditPlan<'_>> = plans.iter().map(|p| &p.1).collect();
+    let pooled = pool::unproject(runner, &refs);
+    let outs = or_alone(pooled, &mut runs, refs.len(), |k| {
+        refs[k].run(runner).map_err(|e| e.to_string())
+    });
+    // Keys (or the follow plan) per job on all cores.
+    enum Next<'a> {
+        Done(Result<Clip, String>),
+        Follow(FollowPlan<'a>),
+    }
+    let next: Vec<(usize, Next<'_>)> = plans
+        .par_iter()
+        .zip(outs)
+        .map(|((i, plan, follow), out)| {
             let w = &work[*i];
             let edited = out.and_then(|o| plan.finish(&o).map_err(|e| e.to_string()));
-            match (edited, follow) {
-                (Err(e), _) => results.push((*i, Err(format!("edit {}: {e}", k + 1)))),
+            let next = match (edited, follow) {
+                (Err(e), _) => Next::Done(Err(e)),
                 (Ok(edit), Some(options)) => {
                     match FollowPlan::new(&w.scene.rig, &w.clip, &[], &edit, options) {
-                        Ok(f) => follows.push((*i, f)),
-                        Err(e) => results.push((*i, Err(format!("edit {}: {e}", k + 1)))),
+                        Ok(f) => Next::Follow(f),
+                        Err(e) => Next::Done(Err(e.to_string())),
                     }
                 }
-                (Ok(edit), None) => {
-                    let clip = match edit.animation {
-                        EditedAnimation::Clip(c) => Ok(c),
-                        EditedAnimation::Layer(l) => w
-                            .clip
-                            .baked(&w.scene.rig, std::slice::from_ref(&l))
-                            .map_err(|e| e.to_string()),
-                    };
-                    results.push((*i, clip));
-                }
-            }
+                (Ok(edit), None) => Next::Done(match edit.animation {
+                    EditedAnimation::Clip(c) => Ok(c),
+                    EditedAnimation::Layer(l) => w
+                        .clip
+                        .baked(&w.scene.rig, std::slice::from_ref(&l))
+                        .map_err(|e| e.to_string()),
+                }),
+            };
+            (*i, next)
+        })
+        .collect();
+    let mut follows = Vec::new();
+    for (i, n) in next {
+        match n {
+            Next::Done(Ok(c)) => results.push((i, Ok(c))),
+            Next::Done(Err(e)) => results.push(fail(i, &e)),
+            Next::Follow(f) => follows.push((i, f)),
         }
-        let refs: Vec<&FollowPlan<'_>> = follows.iter().map(|f| &f.1).collect();
-        let pooled = pool::fabrik(runner, &refs);
-        let solved = or_alone(pooled, &mut runs, refs.len(), |k| {
-            refs[k].run(runner).map_err(|e| e.to_string())
-        });
-        for ((i, plan), out) in follows.iter().zip(solved) {
+    }
+    let refs: Vec<&FollowPlan<'_>> = follows.iter().map(|f| &f.1).collect();
+    let pooled = pool::fabrik(runner, &refs);
+    let solved = or_alone(pooled, &mut runs, refs.len(), |k| {
+        refs[k].run(runner).map_err(|e| e.to_string())
+    });
+    let finished: Vec<(usize, Result<Clip, String>)> = follows
+        .par_iter()
+        .zip(solved)
+        .map(|((i, plan), out)| {
             let clip = out
                 .and_then(|o| plan.finish(&o).map_err(|e| e.to_string()))
                 .map(|f| f.clip)
                 .map_err(|e| format!("edit {}: {e}", k + 1));
-            results.push((*i, clip));
-        }
-    }
+            (*i, clip)
+        })
+        .collect();
+    results.extend(finished);
+    drop(follows);
+    drop(plans);
     for (i, clip) in results {
         match clip {
             Ok(c) => {

@@ -70,8 +70,23 @@ pub(crate) fn encode(
         )));
     }
     let folded = !matches!(scene.source, Source::Bvh(_));
+    // Read from BVH, a controller whose track is the file's needs no
+    // sampling: its source rows are copied.
+    let changed: Option<Vec<bool>> = match (&scene.source, scene.clips.first()) {
+        (Source::Bvh(_), Some(read)) => Some(
+            (0..rig.len())
+                .map(|c| read.track(c) != clip.track(c))
+                .collect(),
+        ),
+        _ => None,
+    };
     let motion: Vec<Vec<(Vec3, Quat)>> = (start..=end)
-        .map(|f| local_motion(rig, clip, f as f32, folded, notes))
+        .map(|f| {
+            // Past the file's frames every controller is sampled.
+            let inside = f >= 0 && (f as usize) < layout.frames;
+            let needed = changed.as_deref().filter(|_| inside);
+            local_motion(rig, clip, f as f32, folded, needed, notes)
+        })
         .collect();
     let has_scale = (0..rig.len()).any(|c| {
         !rig.rest(c).scale.abs_diff_eq(Vec3::ONE, 1e-5)
@@ -82,7 +97,7 @@ pub(crate) fn encode(
     if has_scale {
         notes.push("scale is not written (BVH has no scale channels)".into());
     }
-    let source = SourceRows::new(scene, clip, &layout, &motion, start);
+    let source = SourceRows::new(changed.as_deref(), &layout, &motion, start);
     let plans = plan_channels(&layout, &motion, &source, notes, &names);
     let mut text = hierarchy(&layout, &plans, &names);
     let frame_time = if (1.0 / layout.frame_time) == clip.frame_rate() {
@@ -152,9 +167,10 @@ struct SourceRows {
 }
 
 impl SourceRows {
+    /// `changed`: per controller, whether its track differs from the
+    /// file's (`None`: not read from BVH).
     fn new(
-        scene: &ImportedScene,
-        clip: &Clip,
+        changed: Option<&[bool]>,
         layout: &BvhLayout,
         motion: &[Vec<(Vec3, Quat)>],
         start: i64,
@@ -171,17 +187,16 @@ impl SourceRows {
             start,
             matches: Vec::new(),
         };
-        let Source::Bvh(_) = &scene.source else {
+        let Some(changed) = changed else {
             return rows;
         };
-        let read = scene.clips.first();
         rows.matches = layout
             .joints
             .iter()
             .enumerate()
             .map(|(j, joint)| {
                 let c = joint.controller;
-                let unchanged = read.is_some_and(|r| r.track(c) == clip.track(c));
+                let unchanged = !changed.get(c).copied().unwrap_or(true);
                 (0..motion.len())
                     .map(|k| match rows.row(layout, j, k) {
                         None => false,
@@ -238,14 +253,28 @@ struct Plan {
 }
 
 /// Local (translation, rotation) of every controller at `frame`, with the
-/// root parent folded into the roots when `fold`.
+/// root parent folded into the roots when `fold`; with `needed`, only the
+/// controllers it marks are evaluated (the others are left at identity).
 fn local_motion(
     rig: &Rig,
     clip: &Clip,
     frame: f32,
     fold: bool,
+    needed: Option<&[bool]>,
     notes: &mut Vec<String>,
 ) -> Vec<(Vec3, Quat)> {
+    if let Some(needed) = needed {
+        return (0..rig.len())
+            .map(|c| match (needed.get(c), clip.track(c)) {
+                (Some(true), Some(track)) => {
+                    let t = track.apply(*rig.rest(c), frame);
+                    (t.translation, t.rotation)
+                }
+                (Some(true), None) => (rig.rest(c).translation, rig.rest(c).rotation),
+                _ => (Vec3::ZERO, Quat::IDENTITY),
+            })
+            .collect();
+    }
     let pose = clip.sample(rig, frame);
     (0..rig.len())
         .map(|c| {
