@@ -504,7 +504,8 @@ fn trajectory_round<R: Runner>(
     let mut runs = 0;
     let fail = |i: usize, e: &dyn std::fmt::Display| (i, Err(format!("edit {}: {e}", k + 1)));
     // Per job on all cores: the request, its plan; then the pooled run.
-    let planned: Vec<(usize, Result<(EditPlan<'_>, Option<FollowOptions>), String>)> = work
+    type Planned<'a> = Result<(EditPlan<'a>, Option<FollowOptions>), String>;
+    let planned: Vec<(usize, Planned<'_>)> = work
         .par_iter()
         .enumerate()
         .filter(|(i, _)| !failed.contains_key(i))
