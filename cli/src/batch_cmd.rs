@@ -138,8 +138,9 @@ pub(crate) fn run(
 fn summary(report: &Report, jsonl: bool) {
     let (done, skipped, failed) = report.counts();
     let mut lines = vec![format!(
-        "batch: {done} done, {skipped} skipped, {failed} failed; {} kernel batches",
-        report.kernel_runs
+        "batch: {done} done, {skipped} skipped, {failed} failed; {} kernel batches, {:.3} s in kernels",
+        report.kernel_runs,
+        report.kernel_time.as_secs_f64()
     )];
     for o in &report.outcomes {
         if let Status::Failed(why) = &o.status {

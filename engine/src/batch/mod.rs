@@ -100,6 +100,8 @@ pub struct Report {
     pub stages: Vec<(&'static str, Duration)>,
     /// Kernel batches run.
     pub kernel_runs: usize,
+    /// Time inside the kernel runs (part of the `solve` stage).
+    pub kernel_time: Duration,
 }
 
 impl Report {
@@ -129,6 +131,27 @@ pub enum BatchError {
     /// `--shard K/N` out of range.
     #[error("shard {0}/{1}: K must be 1..=N")]
     Shard(usize, usize),
+}
+
+/// A runner that adds up the time its runs take.
+struct Timed<'r, R> {
+    runner: &'r mut R,
+    time: Duration,
+}
+
+impl<R: Runner> Runner for Timed<'_, R> {
+    fn run<K: croquis_reference::kernel::Kernel>(
+        &mut self,
+        params: &K::Params,
+        table: &[K::Table],
+        items: &[K::Item],
+        out: &mut [K::Out],
+    ) -> Result<croquis_reference::kernel::Ran, croquis_reference::kernel::RunError> {
+        let start = Instant::now();
+        let ran = self.runner.run::<K>(params, table, items, out);
+        self.time += start.elapsed();
+        ran
+    }
 }
 
 /// Jobs saved per ledger sync.
@@ -304,7 +327,12 @@ pub fn run<R: Runner>(
     let mut failed: HashMap<usize, String> = HashMap::new();
     for k in 0..rounds {
         on_event(Event::Stage("solve"));
-        let (runs, errors) = trajectory_round(runner, &mut work, k, &failed, on_event);
+        let mut timed = Timed {
+            runner: &mut *runner,
+            time: Duration::ZERO,
+        };
+        let (runs, errors) = trajectory_round(&mut timed, &mut work, k, &failed, on_event);
+        report.kernel_time += timed.time;
         report.kernel_runs += runs;
         failed.extend(errors);
         let (runs, errors) = pose_round(runner, &mut work, k, &failed);
