@@ -68,8 +68,8 @@ fn run_kernel<K: Kernel>(
         std::fs::read_to_string(input).map_err(|e| CliError::Io(input.display().to_string(), e))?;
     let batch: Batch<K> =
         serde_json::from_str(&text).map_err(|e| CliError::Json(input.display().to_string(), e))?;
-    let per_in = K::inputs_per_work(&batch.params).max(1);
-    let len = batch.items.len() / per_in * K::outputs_per_work(&batch.params);
+    let len = croquis_engine::kernel::output_len::<K>(&batch.params, &batch.items)
+        .map_err(|e| CliError::Run(e.into()))?;
     let mut session = engine.session::<K>(&batch.table)?;
     let has_gpu = session.has_gpu();
     let mut run_on = |ran: Ran| -> Result<Vec<K::Out>, CliError> {

@@ -117,6 +117,18 @@ pub enum BatchError {
         /// Rows given.
         got: usize,
     },
+    /// The batch asks for more output than any caller should allocate.
+    #[error("kernel {kernel}: {works} work items × {per_work} output rows is past the {max_bytes}-byte bound on one batch's output")]
+    OutputTooLarge {
+        /// Kernel name.
+        kernel: &'static str,
+        /// Work items.
+        works: usize,
+        /// Output rows per work item.
+        per_work: usize,
+        /// The bound, [`MAX_OUTPUT_BYTES`].
+        max_bytes: usize,
+    },
     /// A per-work row count of zero cannot describe a batch.
     #[error("kernel {kernel}: parameters give zero rows per work item")]
     EmptyWork {
@@ -194,12 +206,14 @@ pub fn table_count<K: Kernel>(
     }
 }
 
-/// Number of work items in `input`, checking `out` has room for all of them.
-pub fn work_count<K: Kernel>(
-    params: &K::Params,
-    input: &[K::Item],
-    out_len: usize,
-) -> Result<usize, BatchError> {
+/// Most output bytes one batch may ask for (2 GiB): parameters decoded
+/// from a file size the output their caller allocates, so they are bounded.
+pub const MAX_OUTPUT_BYTES: usize = 1 << 31;
+
+/// Output rows a batch writes: what a caller allocates before a run.
+/// Refuses a ragged input, a zero per-work count and an output past
+/// [`MAX_OUTPUT_BYTES`].
+pub fn output_len<K: Kernel>(params: &K::Params, input: &[K::Item]) -> Result<usize, BatchError> {
     let per_in = K::inputs_per_work(params);
     let per_out = K::outputs_per_work(params);
     if per_in == 0 || per_out == 0 {
@@ -213,14 +227,32 @@ pub fn work_count<K: Kernel>(
         });
     }
     let works = input.len() / per_in;
-    if out_len != works * per_out {
+    works
+        .checked_mul(per_out)
+        .filter(|rows| rows.saturating_mul(std::mem::size_of::<K::Out>()) <= MAX_OUTPUT_BYTES)
+        .ok_or(BatchError::OutputTooLarge {
+            kernel: K::NAME,
+            works,
+            per_work: per_out,
+            max_bytes: MAX_OUTPUT_BYTES,
+        })
+}
+
+/// Number of work items in `input`, checking `out` has room for all of them.
+pub fn work_count<K: Kernel>(
+    params: &K::Params,
+    input: &[K::Item],
+    out_len: usize,
+) -> Result<usize, BatchError> {
+    let expected = output_len::<K>(params, input)?;
+    if out_len != expected {
         return Err(BatchError::OutputSize {
             kernel: K::NAME,
-            expected: works * per_out,
+            expected,
             got: out_len,
         });
     }
-    Ok(works)
+    Ok(input.len() / K::inputs_per_work(params))
 }
 
 /// Runs a kernel on one thread: the reference order.

@@ -26,7 +26,7 @@ pub mod tools;
 mod vulkan;
 
 pub use croquis_reference::kernel::{CpuRunner, Kernel, Ran, RunError, Runner};
-pub use croquis_reference::{kernels, layout};
+pub use croquis_reference::{kernel, kernels, layout};
 pub use engine::{
     BackendChoice, Engine, EngineOptions, KernelSession, RunReport, Step, DEFAULT_GPU_MIN_WORKS,
 };

@@ -495,3 +495,24 @@ fn exports_never_overwrite_or_leave_partial_files() {
     let err = export::write(&back, clip, &[], &beside, &dir.join("again.glb")).unwrap_err();
     assert!(err.to_string().contains("already"), "{err}");
 }
+
+/// The fuzzer's finds (tests/fuzz/regressions/gltf): each is now a typed
+/// error naming its problem, where the `gltf` crate panicked or a value
+/// came back as `null`.
+#[test]
+fn fuzzed_gltf_inputs_are_typed_errors() {
+    let dir = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fuzz/regressions/gltf"
+    ));
+    for (file, want) in [
+        ("invalid-channel-path.gltf", "path is invalid"),
+        ("empty-accessor.gltf", "no elements"),
+        ("missing-position-accessor.gltf", "POSITION accessor 99"),
+        ("number-past-f32.gltf", "past the f32 range"),
+        ("glb-length-under-header.glb", "GLB header"),
+    ] {
+        let err = load_error(&dir.join(file));
+        assert!(err.contains(want), "{file}: {err}");
+    }
+}

@@ -404,6 +404,11 @@ fn animation(
             (&track.scale, rest.scale, Property::Scale),
         ] {
             if let Some((frames, values)) = cubic_keys(curves, base, fps) {
+                if values.iter().any(|v| !v.is_finite()) {
+                    return Err(ExportError::Unsupported(format!(
+                        "controller `{name}`: a tangent × {fps} fps is past f32 (glTF tangents are per second)"
+                    )));
+                }
                 let times = seconds(&frames, fps, name)?;
                 add(
                     root,

@@ -383,7 +383,12 @@ fn frame_lines(
             return None;
         }
         previous = line;
-        lines.push(all.get(line - 1)?.trim().to_owned());
+        // The line holds this row and nothing else.
+        let text = all.get(line - 1)?;
+        if text.split_whitespace().count() != per_frame {
+            return None;
+        }
+        lines.push(text.trim().to_owned());
     }
     Some(lines)
 }

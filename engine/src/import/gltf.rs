@@ -110,7 +110,20 @@ fn decode(
         path: path.to_path_buf(),
         source,
     };
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_err)?;
+    let content = |message: String| ModelError::GltfContent {
+        path: path.to_path_buf(),
+        message,
+    };
+    check_glb_header(bytes).map_err(content)?;
+    check_numbers(json_text(bytes)).map_err(content)?;
+    // Read unvalidated, check what the crate's validation indexes without
+    // a bound check, then validate.
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(bytes).map_err(gltf_err)?;
+    let root = document.into_json();
+    check_position_accessors(&root).map_err(content)?;
+    check_animation_json(&root).map_err(content)?;
+    let document = gltf::Document::from_json(root).map_err(gltf_err)?;
     if let Some(folder) = base {
         for buffer in document.buffers() {
             if let gltf::buffer::Source::Uri(uri) = buffer.source() {
@@ -171,6 +184,124 @@ fn decode(
         clips,
         source: Source::Gltf(Box::new(source)),
     })
+}
+
+/// A GLB header the `gltf` crate can split without overflowing: a length
+/// that holds the header and a chunk header and fits the bytes.
+fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let word = |at: usize| {
+        bytes
+            .get(at..at + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    };
+    let (Some(length), Some(json)) = (word(8), word(12)) else {
+        return Err("the GLB header is cut short".into());
+    };
+    if length < 20 || length > bytes.len() || json > length - 20 {
+        return Err(format!(
+            "the GLB header gives {length} bytes (JSON chunk {json}) for a {}-byte file",
+            bytes.len()
+        ));
+    }
+    Ok(())
+}
+
+/// The JSON of a `.gltf`, or the JSON chunk of a checked `.glb`.
+fn json_text(bytes: &[u8]) -> &[u8] {
+    if !bytes.starts_with(b"glTF") {
+        return bytes;
+    }
+    let len = bytes
+        .get(12..16)
+        .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    bytes.get(20..20 + len).unwrap_or_default()
+}
+
+/// Every number fits an f32: the crate reads 1e39 as infinity, which
+/// would be written back as `null`.
+fn check_numbers(json: &[u8]) -> Result<(), String> {
+    fn walk(v: &serde_json::Value, depth: usize) -> Result<(), String> {
+        match v {
+            serde_json::Value::Number(n) => match n.as_f64() {
+                Some(x) if x.abs() > f64::from(f32::MAX) => {
+                    Err(format!("the number {n} is past the f32 range glTF uses"))
+                }
+                _ => Ok(()),
+            },
+            serde_json::Value::Array(a) if depth < 128 => {
+                a.iter().try_for_each(|x| walk(x, depth + 1))
+            }
+            serde_json::Value::Object(o) if depth < 128 => {
+                o.values().try_for_each(|x| walk(x, depth + 1))
+            }
+            _ => Ok(()),
+        }
+    }
+    match serde_json::from_slice::<serde_json::Value>(json) {
+        Ok(v) => walk(&v, 0),
+        // Malformed JSON is the crate's to report.
+        Err(_) => Ok(()),
+    }
+}
+
+/// Every mesh primitive's `POSITION` accessor exists (the crate's
+/// validation reads it without a bound check).
+fn check_position_accessors(root: &gltf::json::Root) -> Result<(), String> {
+    use gltf::json::mesh::Semantic;
+    use gltf::json::validation::Checked;
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            if let Some(a) = primitive
+                .attributes
+                .get(&Checked::Valid(Semantic::Positions))
+            {
+                if a.value() >= root.accessors.len() {
+                    return Err(format!(
+                        "mesh {m}, primitive {p}: POSITION accessor {} does not exist",
+                        a.value()
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every index and enum an animation's channels and samplers hold is
+/// valid (the crate's accessors unwrap them).
+fn check_animation_json(root: &gltf::json::Root) -> Result<(), String> {
+    use gltf::json::validation::Checked;
+    let accessor_ok = |i: usize| {
+        root.accessors.get(i).is_some_and(|a| {
+            matches!(a.component_type, Checked::Valid(_)) && matches!(a.type_, Checked::Valid(_))
+        })
+    };
+    for (a, anim) in root.animations.iter().enumerate() {
+        for (k, s) in anim.samplers.iter().enumerate() {
+            let valid = matches!(s.interpolation, Checked::Valid(_))
+                && accessor_ok(s.input.value())
+                && accessor_ok(s.output.value());
+            if !valid {
+                return Err(format!(
+                    "animation {a}, sampler {k}: an accessor or the interpolation is invalid"
+                ));
+            }
+        }
+        for (k, c) in anim.channels.iter().enumerate() {
+            let valid = c.sampler.value() < anim.samplers.len()
+                && c.target.node.value() < root.nodes.len()
+                && matches!(c.target.path, Checked::Valid(_));
+            if !valid {
+                return Err(format!(
+                    "animation {a}, channel {k}: its sampler, node or path is invalid"
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// How the document's nodes map to the rig.
@@ -398,7 +529,7 @@ impl Context {
             ));
         }
         let end = match acc.count() {
-            0 => Some(acc.offset()),
+            0 => return fail("has no elements"),
             count => (count - 1)
                 .checked_mul(stride)
                 .and_then(|b| b.checked_add(acc.offset()))

@@ -52,15 +52,24 @@ impl From<RotationTrack> for Vec<RotationKey> {
 }
 
 fn checked_rotation(key: RotationKey) -> Result<RotationKey, ModelError> {
-    let len = key.value.length();
-    if !key.frame.is_finite() || !key.value.is_finite() || len < 1e-6 {
+    // Scaled by the largest component first, so that huge (but finite)
+    // values normalise instead of overflowing the length.
+    let largest = glam::Vec4::from(key.value).abs().max_element();
+    let scaled = key.value / largest;
+    let len = scaled.length();
+    if !key.frame.is_finite()
+        || !key.value.is_finite()
+        || largest < 1e-30
+        || len.is_nan()
+        || len < 1e-6
+    {
         return Err(ModelError::NonFinite {
             what: format!("rotation key at frame {}", key.frame),
         });
     }
     Ok(RotationKey {
         frame: key.frame,
-        value: key.value / len,
+        value: scaled / len,
     })
 }
 
