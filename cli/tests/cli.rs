@@ -700,3 +700,45 @@ fn pose_writes_the_keyed_clip() {
         .unwrap();
     assert!(!again.status.success(), "never overwritten");
 }
+
+/// Silent wrong results: keep-keys on a controller with no key in the
+/// interval would ignore the stroke and succeed; it is an error that says
+/// what to do, and with --add-keys the edit goes through.
+#[test]
+fn keep_keys_without_a_key_is_an_error() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let input = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    let run = |dir: &str, extra: &[&str]| {
+        croquis()
+            .args(["--backend", "cpu", "trajectory"])
+            .arg(&input)
+            .args([
+                "--controller",
+                "LeftWrist",
+                "--offset",
+                "0,-40",
+                "--no-follow",
+                "--keep-keys",
+            ])
+            .args(["--first", "200", "--last", "260", "--out"])
+            .arg(scratch(dir))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = run("keep-keys", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "refused");
+    assert!(
+        err.contains("no translation key") && err.contains("--add-keys"),
+        "{err}"
+    );
+    let out = run("keep-keys-add", &["--add-keys"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

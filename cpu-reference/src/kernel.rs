@@ -57,6 +57,12 @@ pub trait Kernel: Sized + 'static {
         Ok(())
     }
 
+    /// Checks the input rows' values before any backend runs (none by
+    /// default): for kernels whose arithmetic overflows on some inputs.
+    fn check_items(_params: &Self::Params, _items: &[Self::Item]) -> Result<(), BatchError> {
+        Ok(())
+    }
+
     /// What [`Kernel::run_cpu_fast`] runs, for logs ("rayon" by default).
     const CPU_DRIVER: &'static str = "rayon";
 
@@ -129,6 +135,20 @@ pub enum BatchError {
         /// The bound, [`MAX_OUTPUT_BYTES`].
         max_bytes: usize,
     },
+    /// An input row holds a value the kernel cannot compute with.
+    #[error("kernel {kernel}: items[{row}].{field} is {value}, expected a finite value of magnitude at most {max:e}")]
+    ItemValue {
+        /// Kernel name.
+        kernel: &'static str,
+        /// The row.
+        row: usize,
+        /// The field.
+        field: &'static str,
+        /// The offending value.
+        value: f32,
+        /// The largest magnitude accepted.
+        max: f32,
+    },
     /// A per-work row count of zero cannot describe a batch.
     #[error("kernel {kernel}: parameters give zero rows per work item")]
     EmptyWork {
@@ -184,7 +204,9 @@ pub fn validate<K: Kernel>(
     out_len: usize,
 ) -> Result<usize, BatchError> {
     K::check_table(params, table)?;
-    work_count::<K>(params, input, out_len)
+    let works = work_count::<K>(params, input, out_len)?;
+    K::check_items(params, input)?;
+    Ok(works)
 }
 
 /// A table-length check for [`Kernel::check_table`]: `params.field` must

@@ -195,6 +195,29 @@ fn inconsistent_batches_get_the_same_typed_error_on_every_backend() {
             expected: "a finite tolerance >= 0",
         },
     );
+    // Targets past FABRIK_MAX_COORD (1e20) or infinite would collapse the
+    // chain onto its root, or give NaN positions.
+    for value in [1e20, f32::INFINITY] {
+        let mut items = [FabrikJoint::default(); 4];
+        items[3].target = [value, 0.0, 0.0];
+        rejected_everywhere::<Fabrik>(
+            &mut gpu,
+            FabrikParams {
+                tolerance: 1e-4,
+                ..params
+            },
+            &[FabrikLink::default(); 2],
+            &items,
+            4,
+            &BatchError::ItemValue {
+                kernel: "fabrik",
+                row: 3,
+                field: "target",
+                value,
+                max: croquis_reference::kernels::fabrik::FABRIK_MAX_COORD,
+            },
+        );
+    }
     // Row counts: a ragged input and a short output are caught the same way.
     let params = ProjectParams {
         camera_count: 1,

@@ -35,6 +35,10 @@ use rayon::prelude::*;
 use std::ops::{Add, Div, Mul, Sub};
 
 const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
+
+/// Largest coordinate magnitude a FABRIK batch may hold (checked at the
+/// seam): squared distances stay far inside f32.
+pub const FABRIK_MAX_COORD: f32 = 1e18;
 const NONE: usize = usize::MAX;
 /// Chains per block of the SIMD driver: four AVX2 registers of `f32` per
 /// value. A chain's passes are one long dependency chain of square roots
@@ -732,6 +736,26 @@ impl Kernel for Fabrik {
             });
         }
         table_count::<Self>("joints", params.joints, table.len())
+    }
+
+    /// Positions and targets must be finite and within
+    /// [`FABRIK_MAX_COORD`]: past it a squared distance overflows f32 and
+    /// the chain would collapse onto its root.
+    fn check_items(_params: &FabrikParams, items: &[FabrikJoint]) -> Result<(), BatchError> {
+        for (row, item) in items.iter().enumerate() {
+            for (field, v) in [("position", item.position), ("target", item.target)] {
+                if let Some(&value) = v.iter().find(|c| c.is_nan() || c.abs() > FABRIK_MAX_COORD) {
+                    return Err(BatchError::ItemValue {
+                        kernel: Self::NAME,
+                        row,
+                        field,
+                        value,
+                        max: FABRIK_MAX_COORD,
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     fn inputs_per_work(params: &FabrikParams) -> usize {

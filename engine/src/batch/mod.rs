@@ -584,13 +584,18 @@ fn trajectory_round<R: Runner>(
                         Err(e) => Next::Done(Err(e.to_string())),
                     }
                 }
-                (Ok(edit), None) => Next::Done(match edit.animation {
-                    EditedAnimation::Clip(c) => Ok(c),
-                    EditedAnimation::Layer(l) => w
-                        .clip
-                        .baked(&w.scene.rig, std::slice::from_ref(&l))
-                        .map_err(|e| e.to_string()),
-                }),
+                (Ok(edit), None) => {
+                    Next::Done(match edit.check_kept_keys(&w.scene.rig, plan.options()) {
+                        Err(e) => Err(e.to_string()),
+                        Ok(()) => match edit.animation {
+                            EditedAnimation::Clip(c) => Ok(c),
+                            EditedAnimation::Layer(l) => w
+                                .clip
+                                .baked(&w.scene.rig, std::slice::from_ref(&l))
+                                .map_err(|e| e.to_string()),
+                        },
+                    })
+                }
             };
             (*i, next)
         })

@@ -80,6 +80,13 @@ pub(crate) fn encode(
         }
     };
     let mut root = source.root.clone();
+    if let Some(i) = root.scenes.iter().position(|s| s.nodes.is_empty()) {
+        // gltf-json writes an empty `nodes` list as no list, and then
+        // cannot read it back.
+        return Err(ExportError::Unsupported(format!(
+            "scene {i} has no nodes, which the glTF writer cannot round-trip"
+        )));
+    }
     reroot_skinned_meshes(&mut root);
     let mut bin = merged_buffer(&mut root, source)?;
     embed_images(&mut root, &mut bin, source)?;

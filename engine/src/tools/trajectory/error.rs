@@ -18,6 +18,17 @@ pub enum TrajectoryError {
     /// sample, time going backwards, or zero length.
     #[error("stroke: {0}")]
     Stroke(#[from] StrokeError),
+    /// Keep-keys without key addition, on a controller with no
+    /// translation key in the interval: the stroke would be ignored.
+    #[error("keep existing keyframes: `{controller}` has no translation key in frames {first}..={last}, so the stroke would be ignored; allow key addition (--add-keys) or do not keep keys")]
+    NoKeyToKeep {
+        /// The controller.
+        controller: String,
+        /// First frame of the interval.
+        first: i32,
+        /// Last frame of the interval.
+        last: i32,
+    },
     /// The edit interval is reversed.
     #[error("edit interval [{first}, {last}] is reversed (first frame after last)")]
     IntervalReversed {

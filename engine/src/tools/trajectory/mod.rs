@@ -214,6 +214,27 @@ pub struct EditResult {
 }
 
 impl EditResult {
+    /// Fails when keep-keys (without key addition) left a controller with
+    /// no key in the interval: its stroke would change nothing. A chain
+    /// follow does not use these keys, so only translation edits check.
+    pub fn check_kept_keys(&self, rig: &Rig, options: &EditOptions) -> Result<(), TrajectoryError> {
+        if !options.keep_existing_keyframes || options.allow_keyframe_addition {
+            return Ok(());
+        }
+        match self
+            .controllers
+            .iter()
+            .find(|c| c.keys.interval_keys.is_empty())
+        {
+            Some(c) => Err(TrajectoryError::NoKeyToKeep {
+                controller: rig.name(c.controller).to_owned(),
+                first: self.first_frame,
+                last: self.first_frame + c.targets.len() as i32 - 1,
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// Frames in the edit interval.
     pub fn frame_count(&self) -> usize {
         self.controllers.first().map_or(0, |c| c.targets.len())
@@ -509,6 +530,11 @@ impl<'a> EditPlan<'a> {
         self.first
     }
 
+    /// The edit's annex A.2 options.
+    pub fn options(&self) -> &EditOptions {
+        &self.options
+    }
+
     /// Frames in the interval.
     pub fn frame_count(&self) -> usize {
         self.rows.len()
@@ -634,7 +660,9 @@ pub fn edit<R: Runner>(
 ) -> Result<EditResult, TrajectoryError> {
     let plan = EditPlan::new(rig, clip, layers, request)?;
     let out = plan.run(runner)?;
-    plan.finish(&out)
+    let result = plan.finish(&out)?;
+    result.check_kept_keys(rig, &request.options)?;
+    Ok(result)
 }
 
 /// A trajectory edit whose controllers' chains followed them (§5.5).
