@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs what a fresh Debian machine lacks to build and run Croquis, and
-# exports the environment for lavapipe. Source it (`. scripts/setup.sh`):
+# Installs what a fresh Debian machine lacks to build and run Croquis (and,
+# with CROQUIS_TEST_TOOLS=1, the test suite's node, npm and openjd tools),
+# and exports the environment for lavapipe. Source it (`. scripts/setup.sh`):
 # the demo, the test script and .ci/run all do.
 set -euo pipefail
 
@@ -9,13 +10,16 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
-# python3 + venv hold openjd-cli, which runs the farm template in tests.
-if ! command -v python3 >/dev/null 2>&1 || ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
-  missing+=(python3 python3-venv)
-fi
-# node + npm run the independent glTF checks (Khronos validator, three.js).
-if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
-  missing+=(nodejs npm)
+# The test suite's outside tools (scripts/test.sh sets CROQUIS_TEST_TOOLS):
+# python3 + venv hold openjd-cli, which runs the farm template; node + npm
+# run the independent glTF checks (Khronos validator, three.js).
+if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
+  if ! command -v python3 >/dev/null 2>&1 || ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
+    missing+=(python3 python3-venv)
+  fi
+  if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+    missing+=(nodejs npm)
+  fi
 fi
 if [ ${#missing[@]} -gt 0 ]; then
   echo "croquis setup: installing ${missing[*]}" >&2
@@ -36,16 +40,18 @@ if [ -z "${VK_ICD_FILENAMES:-}${VK_DRIVER_FILES:-}" ] && [ -n "$lvp" ]; then
 fi
 export LP_NUM_THREADS="${LP_NUM_THREADS:-2}"
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-# openjd-cli (Open Job Description) in a virtual environment of its own.
-if [ ! -x "$repo/.venv-openjd/bin/openjd" ]; then
-  echo "croquis setup: openjd-cli into .venv-openjd" >&2
-  python3 -m venv "$repo/.venv-openjd" >&2
-  "$repo/.venv-openjd/bin/pip" install --quiet --disable-pip-version-check openjd-cli==0.8.0 >&2
-fi
-export CROQUIS_OPENJD="${CROQUIS_OPENJD:-$repo/.venv-openjd/bin/openjd}"
-# The npm packages of tests/js, at the versions of its package-lock.json.
-if [ ! -d "$repo/tests/js/node_modules/three" ] || [ ! -d "$repo/tests/js/node_modules/gltf-validator" ]; then
-  echo "croquis setup: npm ci in tests/js" >&2
-  npm ci --prefix "$repo/tests/js" --no-audit --no-fund --loglevel=error >&2
+if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
+  # openjd-cli (Open Job Description) in a virtual environment of its own.
+  if [ ! -x "$repo/.venv-openjd/bin/openjd" ]; then
+    echo "croquis setup: openjd-cli into .venv-openjd" >&2
+    python3 -m venv "$repo/.venv-openjd" >&2
+    "$repo/.venv-openjd/bin/pip" install --quiet --disable-pip-version-check openjd-cli==0.8.0 >&2
+  fi
+  export CROQUIS_OPENJD="${CROQUIS_OPENJD:-$repo/.venv-openjd/bin/openjd}"
+  # The npm packages of tests/js, at the versions of its package-lock.json.
+  if [ ! -d "$repo/tests/js/node_modules/three" ] || [ ! -d "$repo/tests/js/node_modules/gltf-validator" ]; then
+    echo "croquis setup: npm ci in tests/js" >&2
+    npm ci --prefix "$repo/tests/js" --no-audit --no-fund --loglevel=error >&2
+  fi
 fi
 export CROQUIS_TEST_DATA="${CROQUIS_TEST_DATA:-$repo/../shared/data}"

@@ -3,6 +3,7 @@
 # under the validation layer), and a compile of every bench.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export CROQUIS_TEST_TOOLS=1
 . scripts/setup.sh
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings

@@ -7,6 +7,7 @@
 #   benches/batch/run.sh [N]        (default 200; release build)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+export CROQUIS_TEST_TOOLS=1  # python3 writes the manifest
 . scripts/setup.sh
 n="${1:-200}"
 cargo build --release --locked -p croquis-cli >&2
