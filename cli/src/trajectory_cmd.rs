@@ -13,24 +13,19 @@
 use crate::pictures::edit_svg;
 use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
+use croquis_engine::batch::spec::{read_files, ChainStopSpec, EditSpec, TrajectorySpec, VIEWPORT};
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
 use croquis_engine::import::{self, ImportOptions};
-use croquis_engine::model::camera::{framing_camera, Camera, CameraTrack};
 use croquis_engine::model::clip::{Clip, Layer};
 use croquis_engine::model::rig::Rig;
 use croquis_engine::model::stroke::StrokeSample;
-use croquis_engine::tools::chain::{ChainOptions, ChainStop};
-use croquis_engine::tools::trajectory::space::offset_stroke;
 use croquis_engine::tools::trajectory::{
     edit, edit_following, AxisLock, EditOptions, EditOutput, EditRequest, EditResult,
-    EditedAnimation, FollowOptions, FollowResult, Space, TrajectoryError,
+    EditedAnimation, FollowResult, Space, TrajectoryError,
 };
 use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
-
-/// Viewport of the generated camera and of the SVG.
-const VIEWPORT: Vec2 = Vec2::new(1280.0, 720.0);
 
 /// The drawing space.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -183,41 +178,6 @@ fn edit_error(e: TrajectoryError) -> CliError {
     CliError::Usage(format!("trajectory edit: {e}"))
 }
 
-/// Reads a JSON file into `T`.
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CliError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
-    serde_json::from_str(&text).map_err(|e| CliError::Json(path.display().to_string(), e))
-}
-
-/// Whether the edit carries chains: every edited controller must have a
-/// parent (an FK end); a root moves by translation.
-fn follows(rig: &Rig, args: &TrajectoryArgs) -> Result<bool, CliError> {
-    if args.no_follow || args.layer {
-        return Ok(false);
-    }
-    let mut all = true;
-    for name in &args.controller {
-        let c = rig.require(name)?;
-        if rig.parent(c).is_none() {
-            out!("{name}: a root has no chain to carry; moved by translation keys");
-            all = false;
-        }
-    }
-    Ok(all)
-}
-
-/// The chain options of the command line.
-fn chain_options(rig: &Rig, args: &TrajectoryArgs) -> Result<ChainOptions, CliError> {
-    let stop = match (&args.chain_base, args.chain_stop) {
-        (Some(name), _) => ChainStop::At(rig.require(name)?),
-        (None, ChainStopArg::Branch) => ChainStop::Branch,
-        (None, ChainStopArg::Separator) => ChainStop::Separator,
-        (None, ChainStopArg::Root) => ChainStop::Root,
-    };
-    Ok(ChainOptions { stop })
-}
-
 /// Runs the subcommand; returns whether every file was written.
 pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
     let scene = import::load(&args.input, &ImportOptions::default())?;
@@ -231,12 +191,6 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     })?;
     let rig = &scene.rig;
     let current = args.current.unwrap_or(args.first);
-    let (range_first, range_last) = (args.first.min(current), args.last.max(current));
-    let camera: Camera = match &args.camera {
-        Some(path) => read_json(path)?,
-        None => framing_camera(rig, clip, (range_first, range_last), VIEWPORT),
-    };
-    let camera = CameraTrack::fixed(camera);
     let space = match args.space {
         SpaceArg::Global => Space::Global,
         SpaceArg::Camera => Space::Camera,
@@ -250,35 +204,21 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
                 .ok_or_else(|| CliError::Usage("--space local needs --relative-to NAME".into()))?,
         },
     };
-    let lead = args.controller.first().cloned().unwrap_or_default();
-    let stroke = match (&args.stroke, args.offset) {
-        (Some(path), _) => read_json::<Vec<StrokeSample>>(path)?,
-        (None, Some(offset)) => offset_stroke(
-            rig,
-            clip,
-            &[],
-            &lead,
-            (args.first, args.last, current),
-            &camera,
-            &space,
-            offset,
-            args.record,
-        )
-        .map_err(edit_error)?,
-        (None, None) => {
-            return Err(CliError::Usage(
-                "give --stroke FILE or --offset DX,DY".into(),
-            ))
-        }
-    };
-    let request = EditRequest {
+    if args.stroke.is_none() && args.offset.is_none() {
+        return Err(CliError::Usage(
+            "give --stroke FILE or --offset DX,DY".into(),
+        ));
+    }
+    // The same edit spec a batch job holds, turned into a request the same way.
+    let spec = TrajectorySpec {
         controllers: args.controller.clone(),
-        first_frame: args.first,
-        last_frame: args.last,
-        current_frame: current,
-        stroke,
-        camera,
-        space,
+        first: args.first,
+        last: args.last,
+        current: Some(current),
+        offset: args.offset,
+        stroke: args.stroke.clone(),
+        camera: args.camera.clone(),
+        space: Some(space),
         options: EditOptions {
             record_trajectory: args.record,
             keep_drawing_rhythm: args.rhythm,
@@ -293,7 +233,26 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
                 EditOutput::NewClip
             },
         },
+        follow: !args.no_follow,
+        chain_stop: match args.chain_stop {
+            ChainStopArg::Branch => ChainStopSpec::Branch,
+            ChainStopArg::Separator => ChainStopSpec::Separator,
+            ChainStopArg::Root => ChainStopSpec::Root,
+        },
+        chain_base: args.chain_base.clone(),
     };
+    let files =
+        read_files(&EditSpec::Trajectory(spec.clone()), Path::new("")).map_err(CliError::Usage)?;
+    let (request, follow) = spec
+        .request(rig, clip, &files)
+        .map_err(|e| CliError::Usage(format!("trajectory edit: {e}")))?;
+    if spec.follow && !args.layer {
+        for name in &args.controller {
+            if rig.index_of(name).is_some_and(|c| rig.parent(c).is_none()) {
+                out!("{name}: a root has no chain to carry; moved by translation keys");
+            }
+        }
+    }
 
     let stem = args
         .input
@@ -313,20 +272,16 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     check_new(&outputs)?;
     scene.check_editable(args.clip)?;
 
-    let (result, followed) = if follows(rig, args)? {
-        let options = FollowOptions {
-            chain: chain_options(rig, args)?,
-            rdp_percent: args.tolerance,
-            ..Default::default()
-        };
-        let done =
-            edit_following(engine, rig, clip, &[], &request, &options).map_err(edit_error)?;
-        (done.edit, Some(done.follow))
-    } else {
-        (
+    let (result, followed) = match follow {
+        Some(options) => {
+            let done =
+                edit_following(engine, rig, clip, &[], &request, &options).map_err(edit_error)?;
+            (done.edit, Some(done.follow))
+        }
+        None => (
             edit(engine, rig, clip, &[], &request).map_err(edit_error)?,
             None,
-        )
+        ),
     };
     print_steps("trajectory", engine);
 

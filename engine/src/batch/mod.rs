@@ -222,6 +222,12 @@ pub fn run<R: Runner>(
         on_event(Event::Finished(&outcome));
         outcomes.insert(id.to_owned(), outcome);
     };
+    let fail = |outcomes: &mut HashMap<String, JobOutcome>,
+                id: &str,
+                why: String,
+                on_event: &mut dyn FnMut(Event<'_>)| {
+        finish(outcomes, id, Status::Failed(why), Vec::new(), 0, on_event)
+    };
 
     // Read and digest every input on all cores.
     on_event(Event::Stage("read"));
@@ -249,14 +255,7 @@ pub fn run<R: Runner>(
             Ok((files, digest, skip))
         });
         match resumed {
-            Err(e) => finish(
-                &mut outcomes,
-                &job.id,
-                Status::Failed(e),
-                Vec::new(),
-                0,
-                on_event,
-            ),
+            Err(e) => fail(&mut outcomes, &job.id, e, on_event),
             Ok((_, _, true)) => {
                 let files = output_files(job);
                 finish(&mut outcomes, &job.id, Status::Skipped, files, 0, on_event);
@@ -306,14 +305,7 @@ pub fn run<R: Runner>(
                 files,
                 digest,
             }),
-            Err(e) => finish(
-                &mut outcomes,
-                &job.id,
-                Status::Failed(e),
-                Vec::new(),
-                0,
-                on_event,
-            ),
+            Err(e) => fail(&mut outcomes, &job.id, e, on_event),
         }
     }
     on_event(Event::Planned {
@@ -349,17 +341,7 @@ pub fn run<R: Runner>(
         let mut ready = Vec::new();
         for &i in chunk {
             match failed.remove(&i) {
-                Some(e) => {
-                    let id = &work[i].job.id;
-                    finish(
-                        &mut outcomes,
-                        id,
-                        Status::Failed(e),
-                        Vec::new(),
-                        0,
-                        on_event,
-                    );
-                }
+                Some(e) => fail(&mut outcomes, &work[i].job.id, e, on_event),
                 None => ready.push(i),
             }
         }
@@ -371,8 +353,12 @@ pub fn run<R: Runner>(
         });
         if let Err(e) = ledger.append_all(writing) {
             for &i in &ready {
-                let why = Status::Failed(format!("ledger: {e}"));
-                finish(&mut outcomes, &work[i].job.id, why, Vec::new(), 0, on_event);
+                fail(
+                    &mut outcomes,
+                    &work[i].job.id,
+                    format!("ledger: {e}"),
+                    on_event,
+                );
             }
             continue;
         }
@@ -400,14 +386,7 @@ pub fn run<R: Runner>(
                     w.frames,
                     on_event,
                 ),
-                Err(e) => finish(
-                    &mut outcomes,
-                    &w.job.id,
-                    Status::Failed(e),
-                    Vec::new(),
-                    0,
-                    on_event,
-                ),
+                Err(e) => fail(&mut outcomes, &w.job.id, e, on_event),
             }
         }
     }
