@@ -742,9 +742,20 @@ impl Kernel for Fabrik {
     /// [`FABRIK_MAX_COORD`]: past it a squared distance overflows f32 and
     /// the chain would collapse onto its root.
     fn check_items(_params: &FabrikParams, items: &[FabrikJoint]) -> Result<(), BatchError> {
+        // A branch-free scan on all cores first (this runs on every batch);
+        // the offending row is looked for only when there is one.
+        let coords: &[f32] = bytemuck::cast_slice(items);
+        let bad = |c: &[f32]| {
+            c.iter().fold(false, |bad, v| {
+                bad | v.is_nan() | (v.abs() > FABRIK_MAX_COORD)
+            })
+        };
+        if !coords.par_chunks(1 << 15).any(bad) {
+            return Ok(());
+        }
         for (row, item) in items.iter().enumerate() {
             for (field, v) in [("position", item.position), ("target", item.target)] {
-                if let Some(&value) = v.iter().find(|c| c.is_nan() || c.abs() > FABRIK_MAX_COORD) {
+                if let Some(&value) = v.iter().find(|c| bad(std::slice::from_ref(c))) {
                     return Err(BatchError::ItemValue {
                         kernel: Self::NAME,
                         row,
