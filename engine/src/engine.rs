@@ -193,7 +193,7 @@ impl Engine {
             gpu_min_works: options.gpu_min_works.unwrap_or(DEFAULT_GPU_MIN_WORKS),
             resident: HashMap::new(),
             table_uploads: 0,
-            steps: Vec::new(),
+            steps: Vec::with_capacity(MAX_STEPS),
         })
     }
 
@@ -228,7 +228,9 @@ impl Engine {
     /// The kernel runs since the last call, oldest first (at most 256 are
     /// kept): what the CLI prints as "where each step ran".
     pub fn take_steps(&mut self) -> Vec<Step> {
-        std::mem::take(&mut self.steps)
+        // The log keeps its full capacity, so logging a run never
+        // allocates (a host's steady state allocates nothing).
+        std::mem::replace(&mut self.steps, Vec::with_capacity(MAX_STEPS))
     }
 
     /// How many times [`Runner::run`] uploaded a kernel's table to the

@@ -22,6 +22,7 @@ pub mod export;
 pub mod import;
 pub mod layout_check;
 pub mod model;
+pub mod session;
 pub mod tools;
 mod vulkan;
 

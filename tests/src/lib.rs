@@ -209,10 +209,36 @@ pub fn drawn_edit(
     first: i32,
     last: i32,
 ) -> croquis_engine::model::clip::Clip {
+    use croquis_engine::tools::trajectory::{edit_following, FollowOptions};
+    let request = drawn_request(rig, clip, controller, first, last, 0.0);
+    let mut runner = croquis_engine::CpuRunner::Fast;
+    edit_following(
+        &mut runner,
+        rig,
+        clip,
+        &[],
+        &request,
+        &FollowOptions::default(),
+    )
+    .expect("edit")
+    .follow
+    .clip
+}
+
+/// The request of [`drawn_edit`], its wave shifted by `phase` (a pen that
+/// moves between two previews).
+pub fn drawn_request(
+    rig: &croquis_engine::model::rig::Rig,
+    clip: &croquis_engine::model::clip::Clip,
+    controller: &str,
+    first: i32,
+    last: i32,
+    phase: f32,
+) -> croquis_engine::tools::trajectory::EditRequest {
     use croquis_engine::model::camera::{framing_camera, CameraTrack};
     use croquis_engine::model::stroke::StrokeSample;
     use croquis_engine::tools::trajectory::{
-        edit_following, space::controller_trail, EditOptions, EditRequest, FollowOptions, Space,
+        space::controller_trail, EditOptions, EditRequest, Space,
     };
     let viewport = glam::Vec2::new(1280.0, 720.0);
     let camera = CameraTrack::fixed(framing_camera(rig, clip, (first, last), viewport));
@@ -233,7 +259,7 @@ pub fn drawn_edit(
         .iter()
         .enumerate()
         .map(|(k, p)| {
-            let s = k as f32 / 3.0;
+            let s = k as f32 / 3.0 + phase;
             StrokeSample {
                 x: p.x + 12.0 + 10.0 * s.sin(),
                 y: p.y - 15.0 + 8.0 * s.cos(),
@@ -242,7 +268,7 @@ pub fn drawn_edit(
             }
         })
         .collect();
-    let request = EditRequest {
+    EditRequest {
         controllers: vec![controller.into()],
         first_frame: first,
         last_frame: last,
@@ -254,19 +280,7 @@ pub fn drawn_edit(
             rdp_tolerance: 1.0,
             ..EditOptions::default()
         },
-    };
-    let mut runner = croquis_engine::CpuRunner::Fast;
-    edit_following(
-        &mut runner,
-        rig,
-        clip,
-        &[],
-        &request,
-        &FollowOptions::default(),
-    )
-    .expect("edit")
-    .follow
-    .clip
+    }
 }
 
 /// World positions of every controller at each whole frame of `frames`.

@@ -291,23 +291,31 @@ impl Clip {
     /// The pose at `frame`: controllers without curves keep their rest
     /// transform.
     pub fn sample(&self, rig: &Rig, frame: f32) -> Pose {
-        let local = (0..rig.len())
-            .map(|i| match self.tracks.get(i) {
-                Some(t) => t.apply(*rig.rest(i), frame),
-                None => *rig.rest(i),
-            })
-            .collect();
-        Pose { local }
+        self.sample_layered(rig, &[], frame)
     }
 
     /// The pose at `frame` with `layers` applied in order on top; the clip
     /// itself is never changed (DESIGN §2: edits go to layers).
     pub fn sample_layered(&self, rig: &Rig, layers: &[Layer], frame: f32) -> Pose {
-        let mut pose = self.sample(rig, frame);
-        for layer in layers {
-            layer.apply(&mut pose, frame);
-        }
+        let mut pose = Pose {
+            local: Vec::with_capacity(rig.len()),
+        };
+        self.sample_layered_into(rig, layers, frame, &mut pose);
         pose
+    }
+
+    /// [`Clip::sample_layered`] into `pose`, reusing its storage (what a
+    /// host scrubbing every frame calls).
+    pub fn sample_layered_into(&self, rig: &Rig, layers: &[Layer], frame: f32, pose: &mut Pose) {
+        pose.local.clear();
+        pose.local
+            .extend((0..rig.len()).map(|i| match self.tracks.get(i) {
+                Some(t) => t.apply(*rig.rest(i), frame),
+                None => *rig.rest(i),
+            }));
+        for layer in layers {
+            layer.apply(pose, frame);
+        }
     }
 }
 

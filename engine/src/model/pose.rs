@@ -44,15 +44,23 @@ impl Pose {
     /// World matrix of every controller (including [`Rig::root_parent`]),
     /// by controller index. One parents-first pass.
     pub fn world_matrices(&self, rig: &Rig) -> Vec<Mat4> {
-        let mut world: Vec<Mat4> = Vec::with_capacity(rig.len());
-        for i in rig.topological_order() {
+        let mut world = vec![Mat4::IDENTITY; rig.len()];
+        self.world_matrices_into(rig, &mut world);
+        world
+    }
+
+    /// [`Pose::world_matrices`] into `world`, one matrix per controller
+    /// (a caller-owned buffer: a host's, or storage reused between calls).
+    /// Only the first `rig.len()` entries are written; a shorter buffer
+    /// gets the first controllers.
+    pub fn world_matrices_into(&self, rig: &Rig, world: &mut [Mat4]) {
+        for i in rig.topological_order().take(world.len()) {
             let parent = match rig.parent(i) {
                 Some(p) => world[p],
                 None => rig.root_parent(),
             };
-            world.push(parent * self.local_of(rig, i).to_mat4());
+            world[i] = parent * self.local_of(rig, i).to_mat4();
         }
-        world
     }
 
     /// Turns controller `c` by `delta`, a world-space rotation about the

@@ -67,6 +67,32 @@ impl Stroke {
     /// Validates samples: at least two, all finite, time non-decreasing,
     /// non-zero total length.
     pub fn new(samples: Vec<StrokeSample>) -> Result<Self, StrokeError> {
+        let mut stroke = Self {
+            samples,
+            cumulative: Vec::new(),
+        };
+        stroke.measure()?;
+        Ok(stroke)
+    }
+
+    /// Replaces the samples with `samples`, validated as by [`Stroke::new`],
+    /// reusing this stroke's storage: a host redrawing a stroke on every
+    /// pen move allocates nothing once the storage is large enough. On an
+    /// error the stroke is left empty and must be refilled before use.
+    pub fn refill(&mut self, samples: &[StrokeSample]) -> Result<(), StrokeError> {
+        self.samples.clear();
+        self.samples.extend_from_slice(samples);
+        let checked = self.measure();
+        if checked.is_err() {
+            self.samples.clear();
+            self.cumulative.clear();
+        }
+        checked
+    }
+
+    /// Checks the samples and fills the cumulative lengths.
+    fn measure(&mut self) -> Result<(), StrokeError> {
+        let samples = &self.samples;
         match samples.len() {
             0 => return Err(StrokeError::Empty),
             1 => return Err(StrokeError::OneSample),
@@ -81,20 +107,17 @@ impl Stroke {
         if let Some(i) = samples.windows(2).position(|w| w[1].t < w[0].t) {
             return Err(StrokeError::TimeDecreasing { index: i + 1 });
         }
-        let mut cumulative = Vec::with_capacity(samples.len());
+        self.cumulative.clear();
         let mut total = 0.0f32;
-        cumulative.push(0.0);
+        self.cumulative.push(0.0);
         for w in samples.windows(2) {
             total += w[0].pos().distance(w[1].pos());
-            cumulative.push(total);
+            self.cumulative.push(total);
         }
         if !(total > 0.0 && total.is_finite()) {
             return Err(StrokeError::ZeroLength);
         }
-        Ok(Self {
-            samples,
-            cumulative,
-        })
+        Ok(())
     }
 
     /// A stroke from screen points, with times 0, 1, 2… seconds (for tests

@@ -26,7 +26,7 @@ use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH,
 };
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Mat4, Quat, Vec3};
 
 /// Default tolerance, relative to the chain's reach (summed bone lengths):
 /// 0.1 mm on a 1 m arm.
@@ -221,6 +221,18 @@ impl FabrikProblem {
         self.poses.len()
     }
 
+    /// Moves the target of tree joint `joint` at frame `frame` of the
+    /// interval (a host moving an end without rebuilding the batch);
+    /// out-of-range indices change nothing.
+    pub fn set_target(&mut self, frame: usize, joint: usize, target: Vec3) {
+        let j = self.tree.len();
+        if joint < j {
+            if let Some(item) = self.items.get_mut(frame * j + joint) {
+                item.target = target.to_array();
+            }
+        }
+    }
+
     /// Output rows the kernel writes for this batch.
     pub fn output_len(&self) -> usize {
         self.items.len()
@@ -357,21 +369,22 @@ pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
         (Some(a), Some(b)) => Quat::from_rotation_arc(a, b),
         _ => Quat::IDENTITY,
     };
-    let useful: Vec<(Vec3, Vec3)> = pairs
-        .iter()
-        .copied()
-        .filter(|(a, b)| a.length_squared() > 0.0 && b.length_squared() > 0.0)
-        .collect();
-    match useful.as_slice() {
-        [] => Quat::IDENTITY,
-        [(a, b)] => arc(*a, *b),
-        many => {
-            let sum_a = many.iter().map(|p| p.0.normalize()).sum::<Vec3>();
-            let sum_b = many.iter().map(|p| p.1.normalize()).sum::<Vec3>();
+    let useful = || {
+        pairs
+            .iter()
+            .filter(|(a, b)| a.length_squared() > 0.0 && b.length_squared() > 0.0)
+    };
+    let mut first_two = useful();
+    match (first_two.next(), first_two.next()) {
+        (None, _) => Quat::IDENTITY,
+        (Some((a, b)), None) => arc(*a, *b),
+        _ => {
+            let sum_a = useful().map(|p| p.0.normalize()).sum::<Vec3>();
+            let sum_b = useful().map(|p| p.1.normalize()).sum::<Vec3>();
             let mut q = arc(sum_a, sum_b);
             // Covariance A = Σ b ⊗ a (columns: Σ b * a.x, …).
             let mut cols = [Vec3::ZERO; 3];
-            for (a, b) in many {
+            for (a, b) in useful() {
                 let (a, b) = (a.normalize(), b.normalize());
                 cols[0] += b * a.x;
                 cols[1] += b * a.y;
@@ -396,34 +409,61 @@ pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
     }
 }
 
+/// Storage [`pose_from_positions_into`] reuses between calls.
+#[derive(Clone, Debug, Default)]
+pub struct PoseScratch {
+    world: Vec<Mat4>,
+    pairs: Vec<(Vec3, Vec3)>,
+}
+
 /// The pose whose chain joints lie at `positions` (by joint), obtained by
 /// rotating each joint's controller, parents first, so that its child
 /// joints land where they were solved (aimed from where the controller
 /// actually is). Only rotations change, so every bone keeps its length;
 /// controllers off the chain ride along rigidly.
 pub fn pose_from_positions(rig: &Rig, pose: &Pose, tree: &ChainTree, positions: &[Vec3]) -> Pose {
-    let mut out = Pose {
-        local: (0..rig.len()).map(|i| pose.local_of(rig, i)).collect(),
-    };
+    let mut out = Pose { local: Vec::new() };
+    pose_from_positions_into(
+        rig,
+        pose,
+        tree,
+        positions,
+        &mut PoseScratch::default(),
+        &mut out,
+    );
+    out
+}
+
+/// [`pose_from_positions`] into `out`, reusing `out`'s and `scratch`'s
+/// storage: allocates nothing once they have grown to the rig's size.
+pub fn pose_from_positions_into(
+    rig: &Rig,
+    pose: &Pose,
+    tree: &ChainTree,
+    positions: &[Vec3],
+    scratch: &mut PoseScratch,
+    out: &mut Pose,
+) {
+    out.local.clear();
+    out.local
+        .extend((0..rig.len()).map(|i| pose.local_of(rig, i)));
     for j in 0..tree.len() {
-        let kids: Vec<usize> = tree.children(j).collect();
-        if kids.is_empty() {
+        if tree.children(j).next().is_none() {
             continue;
         }
         let c = tree.controllers()[j];
-        let world = out.world_matrices(rig);
+        scratch.world.resize(rig.len(), Mat4::IDENTITY);
+        out.world_matrices_into(rig, &mut scratch.world);
+        let world = &scratch.world;
         let origin = world[c].w_axis.truncate();
-        let pairs: Vec<(Vec3, Vec3)> = kids
-            .iter()
-            .filter_map(|&k| {
-                let want = *positions.get(k)?;
-                let now = world[tree.controllers()[k]].w_axis.truncate();
-                Some((now - origin, want - origin))
-            })
-            .collect();
-        out.rotate_world(rig, &world, c, best_rotation(&pairs));
+        scratch.pairs.clear();
+        scratch.pairs.extend(tree.children(j).filter_map(|k| {
+            let want = *positions.get(k)?;
+            let now = world[tree.controllers()[k]].w_axis.truncate();
+            Some((now - origin, want - origin))
+        }));
+        out.rotate_world(rig, world, c, best_rotation(&scratch.pairs));
     }
-    out
 }
 
 #[cfg(test)]

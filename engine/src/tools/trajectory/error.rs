@@ -125,6 +125,16 @@ pub enum TrajectoryError {
         /// Index of the sample.
         index: usize,
     },
+    /// A record-mode stroke given to an edit set up for other frames.
+    #[error(
+        "record mode: the stroke does not record frames {first}..={last}, the interval set up"
+    )]
+    RecordIntervalChanged {
+        /// First frame set up.
+        first: i32,
+        /// Last frame set up.
+        last: i32,
+    },
     /// Drawing rhythm needs time to pass between the first and last sample.
     #[error("keep drawing rhythm: every stroke sample has the same time")]
     StrokeWithoutDuration,

@@ -76,14 +76,7 @@ impl<'a> FollowPlan<'a> {
     ) -> Result<Self, TrajectoryError> {
         let ends: Vec<usize> = edit.controllers.iter().map(|c| c.controller).collect();
         let tree = ChainTree::new(rig, &ends, &options.chain).map_err(FabrikError::from)?;
-        let targets: Vec<EffectorTargets> = edit
-            .controllers
-            .iter()
-            .map(|c| EffectorTargets {
-                controller: c.controller,
-                targets: c.targets.clone(),
-            })
-            .collect();
+        let targets = edit.effector_targets();
         let problem = FabrikProblem::new(
             rig,
             clip,
@@ -93,14 +86,32 @@ impl<'a> FollowPlan<'a> {
             edit.first_frame,
             &options.fabrik,
         )?;
-        Ok(Self {
+        Ok(Self::from_problem(
             rig,
             clip,
             problem,
-            ends,
+            targets,
+            options.rdp_percent,
+        ))
+    }
+
+    /// A plan around a batch built already (a host keeps one per edit
+    /// setup and only moves its targets), whose ends aim at `targets`.
+    pub fn from_problem(
+        rig: &'a Rig,
+        clip: &'a Clip,
+        problem: FabrikProblem,
+        targets: Vec<EffectorTargets>,
+        rdp_percent: f32,
+    ) -> Self {
+        Self {
+            rig,
+            clip,
+            problem,
+            ends: targets.iter().map(|t| t.controller).collect(),
             targets: targets.into_iter().map(|t| t.targets).collect(),
-            rdp_percent: options.rdp_percent,
-        })
+            rdp_percent,
+        }
     }
 
     /// Runs the batch through `runner`.

@@ -152,12 +152,22 @@ pub struct EditRequest {
     pub options: EditOptions,
 }
 
-/// A validated edit with its kernel-1 batch, before the keys are built.
+/// A validated edit with its kernel-1 batch, before the keys are built:
+/// its [`EditSetup`] with the rig and clips it was built for.
 #[derive(Clone, Debug)]
 pub struct EditPlan<'a> {
     rig: &'a Rig,
     clip: &'a Clip,
     layers: &'a [Layer],
+    setup: EditSetup,
+}
+
+/// What an edit needs besides its stroke, built once: the per-frame
+/// drawing spaces, the old trails and the kernel items but for their
+/// pixels. [`EditSetup::restroke`] gives it a new stroke without
+/// re-sampling the clip (what a host previewing every pen move needs).
+#[derive(Clone, Debug)]
+pub struct EditSetup {
     options: EditOptions,
     controllers: Vec<usize>,
     first: i32,
@@ -167,7 +177,11 @@ pub struct EditPlan<'a> {
     /// Old layered parent-local translation, per controller per frame.
     old_local: Vec<Vec<Vec3>>,
     old_trails: Vec<Trail>,
-    strokes: Vec<Vec<Vec2>>,
+    /// Per item: its controller's screen offset to the first controller
+    /// (zero where either was behind the camera).
+    offsets: Vec<Vec2>,
+    stroke: Stroke,
+    primary: Vec<Vec2>,
 }
 
 /// What one edited controller became.
@@ -238,6 +252,18 @@ impl EditResult {
     /// Frames in the edit interval.
     pub fn frame_count(&self) -> usize {
         self.controllers.first().map_or(0, |c| c.targets.len())
+    }
+
+    /// Each edited controller's per-frame world targets, for the chain
+    /// solver (§5.5).
+    pub fn effector_targets(&self) -> Vec<crate::tools::fabrik::EffectorTargets> {
+        self.controllers
+            .iter()
+            .map(|c| crate::tools::fabrik::EffectorTargets {
+                controller: c.controller,
+                targets: c.targets.clone(),
+            })
+            .collect()
     }
 
     /// The world targets `(controller, position)` at `frame`, for a chain
@@ -374,6 +400,60 @@ impl<'a> EditPlan<'a> {
         layers: &'a [Layer],
         request: &EditRequest,
     ) -> Result<Self, TrajectoryError> {
+        Ok(Self {
+            rig,
+            clip,
+            layers,
+            setup: EditSetup::new(rig, clip, layers, request)?,
+        })
+    }
+
+    /// The setup behind the plan.
+    pub fn setup(&self) -> &EditSetup {
+        &self.setup
+    }
+
+    /// Builds the keys from the kernel's outputs (one per item, from any
+    /// backend) and writes the edited animation.
+    pub fn finish(&self, outputs: &[UnprojectOut]) -> Result<EditResult, TrajectoryError> {
+        self.setup.finish(self.rig, self.clip, self.layers, outputs)
+    }
+}
+
+impl std::ops::Deref for EditPlan<'_> {
+    type Target = EditSetup;
+    fn deref(&self) -> &EditSetup {
+        &self.setup
+    }
+}
+
+/// The interval a request covers: in record mode the recorded frames of
+/// its stroke, else its own (or from the current frame).
+fn request_interval(request: &EditRequest, stroke: &Stroke) -> Result<(i32, i32), TrajectoryError> {
+    if request.options.record_trajectory {
+        let samples = stroke.samples();
+        let frame = |index: usize| {
+            samples[index]
+                .frame
+                .ok_or(TrajectoryError::RecordFrameMissing { index })
+        };
+        Ok((frame(0)?, frame(samples.len() - 1)?))
+    } else if request.options.start_at_current_frame {
+        Ok((request.current_frame, request.last_frame))
+    } else {
+        Ok((request.first_frame, request.last_frame))
+    }
+}
+
+impl EditSetup {
+    /// Validates `request` against the rig and clip (with `layers` applied
+    /// on top of the clip) and builds the kernel batch for its stroke.
+    pub fn new(
+        rig: &Rig,
+        clip: &Clip,
+        layers: &[Layer],
+        request: &EditRequest,
+    ) -> Result<Self, TrajectoryError> {
         let stroke = Stroke::new(request.stroke.clone())?;
         let options = request.options;
         let tol = options.rdp_tolerance;
@@ -386,28 +466,10 @@ impl<'a> EditPlan<'a> {
         let controllers = resolve_controllers(rig, &request.controllers)?;
         let clip_range = clip.frame_range().ok_or(TrajectoryError::EmptyClip)?;
 
-        let timing = options.timing();
-        let (first, last, primary) = match timing {
-            Timing::Record => {
-                let (first, points) = timing::record_points(&stroke)?;
-                (first, first + points.len() as i32 - 1, Some(points))
-            }
-            _ => {
-                let first = if options.start_at_current_frame {
-                    request.current_frame
-                } else {
-                    request.first_frame
-                };
-                (first, request.last_frame, None)
-            }
-        };
+        let (first, last) = request_interval(request, &stroke)?;
         check_interval(clip_range, first, last)?;
         check_cameras(&request.camera)?;
         let n = (last - first + 1) as usize;
-        let primary = match primary {
-            Some(p) => p,
-            None => timing::frame_points(&stroke, timing, n)?,
-        };
 
         if let Space::Local { relative_to } = &request.space {
             if let Some(r) = rig.index_of(relative_to) {
@@ -448,35 +510,25 @@ impl<'a> EditPlan<'a> {
                 space::trail(&rows, first, &p)
             })
             .collect();
-        let strokes: Vec<Vec<Vec2>> = old_trails
-            .iter()
-            .map(|t| {
-                primary
-                    .iter()
-                    .zip(t.points.iter().zip(&old_trails[0].points))
-                    .map(|(&s, (own, lead))| {
-                        if own.flags == 0 && lead.flags == 0 {
-                            s + Vec2::from(own.pixel) - Vec2::from(lead.pixel)
-                        } else {
-                            s
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-
         let mut items = Vec::with_capacity(n * controllers.len());
+        let mut offsets = Vec::with_capacity(n * controllers.len());
         for (ci, &c) in controllers.iter().enumerate() {
             for (k, w) in world.iter().enumerate() {
                 let parent = rig.parent(c).map_or(rig.root_parent(), |p| w[p]);
                 let (mode, axis) = lock_axis(&options.lock, &w[c]);
+                let (own, lead) = (&old_trails[ci].points[k], &old_trails[0].points[k]);
+                offsets.push(if own.flags == 0 && lead.flags == 0 {
+                    Vec2::from(own.pixel) - Vec2::from(lead.pixel)
+                } else {
+                    Vec2::ZERO
+                });
                 items.push(UnprojectItem {
                     parent_inv: parent.inverse(),
                     position: w[c].w_axis.xyz().to_array(),
                     frame: k as u32,
                     axis: axis.to_array(),
                     mode,
-                    pixel: strokes[ci][k].to_array(),
+                    pixel: [0.0; 2],
                     pad: [0; 2],
                 });
             }
@@ -490,10 +542,7 @@ impl<'a> EditPlan<'a> {
                     .collect()
             })
             .collect();
-        Ok(Self {
-            rig,
-            clip,
-            layers,
+        let mut setup = Self {
             options,
             controllers,
             first,
@@ -502,8 +551,54 @@ impl<'a> EditPlan<'a> {
             items,
             old_local,
             old_trails,
-            strokes,
-        })
+            offsets,
+            stroke,
+            primary: Vec::with_capacity(n),
+        };
+        setup.place_stroke()?;
+        Ok(setup)
+    }
+
+    /// Gives the edit a new stroke: only the items' pixels change. Fails
+    /// on a stroke [`Stroke::new`] refuses, and in record mode on one whose
+    /// recorded frames are not this setup's interval (a new interval needs
+    /// a new setup); the setup then keeps no stroke until one succeeds.
+    /// Allocates nothing once the stroke storage is large enough.
+    pub fn restroke(&mut self, samples: &[StrokeSample]) -> Result<(), TrajectoryError> {
+        self.stroke.refill(samples)?;
+        self.place_stroke()
+    }
+
+    /// The edited controllers, in request order.
+    pub fn controllers(&self) -> &[usize] {
+        &self.controllers
+    }
+
+    /// The interval a request would give this setup, to tell whether
+    /// [`EditSetup::restroke`] can take its stroke.
+    pub fn interval(&self) -> (i32, i32) {
+        (self.first, self.first + self.rows.len() as i32 - 1)
+    }
+
+    /// Spreads the stroke over the frames and writes the items' pixels.
+    fn place_stroke(&mut self) -> Result<(), TrajectoryError> {
+        let n = self.rows.len();
+        let timing = self.options.timing();
+        timing::frame_points_into(&self.stroke, timing, n, &mut self.primary)?;
+        if timing == Timing::Record {
+            let recorded = self.stroke.samples()[0].frame;
+            if recorded != Some(self.first) || self.primary.len() != n {
+                self.primary.clear();
+                return Err(TrajectoryError::RecordIntervalChanged {
+                    first: self.first,
+                    last: self.first + n as i32 - 1,
+                });
+            }
+        }
+        for (k, (item, offset)) in self.items.iter_mut().zip(&self.offsets).enumerate() {
+            item.pixel = (self.primary[k % n] + *offset).to_array();
+        }
+        Ok(())
     }
 
     /// Push constants of the batch.
@@ -548,15 +643,21 @@ impl<'a> EditPlan<'a> {
     }
 
     /// Builds the keys from the kernel's outputs (one per item, from any
-    /// backend) and writes the edited animation.
-    pub fn finish(&self, outputs: &[UnprojectOut]) -> Result<EditResult, TrajectoryError> {
+    /// backend) and writes the edited animation; `rig`, `clip` and
+    /// `layers` are the ones the setup was built for.
+    pub fn finish(
+        &self,
+        rig: &Rig,
+        clip: &Clip,
+        layers: &[Layer],
+        outputs: &[UnprojectOut],
+    ) -> Result<EditResult, TrajectoryError> {
         if outputs.len() != self.items.len() {
             return Err(TrajectoryError::OutputCount {
                 expected: self.items.len(),
                 got: outputs.len(),
             });
         }
-        let (rig, clip) = (self.rig, self.clip);
         let n = self.frame_count();
         let mode = if self.options.keep_existing_keyframes {
             KeyMode::KeepKeys {
@@ -621,7 +722,7 @@ impl<'a> EditPlan<'a> {
         let new_world: Vec<Vec<Mat4>> = (0..n)
             .map(|k| {
                 let f = (self.first + k as i32) as f32;
-                sample_edited(&animation, rig, clip, self.layers, f)
+                sample_edited(&animation, rig, clip, layers, f)
             })
             .collect();
         let controllers = rebuilt
@@ -635,7 +736,10 @@ impl<'a> EditPlan<'a> {
                     constraints,
                     flags: outs.iter().map(|o| o.flags).collect(),
                     old_trail: self.old_trails[ci].clone(),
-                    stroke: self.strokes[ci].clone(),
+                    stroke: self.items[ci * n..(ci + 1) * n]
+                        .iter()
+                        .map(|i| Vec2::from(i.pixel))
+                        .collect(),
                     new_trail: space::trail(&self.rows, self.first, &p),
                     keys,
                 }

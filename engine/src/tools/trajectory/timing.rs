@@ -28,52 +28,57 @@ pub enum Timing {
     Record,
 }
 
-/// `n` normalised arc-length parameters at equal spacing, both ends
-/// included (`n = 1` gives the start).
-pub fn uniform_parameters(n: usize) -> Vec<f32> {
-    match n {
-        0 => Vec::new(),
-        1 => vec![0.0],
-        _ => (0..n).map(|k| k as f32 / (n - 1) as f32).collect(),
+/// Normalised arc-length parameter of frame `k` of `n` at equal spacing,
+/// both ends included (`n = 1` gives the start).
+fn uniform_parameter(k: usize, n: usize) -> f32 {
+    if n > 1 {
+        k as f32 / (n - 1) as f32
+    } else {
+        0.0
     }
 }
 
 /// The rhythm function of a stroke: normalised time → normalised arc
 /// length, piecewise linear through the samples (monotone, 0 → 0, 1 → 1).
-#[derive(Clone, Debug, PartialEq)]
-pub struct RhythmMap {
-    times: Vec<f32>,
-    lengths: Vec<f32>,
+/// Read from the stroke itself, so building one allocates nothing.
+#[derive(Clone, Copy, Debug)]
+pub struct RhythmMap<'s> {
+    stroke: &'s Stroke,
+    t0: f32,
+    span: f32,
 }
 
-impl RhythmMap {
+impl<'s> RhythmMap<'s> {
     /// The map of a stroke; fails when no time passes during the stroke.
-    pub fn new(stroke: &Stroke) -> Result<Self, TrajectoryError> {
+    pub fn new(stroke: &'s Stroke) -> Result<Self, TrajectoryError> {
         let s = stroke.samples();
         let (t0, t1) = (s[0].t, s[s.len() - 1].t);
         let span = t1 - t0;
         if span <= 0.0 || span.is_nan() {
             return Err(TrajectoryError::StrokeWithoutDuration);
         }
-        let total = stroke.length();
-        Ok(Self {
-            times: s.iter().map(|x| (x.t - t0) / span).collect(),
-            lengths: stroke
-                .cumulative_lengths()
-                .iter()
-                .map(|c| c / total)
-                .collect(),
-        })
+        Ok(Self { stroke, t0, span })
+    }
+
+    fn time(&self, i: usize) -> f32 {
+        (self.stroke.samples()[i].t - self.t0) / self.span
+    }
+
+    fn length(&self, i: usize) -> f32 {
+        self.stroke.cumulative_lengths()[i] / self.stroke.length()
     }
 
     /// Normalised arc length reached at normalised time `u` (clamped).
     /// Where several samples share a time, the last one is used.
     pub fn eval(&self, u: f32) -> f32 {
         let u = u.clamp(0.0, 1.0);
-        let n = self.times.len();
-        let hi = self.times.partition_point(|&t| t <= u).clamp(1, n - 1);
-        let (t0, t1) = (self.times[hi - 1], self.times[hi]);
-        let (l0, l1) = (self.lengths[hi - 1], self.lengths[hi]);
+        let samples = self.stroke.samples();
+        let n = samples.len();
+        let hi = samples
+            .partition_point(|s| (s.t - self.t0) / self.span <= u)
+            .clamp(1, n - 1);
+        let (t0, t1) = (self.time(hi - 1), self.time(hi));
+        let (l0, l1) = (self.length(hi - 1), self.length(hi));
         if t1 > t0 {
             l0 + (l1 - l0) * ((u - t0) / (t1 - t0)).clamp(0.0, 1.0)
         } else {
@@ -83,7 +88,7 @@ impl RhythmMap {
 
     /// `(time, arc length)` at each sample, for plotting (figure 20).
     pub fn points(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
-        self.times.iter().copied().zip(self.lengths.iter().copied())
+        (0..self.stroke.len()).map(|i| (self.time(i), self.length(i)))
     }
 }
 
@@ -93,52 +98,72 @@ pub fn frame_points(
     timing: Timing,
     n: usize,
 ) -> Result<Vec<Vec2>, TrajectoryError> {
-    let u = uniform_parameters(n);
+    let mut out = Vec::with_capacity(n);
+    frame_points_into(stroke, timing, n, &mut out)?;
+    Ok(out)
+}
+
+/// [`frame_points`] into `out` (cleared first), reusing its storage; in
+/// record mode `n` is ignored and the recorded frames' points are written.
+pub fn frame_points_into(
+    stroke: &Stroke,
+    timing: Timing,
+    n: usize,
+    out: &mut Vec<Vec2>,
+) -> Result<(), TrajectoryError> {
+    out.clear();
     match timing {
-        Timing::Uniform => Ok(u.iter().map(|&u| stroke.point_at(u)).collect()),
+        Timing::Uniform => {
+            out.extend((0..n).map(|k| stroke.point_at(uniform_parameter(k, n))));
+        }
         Timing::Rhythm => {
             let map = RhythmMap::new(stroke)?;
-            Ok(u.iter().map(|&u| stroke.point_at(map.eval(u))).collect())
+            out.extend((0..n).map(|k| stroke.point_at(map.eval(uniform_parameter(k, n)))));
         }
         Timing::Record => {
-            let (_, points) = record_points(stroke)?;
-            Ok(points)
+            record_points_into(stroke, out)?;
         }
     }
+    Ok(())
 }
 
 /// Record mode: the first recorded frame and one point per frame from it
 /// to the last recorded frame (gaps interpolated).
 pub fn record_points(stroke: &Stroke) -> Result<(i32, Vec<Vec2>), TrajectoryError> {
-    let samples = stroke.samples();
-    let mut frames = Vec::with_capacity(samples.len());
-    for (index, s) in samples.iter().enumerate() {
+    let mut points = Vec::new();
+    let first = record_points_into(stroke, &mut points)?;
+    Ok((first, points))
+}
+
+/// [`record_points`] into `points` (cleared first); returns the first
+/// recorded frame. Each frame takes its first sample; one pass, no
+/// storage of its own.
+pub fn record_points_into(stroke: &Stroke, points: &mut Vec<Vec2>) -> Result<i32, TrajectoryError> {
+    points.clear();
+    let mut first = None;
+    let mut last: Option<(i32, Vec2)> = None;
+    for (index, s) in stroke.samples().iter().enumerate() {
         let f = s
             .frame
             .ok_or(TrajectoryError::RecordFrameMissing { index })?;
-        if frames.last().is_some_and(|&last| f < last) {
-            return Err(TrajectoryError::RecordFramesDecreasing { index });
+        match last {
+            Some((lf, _)) if f < lf => {
+                return Err(TrajectoryError::RecordFramesDecreasing { index })
+            }
+            Some((lf, _)) if f == lf => continue,
+            Some((lf, lp)) => {
+                for g in lf..f {
+                    points.push(lp.lerp(s.pos(), (g - lf) as f32 / (f - lf) as f32));
+                }
+            }
+            None => first = Some(f),
         }
-        frames.push(f);
+        last = Some((f, s.pos()));
     }
-    // First sample of each recorded frame.
-    let mut recorded: Vec<(i32, Vec2)> = Vec::new();
-    for (s, &f) in samples.iter().zip(&frames) {
-        if recorded.last().is_none_or(|&(last, _)| last != f) {
-            recorded.push((f, s.pos()));
-        }
+    if let Some((_, p)) = last {
+        points.push(p);
     }
-    let first = recorded[0].0;
-    let last = recorded[recorded.len() - 1].0;
-    let mut points = Vec::with_capacity((last - first + 1) as usize);
-    for w in recorded.windows(2) {
-        let ((fa, pa), (fb, pb)) = (w[0], w[1]);
-        for f in fa..fb {
-            points.push(pa.lerp(pb, (f - fa) as f32 / (fb - fa) as f32));
-        }
-    }
-    points.push(recorded[recorded.len() - 1].1);
-    Ok((first, points))
+    first.ok_or(TrajectoryError::RecordFrameMissing { index: 0 })
 }
 
 #[cfg(test)]
