@@ -20,6 +20,9 @@ if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
   if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
     missing+=(nodejs npm)
   fi
+  # The C host of the session ABI is compiled with cc and run under valgrind.
+  command -v cc >/dev/null 2>&1 || missing+=(gcc libc6-dev)
+  command -v valgrind >/dev/null 2>&1 || missing+=(valgrind)
 fi
 if [ ${#missing[@]} -gt 0 ]; then
   echo "croquis setup: installing ${missing[*]}" >&2
