@@ -63,14 +63,41 @@ impl Pose {
         }
     }
 
+    /// World matrix of controller `i` alone: the product of its
+    /// ancestors' local matrices (depth-many products, for a caller that
+    /// needs a few controllers rather than all of them).
+    pub fn world_of(&self, rig: &Rig, i: usize) -> Mat4 {
+        let mut m = self.local_of(rig, i).to_mat4();
+        for a in rig.ancestors(i) {
+            m = self.local_of(rig, a).to_mat4() * m;
+        }
+        rig.root_parent() * m
+    }
+
+    /// The matrix above controller `c`: its parent's world matrix, or the
+    /// rig's root parent.
+    pub fn parent_world(&self, rig: &Rig, c: usize) -> Mat4 {
+        match rig.parent(c) {
+            Some(p) => self.world_of(rig, p),
+            None => rig.root_parent(),
+        }
+    }
+
     /// Turns controller `c` by `delta`, a world-space rotation about the
     /// controller's own origin (what posing tools apply), by changing its
     /// local rotation; `world` is this pose's [`Pose::world_matrices`].
     pub fn rotate_world(&mut self, rig: &Rig, world: &[Mat4], c: usize, delta: Quat) {
         let parent = match rig.parent(c) {
-            Some(p) => rotation_of(&world[p]),
-            None => rotation_of(&rig.root_parent()),
+            Some(p) => world[p],
+            None => rig.root_parent(),
         };
+        self.rotate_under(rig, &parent, c, delta);
+    }
+
+    /// [`Pose::rotate_world`] given only the matrix above `c`
+    /// ([`Pose::parent_world`]).
+    pub fn rotate_under(&mut self, rig: &Rig, parent_world: &Mat4, c: usize, delta: Quat) {
+        let parent = rotation_of(parent_world);
         let mut local = self.local_of(rig, c);
         local.rotation = (parent.inverse() * delta * parent * local.rotation).normalize();
         if let Some(slot) = self.local.get_mut(c) {

@@ -6,9 +6,10 @@
 //! - [`Session::load_path`] / [`Session::load_bytes`] add a character (a
 //!   glTF or BVH scene and one of its animations);
 //! - [`Session::preview_trajectory`] solves a trajectory edit over its
-//!   interval (unprojection, FABRIK follow, rotations) for the current
-//!   stroke; a new stroke for the same edit re-runs only the kernels and
-//!   the per-frame poses (see [`preview`]). Keys are not reduced yet;
+//!   interval (unprojection, FABRIK follow) for the current stroke; a new
+//!   stroke for the same edit re-runs only the kernels (see [`preview`]),
+//!   and a frame's rotations are formed when it is posed. Keys are not
+//!   reduced yet;
 //! - [`Session::pose_at`] writes the world matrix of every controller at a
 //!   frame into the caller's buffer: the preview's pose inside its
 //!   interval, the committed clip elsewhere;
@@ -292,11 +293,10 @@ impl<R: Runner> Session<R> {
             )?);
             self.setups += 1;
         }
-        let c = self.characters.get(character);
-        let (Some(preview), Some(c)) = (self.preview.as_mut(), c) else {
+        let Some(preview) = self.preview.as_mut() else {
             return Err(SessionError::NothingToCommit);
         };
-        let ran = preview.run(&mut self.runner, &c.rig, &edit.request.stroke);
+        let ran = preview.run(&mut self.runner, &edit.request.stroke);
         if ran.is_err() {
             self.preview = None;
         }
@@ -327,19 +327,15 @@ impl<R: Runner> Session<R> {
                 count: self.characters.len(),
             })?;
         check_len(&c.rig, world.len())?;
-        let shown = self
-            .preview
-            .as_ref()
-            .filter(|p| p.character == character)
-            .and_then(|p| p.pose_at(frame));
-        match shown {
-            Some(pose) => pose.world_matrices_into(&c.rig, world),
-            None => {
-                c.clip
-                    .sample_layered_into(&c.rig, &[], frame, &mut self.scratch);
-                self.scratch.world_matrices_into(&c.rig, world);
-            }
+        let shown = match &mut self.preview {
+            Some(p) if p.character == character => p.pose_into(&c.rig, frame, &mut self.scratch),
+            _ => false,
+        };
+        if !shown {
+            c.clip
+                .sample_layered_into(&c.rig, &[], frame, &mut self.scratch);
         }
+        self.scratch.world_matrices_into(&c.rig, world);
         Ok(())
     }
 

@@ -3,9 +3,12 @@
 //! Built once per edit setup (everything in the request but its stroke):
 //! the per-frame drawing spaces and kernel-1 items ([`EditSetup`]), the
 //! sampled clip, and the chain-follow batch ([`FabrikProblem`]). Each pen
-//! move then only rewrites the items' pixels, runs the two kernels into
-//! buffers kept from the last move, and turns the solved positions into
-//! per-frame poses; nothing is re-imported, re-sampled or re-allocated.
+//! move then only rewrites the items' pixels and runs the two kernels into
+//! buffers kept from the last move; nothing is re-imported, re-sampled or
+//! re-allocated. The solved positions become a frame's rotations when
+//! that frame is posed ([`Preview::pose_into`]): a host shows one frame
+//! per pen move, so the interval's other frames are not turned into poses
+//! it would not look at.
 //! Keys are reduced only at [`Preview::commit`], by the same
 //! `finish` calls as the library's one-shot edit, so a committed preview
 //! gives the keys `croquis trajectory` writes.
@@ -65,8 +68,6 @@ pub(crate) struct Preview {
     follow: Option<Follow>,
     /// The committed clip's pose at each frame of the interval.
     base: Vec<Pose>,
-    /// The previewed pose at each frame.
-    poses: Vec<Pose>,
     /// Whether the last preview succeeded (its poses are shown).
     shown: bool,
 }
@@ -99,7 +100,6 @@ impl Preview {
             unprojected: vec![UnprojectOut::default(); setup.items().len()],
             setup,
             follow,
-            poses: base.clone(),
             base,
             shown: false,
         })
@@ -137,11 +137,10 @@ impl Preview {
     }
 
     /// Solves the interval for `stroke`: kernel 1, then the chain follow
-    /// (kernel 2) or the edited translations, into the per-frame poses.
+    /// (kernel 2) when there is one.
     pub(crate) fn run<R: Runner>(
         &mut self,
         runner: &mut R,
-        rig: &Rig,
         stroke: &[StrokeSample],
     ) -> Result<PreviewInfo, SessionError> {
         self.shown = false;
@@ -152,22 +151,10 @@ impl Preview {
             .map_err(TrajectoryError::from)?;
         let n = s.frame_count();
         let mut max_end_error = 0.0f32;
-        match &mut self.follow {
-            Some(f) => {
-                f.place(&self.unprojected, n);
-                f.solve(runner, rig, &mut self.poses)?;
-                max_end_error = f.end_error(n);
-            }
-            None => {
-                for (k, (pose, base)) in self.poses.iter_mut().zip(&self.base).enumerate() {
-                    pose.local.clone_from(&base.local);
-                    for (ci, &c) in s.controllers().iter().enumerate() {
-                        if let Some(t) = pose.local.get_mut(c) {
-                            t.translation = Vec3::from(self.unprojected[ci * n + k].local);
-                        }
-                    }
-                }
-            }
+        if let Some(f) = &mut self.follow {
+            f.place(&self.unprojected, n);
+            f.solve(runner)?;
+            max_end_error = f.end_error(n);
         }
         self.shown = true;
         Ok(PreviewInfo {
@@ -177,17 +164,28 @@ impl Preview {
         })
     }
 
-    /// The previewed pose at `frame` (the nearest whole frame), when the
-    /// last preview succeeded and `frame` is in its interval.
-    pub(crate) fn pose_at(&self, frame: f32) -> Option<&Pose> {
-        if !self.shown {
-            return None;
-        }
+    /// Writes the previewed pose at `frame` (the nearest whole frame) into
+    /// `out`; false, writing nothing, when the last preview failed or
+    /// `frame` is outside its interval.
+    pub(crate) fn pose_into(&mut self, rig: &Rig, frame: f32, out: &mut Pose) -> bool {
         let k = (frame - self.setup.first_frame() as f32).round();
-        if k < 0.0 {
-            return None;
+        if !self.shown || k < 0.0 || k >= self.base.len() as f32 {
+            return false;
         }
-        self.poses.get(k as usize)
+        let k = k as usize;
+        match &mut self.follow {
+            Some(f) => f.pose_into(rig, k, out),
+            None => {
+                let n = self.base.len();
+                out.local.clone_from(&self.base[k].local);
+                for (ci, &c) in self.setup.controllers().iter().enumerate() {
+                    if let Some(t) = out.local.get_mut(c) {
+                        t.translation = Vec3::from(self.unprojected[ci * n + k].local);
+                    }
+                }
+            }
+        }
+        true
     }
 
     /// The edited clip of the last preview, keys reduced (the library's
@@ -272,35 +270,41 @@ impl Follow {
         }
     }
 
-    /// Runs kernel 2 and rotates the chains of `poses` onto its solution.
-    fn solve<R: Runner>(
-        &mut self,
-        runner: &mut R,
-        rig: &Rig,
-        poses: &mut [Pose],
-    ) -> Result<(), SessionError> {
+    /// Runs kernel 2; fails on a frame the kernel rejected.
+    fn solve<R: Runner>(&mut self, runner: &mut R) -> Result<(), SessionError> {
         let p = &self.problem;
         runner
             .run::<Fabrik>(&p.params, &p.links, &p.items, &mut self.solved)
             .map_err(|e| TrajectoryError::from(FabrikError::from(e)))?;
         let j = p.tree.len();
-        for (k, (rows, pose)) in self.solved.chunks_exact(j).zip(poses).enumerate() {
-            if rows[0].iterations == FABRIK_BAD_BATCH {
-                return Err(TrajectoryError::from(FabrikError::Rejected { frame: k }).into());
-            }
-            self.positions.clear();
-            self.positions
-                .extend(rows.iter().map(|o| Vec3::from(o.position)));
-            pose_from_positions_into(
-                rig,
-                &p.poses[k],
-                &p.tree,
-                &self.positions,
-                &mut self.scratch,
-                pose,
-            );
+        match self
+            .solved
+            .chunks_exact(j)
+            .position(|rows| rows[0].iterations == FABRIK_BAD_BATCH)
+        {
+            Some(frame) => Err(TrajectoryError::from(FabrikError::Rejected { frame }).into()),
+            None => Ok(()),
         }
-        Ok(())
+    }
+
+    /// Frame `k`'s pose: its chains rotated onto the solved positions.
+    fn pose_into(&mut self, rig: &Rig, k: usize, out: &mut Pose) {
+        let p = &self.problem;
+        let j = p.tree.len();
+        self.positions.clear();
+        self.positions.extend(
+            self.solved[k * j..(k + 1) * j]
+                .iter()
+                .map(|o| Vec3::from(o.position)),
+        );
+        pose_from_positions_into(
+            rig,
+            &p.poses[k],
+            &p.tree,
+            &self.positions,
+            &mut self.scratch,
+            out,
+        );
     }
 
     /// Largest end-to-target distance of the last solve.

@@ -412,7 +412,6 @@ pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
 /// Storage [`pose_from_positions_into`] reuses between calls.
 #[derive(Clone, Debug, Default)]
 pub struct PoseScratch {
-    world: Vec<Mat4>,
     pairs: Vec<(Vec3, Vec3)>,
 }
 
@@ -436,6 +435,8 @@ pub fn pose_from_positions(rig: &Rig, pose: &Pose, tree: &ChainTree, positions: 
 
 /// [`pose_from_positions`] into `out`, reusing `out`'s and `scratch`'s
 /// storage: allocates nothing once they have grown to the rig's size.
+/// Only the matrices on the chain are formed (a joint's parent, itself
+/// and the path down to its child joints), not the whole rig's.
 pub fn pose_from_positions_into(
     rig: &Rig,
     pose: &Pose,
@@ -452,17 +453,28 @@ pub fn pose_from_positions_into(
             continue;
         }
         let c = tree.controllers()[j];
-        scratch.world.resize(rig.len(), Mat4::IDENTITY);
-        out.world_matrices_into(rig, &mut scratch.world);
-        let world = &scratch.world;
-        let origin = world[c].w_axis.truncate();
+        let parent = out.parent_world(rig, c);
+        let own = parent * out.local_of(rig, c).to_mat4();
+        let origin = own.w_axis.truncate();
         scratch.pairs.clear();
-        scratch.pairs.extend(tree.children(j).filter_map(|k| {
-            let want = *positions.get(k)?;
-            let now = world[tree.controllers()[k]].w_axis.truncate();
-            Some((now - origin, want - origin))
-        }));
-        out.rotate_world(rig, world, c, best_rotation(&scratch.pairs));
+        for k in tree.children(j) {
+            let Some(&want) = positions.get(k) else {
+                continue;
+            };
+            // The child joint's world matrix, from `c` down.
+            let mut below = Mat4::IDENTITY;
+            let mut x = tree.controllers()[k];
+            while x != c {
+                below = out.local_of(rig, x).to_mat4() * below;
+                match rig.parent(x) {
+                    Some(p) => x = p,
+                    None => break,
+                }
+            }
+            let now = (own * below).w_axis.truncate();
+            scratch.pairs.push((now - origin, want - origin));
+        }
+        out.rotate_under(rig, &parent, c, best_rotation(&scratch.pairs));
     }
 }
 
