@@ -137,6 +137,16 @@ fn normalise(text: &str) -> String {
     out
 }
 
+/// `program` with only `PATH` set: cargo's `LD_LIBRARY_PATH` would load
+/// whichever `libcroquis.so` another build left in `target/`, and under
+/// its environment valgrind ran twenty times slower on this machine.
+fn clean(program: impl AsRef<std::ffi::OsStr>) -> Command {
+    let mut c = Command::new(program);
+    c.env_clear()
+        .env("PATH", std::env::var_os("PATH").unwrap_or_default());
+    c
+}
+
 /// Fails on the first value where `got` differs from `want`.
 fn assert_same(who: &str, got: &str, want: &str) {
     for (row, (g, w)) in got.lines().zip(want.lines()).enumerate() {
@@ -192,7 +202,7 @@ fn the_c_host_matches_the_rust_api_and_runs_clean_under_valgrind() {
     let want = expected(&clip);
 
     let out = dir.join("plain.txt");
-    let ran = Command::new(&exe).arg(&clip).arg(&out).output().unwrap();
+    let ran = clean(&exe).arg(&clip).arg(&out).output().unwrap();
     assert!(
         ran.status.success(),
         "scrub failed:\n{}",
@@ -210,11 +220,7 @@ fn the_c_host_matches_the_rust_api_and_runs_clean_under_valgrind() {
     }
     let out = dir.join("valgrind.txt");
     let started = std::time::Instant::now();
-    // A clean environment: under cargo's (its jobserver and build
-    // variables) valgrind ran twenty times slower on this machine.
-    let checked = Command::new("valgrind")
-        .env_clear()
-        .env("PATH", std::env::var_os("PATH").unwrap_or_default())
+    let checked = clean("valgrind")
         .args(["--leak-check=full", "--error-exitcode=1", "--quiet"])
         .arg(format!(
             "--suppressions={}",

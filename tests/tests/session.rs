@@ -20,6 +20,22 @@ use croquis_tests::{
 };
 use glam::{Mat4, Vec3};
 
+/// A file's scene, and a CPU session with it loaded.
+fn loaded(
+    data: &std::path::Path,
+    file: &str,
+) -> (
+    croquis_engine::import::ImportedScene,
+    Session<CpuRunner>,
+    usize,
+) {
+    let path = data.join(file);
+    let scene = import::load(&path, &Default::default()).unwrap();
+    let mut session = Session::new(CpuRunner::Fast);
+    let ch = session.load_path(&path, 0).unwrap();
+    (scene, session, ch)
+}
+
 fn follow_edit(request: croquis_engine::tools::trajectory::EditRequest) -> TrajectoryEdit {
     TrajectoryEdit {
         request,
@@ -54,11 +70,8 @@ fn committed_previews_give_the_one_shot_keys_on_every_shared_file() {
 #[test]
 fn a_translation_preview_commits_the_translation_edit() {
     let Some(data) = data_dir() else { return };
-    let file = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
-    let scene = import::load(&file, &Default::default()).unwrap();
+    let (scene, mut session, ch) = loaded(&data, "bvh/cmu_131_01_start_walk_stop.bvh");
     let (rig, base) = (&scene.rig, &scene.clips[0]);
-    let mut session = Session::new(CpuRunner::Fast);
-    let ch = session.load_path(&file, 0).unwrap();
     let request = drawn_request(rig, base, "Hips", 100, 160, 0.0);
     let edit = TrajectoryEdit {
         request: request.clone(),
@@ -90,12 +103,9 @@ fn a_translation_preview_commits_the_translation_edit() {
 #[test]
 fn the_previewed_pose_keeps_bones_and_reaches_the_drawn_targets() {
     let Some(data) = data_dir() else { return };
-    let file = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
-    let scene = import::load(&file, &Default::default()).unwrap();
+    let (scene, mut session, ch) = loaded(&data, "bvh/cmu_131_01_start_walk_stop.bvh");
     let (rig, base) = (&scene.rig, &scene.clips[0]);
     let diagonal = clip_diagonal(rig, base);
-    let mut session = Session::new(CpuRunner::Fast);
-    let ch = session.load_path(&file, 0).unwrap();
     let request = drawn_request(rig, base, "LeftWrist", 200, 260, 0.0);
     let info = session
         .preview_trajectory(ch, &follow_edit(request.clone()))
@@ -140,11 +150,8 @@ fn the_previewed_pose_keeps_bones_and_reaches_the_drawn_targets() {
 #[test]
 fn the_edit_stack_walks_back_and_forth() {
     let Some(data) = data_dir() else { return };
-    let file = data.join("gltf/CesiumMan.glb");
-    let scene = import::load(&file, &Default::default()).unwrap();
+    let (scene, mut session, ch) = loaded(&data, "gltf/CesiumMan.glb");
     let (rig, base) = (&scene.rig, &scene.clips[0]);
-    let mut session = Session::new(CpuRunner::Fast);
-    let ch = session.load_path(&file, 0).unwrap();
     assert!(matches!(
         session.commit(),
         Err(SessionError::NothingToCommit)
@@ -339,4 +346,137 @@ fn a_vulkan_session_agrees_with_the_cpu_one() {
     );
     gpu.commit().unwrap();
     assert_no_validation_messages(gpu.runner_mut());
+}
+
+#[test]
+fn a_record_mode_stroke_sets_up_the_frames_it_recorded() {
+    use croquis_engine::tools::trajectory::EditSetup;
+    let Some(data) = data_dir() else { return };
+    let (scene, mut session, ch) = loaded(&data, "bvh/cmu_131_01_start_walk_stop.bvh");
+    let (rig, base) = (&scene.rig, &scene.clips[0]);
+    let mut request = drawn_request(rig, base, "LeftWrist", 200, 260, 0.0);
+    request.options.record_trajectory = true;
+    for (k, s) in request.stroke.iter_mut().enumerate() {
+        s.frame = Some(200 + k as i32);
+    }
+    let info = session
+        .preview_trajectory(ch, &follow_edit(request.clone()))
+        .unwrap();
+    assert_eq!((info.first_frame, info.frames), (200, 61));
+    // The pen recorded ten frames later: the session sets that up.
+    let mut later = request.clone();
+    for s in &mut later.stroke {
+        s.frame = s.frame.map(|f| f + 10);
+    }
+    let info = session
+        .preview_trajectory(ch, &follow_edit(later.clone()))
+        .unwrap();
+    assert_eq!((info.first_frame, info.frames), (210, 61));
+    assert_eq!(session.setups(), 2);
+    // A setup refuses a stroke recorded over other frames.
+    let mut setup = EditSetup::new(rig, base, &[], &request).unwrap();
+    assert!(matches!(
+        setup.restroke(&later.stroke),
+        Err(TrajectoryError::RecordIntervalChanged {
+            first: 200,
+            last: 260
+        })
+    ));
+    setup.restroke(&request.stroke).unwrap();
+}
+
+#[test]
+fn a_stroke_selects_the_character_it_was_drawn_on() {
+    use croquis_engine::model::camera::framing_camera;
+    use croquis_engine::tools::bodyline::EndSet;
+    use croquis_reference::kernels::project::project_point;
+    let Some(data) = data_dir() else { return };
+    let mut session = Session::new(CpuRunner::Fast);
+    let cmu = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    session
+        .load_path(&data.join("gltf/CesiumMan.glb"), 0)
+        .unwrap();
+    let ch = session.load_path(&cmu, 0).unwrap();
+    let scene = import::load(&cmu, &Default::default()).unwrap();
+    let (rig, base) = (&scene.rig, &scene.clips[0]);
+    let frame = 250.0;
+    let camera = framing_camera(rig, base, (250, 250), glam::Vec2::new(1280.0, 720.0));
+    let world = base.sample(rig, frame).world_positions(rig);
+    let cam = camera.to_gpu();
+    let points: Vec<glam::Vec2> = ["LeftShoulder", "LeftElbow", "LeftWrist"]
+        .iter()
+        .map(|n| glam::Vec2::from(project_point(&cam, world[rig.index_of(n).unwrap()]).pixel))
+        .collect();
+    let picked = session
+        .select(
+            frame,
+            &camera,
+            &points,
+            EndSet::default(),
+            &[],
+            Default::default(),
+        )
+        .unwrap();
+    assert_eq!(picked.character, ch, "{picked:?}");
+    assert_eq!(picked.ghost, 0);
+    // Ghosts 50 frames away, drawn 200 px aside: the current frame wins a
+    // stroke drawn on it; the same stroke moved onto a ghost picks it.
+    let ghosts = [200.0, 300.0];
+    let offset = croquis_engine::tools::ghost::ScreenSpaceOffset::default();
+    let ghosted = session
+        .select(frame, &camera, &points, EndSet::default(), &ghosts, offset)
+        .unwrap();
+    assert_eq!((ghosted.character, ghosted.ghost), (ch, 0));
+    let later = base.sample(rig, 300.0).world_positions(rig);
+    let on_ghost: Vec<glam::Vec2> = ["LeftShoulder", "LeftElbow", "LeftWrist"]
+        .iter()
+        .map(|n| {
+            glam::Vec2::from(project_point(&cam, later[rig.index_of(n).unwrap()]).pixel)
+                + offset.at(frame, 300.0)
+        })
+        .collect();
+    let picked = session
+        .select(
+            frame,
+            &camera,
+            &on_ghost,
+            EndSet::default(),
+            &ghosts,
+            offset,
+        )
+        .unwrap();
+    assert_eq!((picked.character, picked.ghost), (ch, 2), "{picked:?}");
+    assert!(matches!(
+        session.select(frame, &camera, &points[..1], EndSet::default(), &[], offset),
+        Err(SessionError::Select(_))
+    ));
+}
+
+#[test]
+fn a_line_of_action_pose_is_one_edit_of_the_stack() {
+    use croquis_engine::model::camera::framing_camera;
+    use croquis_engine::tools::sketch_pose::SketchOptions;
+    use croquis_reference::kernels::project::project_point;
+    let Some(data) = data_dir() else { return };
+    let (scene, mut session, ch) = loaded(&data, "bvh/cmu_131_01_start_walk_stop.bvh");
+    let (rig, base) = (&scene.rig, &scene.clips[0]);
+    let camera = framing_camera(rig, base, (250, 250), glam::Vec2::new(1280.0, 720.0));
+    let world = base.sample(rig, 250.0).world_positions(rig);
+    let cam = camera.to_gpu();
+    // The arm's line of action, bowed 30 px.
+    let points: Vec<glam::Vec2> = ["LeftShoulder", "LeftElbow", "LeftWrist"]
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            let p = glam::Vec2::from(project_point(&cam, world[rig.index_of(n).unwrap()]).pixel);
+            p + glam::Vec2::new(0.0, if k == 1 { -30.0 } else { 0.0 })
+        })
+        .collect();
+    let keyed = session
+        .pose_by_stroke(ch, 250.0, &camera, &points, &SketchOptions::default())
+        .unwrap();
+    assert!(keyed > 0, "no channel keyed");
+    assert!(*session.clip(ch).unwrap() != *base);
+    assert!(session.undo(ch).unwrap());
+    assert!(*session.clip(ch).unwrap() == *base);
 }

@@ -2,6 +2,7 @@
 
 use crate::export::ExportError;
 use crate::model::error::ModelError;
+use crate::tools::bodyline::SelectError;
 use crate::tools::trajectory::TrajectoryError;
 use crate::EngineError;
 
@@ -36,6 +37,9 @@ pub enum SessionError {
     /// stroke, interval outside the clip, kernel error, ...).
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    /// A selection failed (bad stroke, nothing visible, degenerate camera).
+    #[error(transparent)]
+    Select(#[from] SelectError),
     /// The edit could not be set up from its description.
     #[error("edit setup: {0}")]
     Setup(String),

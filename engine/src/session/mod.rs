@@ -18,7 +18,8 @@
 //!   [`Session::redo`] walk the edit stack, [`Session::export`] writes the
 //!   character through [`crate::export`];
 //! - [`Session::pose_by_stroke`] keys a line-of-action pose (report §2)
-//!   as one edit of the stack.
+//!   as one edit of the stack; [`Session::select`] tells which character
+//!   (or ghost) and bodyline a stroke means (§3, §6).
 //!
 //! Steady state allocates nothing: a preview of an edit already set up and
 //! `pose_at` reuse the storage of the call before (checked by a counting
@@ -43,6 +44,10 @@ use crate::model::camera::Camera;
 use crate::model::clip::Clip;
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
+use crate::model::stroke::Stroke;
+use crate::tools::bodyline::EndSet;
+use crate::tools::ghost::{instances, ScreenSpaceOffset};
+use crate::tools::select::{pick, Pick, Scene, SceneCharacter};
 use crate::tools::sketch_pose::{pose_by_stroke, SketchOptions};
 use crate::tools::trajectory::{EditRequest, FollowOptions};
 use crate::{Engine, EngineOptions};
@@ -371,6 +376,41 @@ impl<R: Runner> Session<R> {
         let keyed = clip.key_pose(&rig, frame, &posed.posed.pose)?;
         self.push_edit(character, clip);
         Ok(keyed)
+    }
+
+    /// Which loaded character, and which bodyline, a stroke drawn at
+    /// `frame` through `camera` means (report §3.1): every character is
+    /// scored at once (kernel 3). Each character's poses at `ghosts` are
+    /// candidates too, drawn with `offset` (§6; e.g. its key frames,
+    /// [`crate::tools::ghost::keyframes`]), and [`Pick::ghost`] says which
+    /// one won (0: the current frame, then `ghosts` in order).
+    pub fn select(
+        &mut self,
+        frame: f32,
+        camera: &Camera,
+        points: &[Vec2],
+        ends: EndSet,
+        ghosts: &[f32],
+        offset: ScreenSpaceOffset,
+    ) -> Result<Pick, SessionError> {
+        check_frame(frame)?;
+        let stroke =
+            Stroke::from_points(points).map_err(crate::tools::bodyline::SelectError::from)?;
+        let characters = self
+            .characters
+            .iter()
+            .enumerate()
+            .map(|(i, c)| SceneCharacter {
+                name: format!("character {i}"),
+                rig: Rig::clone(&c.rig),
+                instances: instances(&c.rig, &c.clip, frame, ghosts, offset),
+            })
+            .collect();
+        let scene = Scene {
+            camera: *camera,
+            characters,
+        };
+        Ok(pick(&mut self.runner, &scene, &stroke, ends)?)
     }
 
     fn push_edit(&mut self, character: usize, clip: Clip) {

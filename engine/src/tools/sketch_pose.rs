@@ -43,7 +43,7 @@ pub enum SketchPoseError {
 }
 
 /// How a drawn stroke poses.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SketchOptions {
     /// Replace the stroke by its cubic Bézier fit (§2.3.1).
     pub fit: bool,
