@@ -144,6 +144,60 @@ bool finite3(vec3 v) {
     return !any(isnan(v)) && !any(isinf(v));
 }
 
+precise float dot4(vec4 a, vec4 b) {
+    precise float s = a.x * b.x;
+    s = s + a.y * b.y;
+    s = s + a.z * b.z;
+    return s + a.w * b.w;
+}
+
+// `v` scaled to unit length; false when it has none (zero, NaN).
+bool unit3(vec3 v, out vec3 u) {
+    precise float len = sqrt(dot3(v, v));
+    u = vec3(0.0);
+    if (!(len > 0.0) || isinf(len)) {
+        return false;
+    }
+    u = v / len;
+    return true;
+}
+
+// Line mode: the point of the line `p + s line` whose screen position is
+// nearest `pixel` (see `kernels::unproject::line_hit`); false when the
+// line is seen end-on or runs along the pixel's perpendicular.
+bool line_hit(CameraGpu cam, vec3 p, vec3 line, vec2 pixel, out vec3 hit) {
+    hit = vec3(0.0);
+    vec4 r0 = mat_row(cam.view_proj, 0);
+    vec4 r1 = mat_row(cam.view_proj, 1);
+    vec4 r3 = mat_row(cam.view_proj, 3);
+    precise vec4 u = (r0 + r3) * (0.5 * cam.viewport.x);
+    precise vec4 v = (r3 - r1) * (0.5 * cam.viewport.y);
+    vec4 pa = vec4(p, 1.0);
+    vec4 pd = vec4(line, 0.0);
+    precise vec3 a = vec3(dot4(u, pa), dot4(v, pa), dot4(r3, pa));
+    precise vec3 d = vec3(dot4(u, pd), dot4(v, pd), dot4(r3, pd));
+    vec3 l;
+    if (!unit3(cross3(a, d), l)) {
+        return false;
+    }
+    precise float normal2 = l.x * l.x + l.y * l.y;
+    if (!(normal2 >= PARALLEL_EPS * PARALLEL_EPS)) {
+        return false;
+    }
+    vec3 k;
+    if (!unit3(cross3(vec3(pixel, 1.0), vec3(l.x, l.y, 0.0)), k)) {
+        return false;
+    }
+    precise float ka = dot3(k, a);
+    precise float kd = dot3(k, d);
+    if (!(kd * kd >= PARALLEL_EPS * PARALLEL_EPS * dot3(d, d))) {
+        return false;
+    }
+    precise float s = -ka / kd;
+    hit = p + line * s;
+    return true;
+}
+
 UnprojectOut unproject(UnprojectFrame frame, UnprojectItem item) {
     CameraGpu cam = frame.camera;
     precise vec3 p = mul_point(frame.to_space, item.position);
@@ -151,34 +205,25 @@ UnprojectOut unproject(UnprojectFrame frame, UnprojectItem item) {
     vec3 dir;
     pixel_ray(cam, item.pixel, origin, dir);
     vec3 forward = cam.forward.xyz;
-    precise vec3 line = vec3(0.0);
-    precise vec3 normal;
-    if (item.mode == MODE_CAMERA_PLANE) {
-        normal = forward;
-    } else if (item.mode == MODE_AXIS_PLANE) {
-        normal = mul_normal(frame.from_space, item.axis);
-    } else if (item.mode == MODE_AXIS_LINE) {
-        line = mul_dir(frame.to_space, item.axis);
-        precise float aa = dot3(line, line);
-        if (!(aa > 0.0)) {
+    vec3 hit;
+    float t;
+    if (item.mode == MODE_CAMERA_PLANE || item.mode == MODE_AXIS_PLANE) {
+        vec3 normal = item.mode == MODE_CAMERA_PLANE ? forward : mul_normal(frame.from_space, item.axis);
+        if (!ray_plane(origin, dir, p, normal, hit, t)) {
             return unproject_kept(item, UNPROJECT_PARALLEL);
         }
-        precise float k = dot3(forward, line) / aa;
-        normal = forward - line * k;
+    } else if (item.mode == MODE_AXIS_LINE) {
+        vec3 line = mul_dir(frame.to_space, item.axis);
+        if (!line_hit(cam, p, line, item.pixel, hit)) {
+            return unproject_kept(item, UNPROJECT_PARALLEL);
+        }
+        precise float tt = dot3(hit - origin, dir) / dot3(dir, dir);
+        t = tt;
     } else {
         return unproject_kept(item, UNPROJECT_BAD_MODE);
     }
-    vec3 hit;
-    float t;
-    if (!ray_plane(origin, dir, p, normal, hit, t)) {
-        return unproject_kept(item, UNPROJECT_PARALLEL);
-    }
     if (t < 0.0) {
         return unproject_kept(item, UNPROJECT_BEHIND);
-    }
-    if (item.mode == MODE_AXIS_LINE) {
-        precise float s = dot3(hit - p, line) / dot3(line, line);
-        hit = p + line * s;
     }
     precise vec3 world = mul_point(frame.from_space, hit);
     precise vec3 local = mul_point(item.parent_inv, world);

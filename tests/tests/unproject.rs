@@ -337,6 +337,132 @@ fn vulkan_matches_cpu_on_a_million_items() {
     assert_no_validation_messages(&engine);
 }
 
+/// The pixel of drawing-space point `x` through `cam`, in f64, and its
+/// clip `w` (> 0 in front of the eye).
+fn pixel_f64(cam: &croquis_reference::layout::CameraGpu, x: [f64; 3]) -> ([f64; 2], f64) {
+    let m = cam.view_proj.to_cols_array();
+    let c = |r: usize| (0..3).map(|k| m[k * 4 + r] as f64 * x[k]).sum::<f64>() + m[12 + r] as f64;
+    let (cx, cy, cw) = (c(0), c(1), c(3));
+    let (vw, vh) = (cam.viewport.x as f64, cam.viewport.y as f64);
+    ([(cx / cw + 1.0) * 0.5 * vw, (1.0 - cy / cw) * 0.5 * vh], cw)
+}
+
+/// The independent derivation of line mode, in f64 and in screen terms:
+/// the images of two points of the line give its screen line; the stroke
+/// point's orthogonal foot on it is the nearest screen point; the line's
+/// point there is found by inverting the perspective division along the
+/// screen axis the line spans most. `None` when the line is seen nearly
+/// end-on (under 100 px per unit along it, where f32 inputs leave its
+/// nearest point uncertain beyond 1e-5)
+/// or the foot lies on the part of the image behind the eye.
+fn screen_nearest_on_line(
+    cam: &croquis_reference::layout::CameraGpu,
+    p: [f64; 3],
+    d: [f64; 3],
+    q: [f64; 2],
+) -> Option<[f64; 3]> {
+    let at = |s: f64| [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]];
+    let (a, wa) = pixel_f64(cam, p);
+    let (b, wb) = pixel_f64(cam, at(1e-3));
+    if wa <= 0.0 || wb <= 0.0 {
+        return None;
+    }
+    let e = [(b[0] - a[0]) / 1e-3, (b[1] - a[1]) / 1e-3];
+    let len2 = e[0] * e[0] + e[1] * e[1];
+    if len2 < 100.0 * 100.0 {
+        return None;
+    }
+    let u = ((q[0] - a[0]) * e[0] + (q[1] - a[1]) * e[1]) / len2;
+    let foot = [a[0] + u * e[0], a[1] + u * e[1]];
+    // pixel_x(s) = (X0 + s·Xd) / (W0 + s·Wd) on the axis the line spans most.
+    let m = cam.view_proj.to_cols_array();
+    let axis = if e[0].abs() >= e[1].abs() { 0 } else { 1 };
+    let (vw, vh) = (cam.viewport.x as f64, cam.viewport.y as f64);
+    let clip = |r: usize, x: [f64; 3], w: f64| {
+        (0..3).map(|k| m[k * 4 + r] as f64 * x[k]).sum::<f64>() + w * m[12 + r] as f64
+    };
+    let (x0, xd, w0, wd) = if axis == 0 {
+        let f = |x, w| 0.5 * vw * (clip(0, x, w) + clip(3, x, w));
+        (f(p, 1.0), f(d, 0.0), clip(3, p, 1.0), clip(3, d, 0.0))
+    } else {
+        let f = |x, w| 0.5 * vh * (clip(3, x, w) - clip(1, x, w));
+        (f(p, 1.0), f(d, 0.0), clip(3, p, 1.0), clip(3, d, 0.0))
+    };
+    let s = (foot[axis] * w0 - x0) / (xd - foot[axis] * wd);
+    let hit = at(s);
+    (s.is_finite() && pixel_f64(cam, hit).1 > 0.0).then_some(hit)
+}
+
+/// Lock-axis line mode (two locked axes) means the point of the line whose
+/// screen position is nearest the stroke point, in perspective too: the
+/// CPU kernel, the shader and a numerical minimisation of that distance
+/// agree within 1e-5 relative on ≥ 10⁴ perspective cases.
+#[test]
+fn line_mode_is_the_screen_nearest_point_of_the_line() {
+    let table = frames(64, 77);
+    let mut it = items(30_000, &table, 78, 0);
+    for item in &mut it {
+        item.mode = MODE_AXIS_LINE;
+    }
+    it.retain(|item| table[item.frame as usize].camera.eye.w != 0.0);
+    let params = UnprojectParams {
+        frame_count: table.len() as u32,
+        pad: [0; 3],
+    };
+    let mut cpu = vec![UnprojectOut::default(); it.len()];
+    CpuRunner::Seq
+        .run::<Unproject>(&params, &table, &it, &mut cpu)
+        .unwrap();
+    let (mut compared, mut worst, mut worst_px) = (0usize, 0.0f64, 0.0f64);
+    for (item, o) in it.iter().zip(&cpu) {
+        let row = &table[item.frame as usize];
+        let p = mul_point(&row.to_space, Vec3::from(item.position));
+        let d = row.to_space.transform_vector3(Vec3::from(item.axis));
+        let f = |v: Vec3| [v.x as f64, v.y as f64, v.z as f64];
+        let q = [item.pixel[0] as f64, item.pixel[1] as f64];
+        let Some(want) = screen_nearest_on_line(&row.camera, f(p), f(d), q) else {
+            continue;
+        };
+        if o.flags != 0 {
+            continue;
+        }
+        let got = f(mul_point(&row.to_space, Vec3::from(o.world)));
+        let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        let err = (0..3).map(|k| (got[k] - want[k]).abs()).fold(0.0, f64::max) / scale;
+        let (gp, _) = pixel_f64(&row.camera, got);
+        let (wp, _) = pixel_f64(&row.camera, want);
+        worst_px = worst_px.max(((gp[0] - wp[0]).powi(2) + (gp[1] - wp[1]).powi(2)).sqrt());
+        worst = worst.max(err);
+        compared += 1;
+    }
+    eprintln!(
+        "line mode: {compared} perspective cases against the f64 derivation: max relative {worst:e}, max {worst_px:e} px"
+    );
+    assert!(compared >= 10_000, "only {compared} cases compared");
+    assert!(
+        worst <= 1e-5,
+        "CPU line mode off the screen-nearest point by {worst:e}"
+    );
+    let Some(engine) = gpu_engine() else { return };
+    let mut session = engine.session::<Unproject>(&table).unwrap();
+    let mut gpu = vec![UnprojectOut::default(); it.len()];
+    session.run_on(Ran::Vulkan, &params, &it, &mut gpu).unwrap();
+    let worst_gpu = cpu
+        .iter()
+        .zip(&gpu)
+        .map(|(a, b)| <Unproject as croquis_reference::kernel::Kernel>::difference(a, b))
+        .fold(0.0f32, f32::max);
+    eprintln!(
+        "line mode: max relative CPU vs Vulkan {worst_gpu:e} over {} items",
+        it.len()
+    );
+    assert!(
+        worst_gpu <= 1e-5,
+        "Vulkan line mode differs by {worst_gpu:e}"
+    );
+    assert_no_validation_messages(&engine);
+}
+
 // ------------------------------------------------------------ the tool
 
 fn sample(p: Vec2, t: f32) -> StrokeSample {

@@ -139,37 +139,87 @@ fn kept(item: &UnprojectItem, flags: u32) -> UnprojectOut {
     }
 }
 
+/// `a · b` over four components, in the shader's order.
+fn dot4(a: Vec4, b: Vec4) -> f32 {
+    let mut s = a.x * b.x;
+    s += a.y * b.y;
+    s += a.z * b.z;
+    s + a.w * b.w
+}
+
+/// `v` scaled to unit length, or `None` when it has none (zero, NaN).
+fn unit3(v: Vec3) -> Option<Vec3> {
+    let len = dot3(v, v).sqrt();
+    (len > 0.0 && len.is_finite()).then(|| v / len)
+}
+
+/// Line mode (two locked axes): the point of the line `p + s·line` whose
+/// screen position is nearest `pixel`, in perspective as in orthographic.
+/// In homogeneous pixel coordinates the line's points are `a + s·d` (the
+/// images of `p` and of the line's point at infinity), so its image is the
+/// screen line `l = a × d`; the screen line `k` through the pixel along
+/// `l`'s normal meets it at the pixel's foot, reached where
+/// `k · (a + s·d) = 0`. `None` when the line is seen end-on (its image is
+/// a point) or runs along `k` (scale-free tests, as [`ray_plane`]).
+pub fn line_hit(cam: &CameraGpu, p: Vec3, line: Vec3, pixel: Vec2) -> Option<Vec3> {
+    let m = &cam.view_proj;
+    let (r0, r1, r3) = (row(m, 0), row(m, 1), row(m, 3));
+    // Rows giving (x·w, y·w, w) in pixels (y down) for a point (w = 1).
+    let u = (r0 + r3) * (0.5 * cam.viewport.x);
+    let v = (r3 - r1) * (0.5 * cam.viewport.y);
+    let image = |x: Vec4| Vec3::new(dot4(u, x), dot4(v, x), dot4(r3, x));
+    let a = image(p.extend(1.0));
+    let d = image(line.extend(0.0));
+    let l = unit3(cross3(a, d))?;
+    // Written as the shader's `!(a >= b)`: NaN is refused too.
+    let seen = l.x * l.x + l.y * l.y >= PARALLEL_EPS * PARALLEL_EPS;
+    if !seen {
+        return None;
+    }
+    let k = unit3(cross3(
+        Vec3::new(pixel.x, pixel.y, 1.0),
+        Vec3::new(l.x, l.y, 0.0),
+    ))?;
+    let (ka, kd) = (dot3(k, a), dot3(k, d));
+    let crosses = kd * kd >= PARALLEL_EPS * PARALLEL_EPS * dot3(d, d);
+    if !crosses {
+        return None;
+    }
+    Some(p + line * (-ka / kd))
+}
+
 /// The per-item function: one controller at one frame.
 pub fn unproject(frame: &UnprojectFrame, item: &UnprojectItem) -> UnprojectOut {
     let cam = &frame.camera;
     let p = mul_point(&frame.to_space, Vec3::from(item.position));
-    let (origin, dir) = pixel_ray(cam, Vec2::from(item.pixel));
+    let pixel = Vec2::from(item.pixel);
+    let (origin, dir) = pixel_ray(cam, pixel);
     let forward = cam.forward.xyz();
     let axis = Vec3::from(item.axis);
-    // In line mode: the line direction in drawing space, and the plane that
-    // contains the line and faces the camera most.
-    let mut line = Vec3::ZERO;
-    let normal = match item.mode {
-        MODE_CAMERA_PLANE => forward,
-        MODE_AXIS_PLANE => mul_normal(&frame.from_space, axis),
-        MODE_AXIS_LINE => {
-            line = mul_dir(&frame.to_space, axis);
-            let aa = dot3(line, line);
-            if aa <= 0.0 || aa.is_nan() {
-                return kept(item, UNPROJECT_PARALLEL);
+    let (hit, t) = match item.mode {
+        MODE_CAMERA_PLANE | MODE_AXIS_PLANE => {
+            let normal = if item.mode == MODE_CAMERA_PLANE {
+                forward
+            } else {
+                mul_normal(&frame.from_space, axis)
+            };
+            match ray_plane(origin, dir, p, normal) {
+                Some(hit) => hit,
+                None => return kept(item, UNPROJECT_PARALLEL),
             }
-            forward - line * (dot3(forward, line) / aa)
+        }
+        MODE_AXIS_LINE => {
+            let line = mul_dir(&frame.to_space, axis);
+            let Some(hit) = line_hit(cam, p, line, pixel) else {
+                return kept(item, UNPROJECT_PARALLEL);
+            };
+            // The hit's foot on the pixel's ray: its depth along it.
+            (hit, dot3(hit - origin, dir) / dot3(dir, dir))
         }
         _ => return kept(item, UNPROJECT_BAD_MODE),
     };
-    let Some((mut hit, t)) = ray_plane(origin, dir, p, normal) else {
-        return kept(item, UNPROJECT_PARALLEL);
-    };
     if t < 0.0 {
         return kept(item, UNPROJECT_BEHIND);
-    }
-    if item.mode == MODE_AXIS_LINE {
-        hit = p + line * (dot3(hit - p, line) / dot3(line, line));
     }
     let world = mul_point(&frame.from_space, hit);
     let local = mul_point(&item.parent_inv, world);

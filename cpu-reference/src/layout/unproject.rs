@@ -38,7 +38,8 @@ pub const MODE_CAMERA_PLANE: u32 = 0;
 /// Plane through the old position, normal = `axis` (one locked axis).
 pub const MODE_AXIS_PLANE: u32 = 1;
 /// Line through the old position along `axis` (two locked axes): the point
-/// of the line whose screen position is nearest the stroke point.
+/// of the line whose screen position is nearest the stroke point, in
+/// perspective too (`kernels::unproject::line_hit`).
 pub const MODE_AXIS_LINE: u32 = 2;
 
 /// One controller at one frame. Mirrors `shaders/common/unproject.glsl`.
@@ -87,7 +88,8 @@ pub struct UnprojectOut {
     pub local: [f32; 3],
     /// Ray parameter of the hit in drawing space: `hit = near + t·dir` with
     /// `kernels::unproject::pixel_ray`'s near point and (unnormalised)
-    /// direction, so `t ≥ 0` beyond the near plane; 0 when flagged.
+    /// direction, so `t ≥ 0` beyond the near plane (line mode: of the
+    /// hit's foot on that ray, the hit being off it); 0 when flagged.
     pub t: f32,
 }
 field_layout!(UnprojectOut {
