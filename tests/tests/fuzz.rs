@@ -1,8 +1,9 @@
 //! Fuzzing on the stable toolchain: every parser and batch decoder fed
 //! mutations of real seeds for a bounded time, under `catch_unwind`.
-//! A panic, or an input taking over 10 s, fails the test; the input is
-//! saved to `target/fuzz-crashers/` to become a regression input in
-//! `tests/fuzz/regressions/<target>/`, which every run replays first.
+//! A panic, an input taking over 10 s, or one whose peak memory passes
+//! 2 GiB (measured by this binary's global allocator) fails the test; the
+//! input is saved to `target/fuzz-crashers/` to become a regression input
+//! in `tests/fuzz/regressions/<target>/`, which every run replays first.
 //!
 //! `CROQUIS_FUZZ_SECONDS` (default 2) is the time per target;
 //! `CROQUIS_FUZZ_SEED` picks the mutation sequence (default: the clock,
@@ -18,9 +19,72 @@ use croquis_engine::kernels;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::model::stroke::{Stroke, StrokeSample};
 use croquis_tests::Pcg32;
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
+
+/// Most bytes one input may hold live at once.
+const MAX_INPUT_PEAK: usize = 2 << 30;
+
+/// The system allocator, counting live bytes and their peak (this binary
+/// runs one test, so the counts are the fuzzed input's).
+struct Peak;
+
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+fn grew(bytes: usize) {
+    let now = LIVE.fetch_add(bytes, Ordering::Relaxed) + bytes;
+    PEAK.fetch_max(now, Ordering::Relaxed);
+}
+
+// SAFETY: every call forwards to the system allocator unchanged; the
+// counters are atomics.
+unsafe impl GlobalAlloc for Peak {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        // SAFETY: the caller's contract is passed on.
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            grew(layout.size());
+        }
+        p
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        // SAFETY: as above.
+        let p = unsafe { System.alloc_zeroed(layout) };
+        if !p.is_null() {
+            grew(layout.size());
+        }
+        p
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        // SAFETY: as above.
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+            grew(new_size);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) };
+        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Peak = Peak;
+
+/// Runs `f`; returns its result and the most bytes it held live at once.
+fn peak_of<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let base = LIVE.load(Ordering::Relaxed);
+    PEAK.store(base, Ordering::Relaxed);
+    let out = f();
+    (out, PEAK.load(Ordering::Relaxed).saturating_sub(base))
+}
 
 /// Values that break careless code, spliced over numbers.
 const NASTY: [&str; 12] = [
@@ -285,6 +349,11 @@ fn every_parser_survives_mutated_input() {
                 .as_secs()
         });
     eprintln!("fuzz: seed {seed}, {seconds} s per target");
+    let (_, meter) = peak_of(|| std::hint::black_box(vec![1u8; 1 << 20]).len());
+    assert!(
+        meter >= 1 << 20,
+        "the memory meter missed a 1 MiB allocation"
+    );
     let repo = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let crashers = repo.join("target/fuzz-crashers");
     let mut failures = Vec::new();
@@ -309,21 +378,25 @@ fn every_parser_survives_mutated_input() {
         let mut m = Mutator {
             rng: Pcg32::new(seed ^ name.len() as u64),
         };
-        let (start, mut execs, mut slowest) = (Instant::now(), 0u64, Duration::ZERO);
+        let (start, mut execs, mut slowest, mut heaviest) =
+            (Instant::now(), 0u64, Duration::ZERO, 0usize);
         while start.elapsed().as_secs_f64() < seconds {
             let a = &pool[m.below(pool.len())];
             let b = &pool[m.below(pool.len())];
             let input = m.mutate(a, b);
             let t = Instant::now();
-            let result = catch_unwind(AssertUnwindSafe(|| target(&input)));
+            let (result, peak) = peak_of(|| catch_unwind(AssertUnwindSafe(|| target(&input))));
             slowest = slowest.max(t.elapsed());
+            heaviest = heaviest.max(peak);
             execs += 1;
-            if result.is_err() || t.elapsed() > Duration::from_secs(10) {
+            if result.is_err() || t.elapsed() > Duration::from_secs(10) || peak > MAX_INPUT_PEAK {
                 std::fs::create_dir_all(&crashers).unwrap();
                 let path = crashers.join(format!("{name}-{seed}-{execs}.bin"));
                 std::fs::write(&path, &input).unwrap();
                 let what = if result.is_err() {
                     "panic"
+                } else if peak > MAX_INPUT_PEAK {
+                    "over 2 GiB"
                 } else {
                     "over 10 s"
                 };
@@ -331,8 +404,9 @@ fn every_parser_survives_mutated_input() {
             }
         }
         eprintln!(
-            "fuzz {name}: {execs} executions, slowest {:.1} ms",
-            slowest.as_secs_f64() * 1e3
+            "fuzz {name}: {execs} executions, slowest {:.1} ms, peak memory {:.1} MiB",
+            slowest.as_secs_f64() * 1e3,
+            heaviest as f64 / (1 << 20) as f64
         );
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
