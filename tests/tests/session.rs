@@ -480,3 +480,15 @@ fn a_line_of_action_pose_is_one_edit_of_the_stack() {
     assert!(session.undo(ch).unwrap());
     assert!(*session.clip(ch).unwrap() == *base);
 }
+
+/// What docs/session.md promises about threads: a session moves to an
+/// editing thread; a snapshot is shared with a render thread.
+#[test]
+fn sessions_are_send_and_snapshots_send_and_sync() {
+    fn send<T: Send>() {}
+    fn sync<T: Sync>() {}
+    send::<Session<croquis_engine::Engine>>();
+    send::<Session<CpuRunner>>();
+    send::<croquis_engine::session::Snapshot>();
+    sync::<croquis_engine::session::Snapshot>();
+}
