@@ -10,7 +10,12 @@
 //!   and Vulkan (every kernel on the device);
 //! - `commit`: key reduction of a previewed 120-frame edit;
 //! - `from-scratch`: the one-shot library call `edit_following` for the
-//!   same 120-frame edit (what a host had before the session).
+//!   same 120-frame edit (what a host had before the session);
+//! - `follow-240`: the real workload in frames solved per second — a CMU
+//!   wrist redrawn over 240 frames with its arm following (the limb's
+//!   chain, `ChainStop::Branch`), and both wrists with the shared spine
+//!   (`ChainStop::Root`), default tolerance and early stop; as a session
+//!   preview (a host) and as the one-shot call (a batch job).
 //!
 //! Needs the shared data (`CROQUIS_TEST_DATA` or `../shared/data`).
 
@@ -196,11 +201,63 @@ fn one_shot<R: Runner>(runner: &mut R, scene: &ImportedScene, e: &TrajectoryEdit
     edit_following(runner, &scene.rig, &scene.clips[0], &[], &e.request, follow).unwrap();
 }
 
+fn follow_240(c: &mut Criterion, data: &Path) {
+    use croquis_engine::tools::chain::{ChainOptions, ChainStop};
+    let case = Case {
+        name: "cmu-240",
+        file: "bvh/cmu_131_01_start_walk_stop.bvh",
+        controller: "LeftWrist",
+        first: 200,
+        last: 439,
+    };
+    let scene = load(data, case.file);
+    let frames = (case.last - case.first + 1) as u64;
+    let mut arm = edit(&scene, &case, 0.0);
+    arm.follow = Some(FollowOptions {
+        chain: ChainOptions {
+            stop: ChainStop::Branch,
+        },
+        ..FollowOptions::default()
+    });
+    let mut arms = edit(&scene, &case, 0.0);
+    arms.request.controllers.push("RightWrist".into());
+    arms.follow = Some(FollowOptions {
+        chain: ChainOptions {
+            stop: ChainStop::Root,
+        },
+        ..FollowOptions::default()
+    });
+    let mut group = c.benchmark_group("session/follow-240");
+    group.sample_size(20);
+    group.throughput(criterion::Throughput::Elements(frames));
+    for (what, e) in [("arm", &arm), ("both-arms", &arms)] {
+        for (backend, mut session) in sessions() {
+            let ch = session.add(scene.clone(), 0).unwrap();
+            group.bench_function(BenchmarkId::new(format!("preview-{backend}"), what), |b| {
+                b.iter(|| session.preview_trajectory(ch, e).unwrap())
+            });
+        }
+        for (backend, choice) in [
+            ("cpu", BackendChoice::Cpu),
+            ("vulkan", BackendChoice::Vulkan),
+        ] {
+            let Some(mut engine) = engine(choice) else {
+                continue;
+            };
+            group.bench_function(BenchmarkId::new(format!("one-shot-{backend}"), what), |b| {
+                b.iter(|| one_shot(&mut engine, &scene, e))
+            });
+        }
+    }
+    group.finish();
+}
+
 fn all(c: &mut Criterion) {
     let Some(data) = data_dir() else { return };
     pose_at(c, &data);
     preview(c, &data);
     commit_and_scratch(c, &data);
+    follow_240(c, &data);
 }
 
 criterion::criterion_group!(group, all);
