@@ -282,25 +282,16 @@ impl<R: Runner> Session<R> {
         edit: &TrajectoryEdit,
     ) -> Result<PreviewInfo, SessionError> {
         let follow = edit.follow.as_ref();
-        let fits = self
-            .preview
-            .as_ref()
-            .is_some_and(|p| p.fits(character, &edit.request, follow));
-        if !fits {
-            self.preview = None;
-            let c = self.character(character)?;
-            self.preview = Some(Preview::new(
-                character,
-                &c.rig,
-                &c.clip,
-                &edit.request,
-                follow,
-            )?);
-            self.setups += 1;
-        }
-        let Some(preview) = self.preview.as_mut() else {
-            return Err(SessionError::NothingToCommit);
+        let warm = match self.preview.take() {
+            Some(p) if p.fits(character, &edit.request, follow) => p,
+            _ => {
+                let c = self.character(character)?;
+                let p = Preview::new(character, &c.rig, &c.clip, &edit.request, follow)?;
+                self.setups += 1;
+                p
+            }
         };
+        let preview = self.preview.insert(warm);
         let ran = preview.run(&mut self.runner, &edit.request.stroke);
         if ran.is_err() {
             self.preview = None;
