@@ -316,7 +316,6 @@ fn a_vulkan_session_agrees_with_the_cpu_one() {
     let file = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
     let scene = import::load(&file, &Default::default()).unwrap();
     let (rig, base) = (&scene.rig, &scene.clips[0]);
-    let diagonal = clip_diagonal(rig, base);
     let mut gpu = Session::new(engine);
     let mut cpu = Session::new(CpuRunner::Fast);
     let (g, c) = (
@@ -332,11 +331,9 @@ fn a_vulkan_session_agrees_with_the_cpu_one() {
         for frame in 200..=260 {
             gpu.pose_at(g, frame as f32, &mut wg).unwrap();
             cpu.pose_at(c, frame as f32, &mut wc).unwrap();
-            for (a, b) in wg.iter().zip(&wc) {
-                let d = a.w_axis.truncate().distance(b.w_axis.truncate());
-                // FABRIK's stated tolerance: 1e-4 of the coordinates' size.
-                assert!(d < 1e-4 * diagonal.max(1.0) * 10.0, "frame {frame}: {d}");
-            }
+            // Both kernels are bit-identical across backends, so the
+            // poses built from them are too.
+            assert!(wg == wc, "frame {frame}: the Vulkan pose differs");
         }
     }
     let steps = gpu.runner_mut().take_steps();
@@ -345,6 +342,11 @@ fn a_vulkan_session_agrees_with_the_cpu_one() {
         "{steps:?}"
     );
     gpu.commit().unwrap();
+    cpu.commit().unwrap();
+    assert!(
+        gpu.clip(g).unwrap() == cpu.clip(c).unwrap(),
+        "committed keys differ"
+    );
     assert_no_validation_messages(gpu.runner_mut());
 }
 

@@ -113,10 +113,15 @@ impl Snapshot {
     ) -> Result<(), SessionError> {
         check_frame(frame)?;
         check_len(&self.rig, world.len())?;
-        self.clip.sample_layered_into(&self.rig, &[], frame, pose);
-        pose.world_matrices_into(&self.rig, world);
+        clip_pose(&self.rig, &self.clip, frame, pose, world);
         Ok(())
     }
+}
+
+/// The committed clip's world matrices at `frame`, `pose` as storage.
+fn clip_pose(rig: &Rig, clip: &Clip, frame: f32, pose: &mut Pose, world: &mut [Mat4]) {
+    clip.sample_layered_into(rig, &[], frame, pose);
+    pose.world_matrices_into(rig, world);
 }
 
 /// A resident editing session over runner `R` (the [`Engine`] by default).
@@ -327,11 +332,11 @@ impl<R: Runner> Session<R> {
             Some(p) if p.character == character => p.pose_into(&c.rig, frame, &mut self.scratch),
             _ => false,
         };
-        if !shown {
-            c.clip
-                .sample_layered_into(&c.rig, &[], frame, &mut self.scratch);
+        if shown {
+            self.scratch.world_matrices_into(&c.rig, world);
+        } else {
+            clip_pose(&c.rig, &c.clip, frame, &mut self.scratch, world);
         }
-        self.scratch.world_matrices_into(&c.rig, world);
         Ok(())
     }
 
