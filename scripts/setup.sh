@@ -23,6 +23,9 @@ if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
   # The C host of the session ABI is compiled with cc and run under valgrind.
   command -v cc >/dev/null 2>&1 || missing+=(gcc libc6-dev)
   command -v valgrind >/dev/null 2>&1 || missing+=(valgrind)
+  # The Blender add-on is tested in Debian's Blender, on its system NumPy.
+  command -v blender >/dev/null 2>&1 || missing+=(blender)
+  dpkg-query -W -f='${Status}' python3-numpy 2>/dev/null | grep -q "install ok installed" || missing+=(python3-numpy)
 fi
 if [ ${#missing[@]} -gt 0 ]; then
   echo "croquis setup: installing ${missing[*]}" >&2
@@ -51,6 +54,12 @@ if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
     "$repo/.venv-openjd/bin/pip" install --quiet --disable-pip-version-check openjd-cli==0.8.0 >&2
   fi
   export CROQUIS_OPENJD="${CROQUIS_OPENJD:-$repo/.venv-openjd/bin/openjd}"
+  # maturin builds the Python wheel; pytest runs its suite on PyPI's NumPy.
+  if [ ! -x "$repo/.venv-python/bin/maturin" ] || [ ! -x "$repo/.venv-python/bin/pytest" ]; then
+    echo "croquis setup: maturin, pytest and numpy into .venv-python" >&2
+    python3 -m venv "$repo/.venv-python" >&2
+    "$repo/.venv-python/bin/pip" install --quiet --disable-pip-version-check maturin==1.16.0 pytest==9.2.0 numpy==2.4.6 >&2
+  fi
   # The npm packages of tests/js, at the versions of its package-lock.json.
   if [ ! -d "$repo/tests/js/node_modules/three" ] || [ ! -d "$repo/tests/js/node_modules/gltf-validator" ]; then
     echo "croquis setup: npm ci in tests/js" >&2

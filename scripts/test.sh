@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: formatting, lints, every test (GPU tests on lavapipe
-# under the validation layer), and a compile of every bench.
+# under the validation layer), a compile of every bench, and the Python
+# module and Blender add-on in their hosts (scripts/test_hosts.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CROQUIS_TEST_TOOLS=1
@@ -11,3 +12,5 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 # so that the log carries the evidence, not only pass/fail.
 cargo test --workspace --locked -- --nocapture
 cargo bench --workspace --no-run --locked
+# The Python module (pytest) and the Blender add-on (in Blender).
+scripts/test_hosts.sh

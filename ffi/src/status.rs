@@ -60,9 +60,9 @@ impl From<SessionError> for Failure {
                 CroquisStatus::CroquisImport
             }
             SessionError::UnknownCharacter { .. } => CroquisStatus::CroquisUnknownCharacter,
-            SessionError::BufferSize { .. } | SessionError::Frame(_) => {
-                CroquisStatus::CroquisInvalidArgument
-            }
+            SessionError::BufferSize { .. }
+            | SessionError::Frame(_)
+            | SessionError::UnknownController { .. } => CroquisStatus::CroquisInvalidArgument,
             SessionError::NothingToCommit => CroquisStatus::CroquisNothingToCommit,
             SessionError::Export(_) => CroquisStatus::CroquisExport,
             _ => CroquisStatus::CroquisEdit,

@@ -18,9 +18,7 @@ use crate::export::{self, AnimationSlot, ExportOptions, Format};
 use crate::import::{self, ImportOptions, ImportedScene};
 use crate::model::camera::framing_camera;
 use crate::model::clip::Clip;
-use crate::tools::bodyline::EndSet;
-use crate::tools::posing::{LoaPoseOptions, RootTranslation};
-use crate::tools::sketch_pose::{pose_by_stroke, SketchOptions};
+use crate::tools::sketch_pose::pose_by_stroke;
 use crate::tools::trajectory::follow::FollowPlan;
 use crate::tools::trajectory::{EditPlan, EditedAnimation, FollowOptions};
 use croquis_reference::kernel::Runner;
@@ -680,20 +678,7 @@ fn pose_job<R: Runner>(
     };
     let pose = clip.sample(rig, frame);
     let points: Vec<Vec2> = spec.stroke.iter().map(|&p| Vec2::from(p)).collect();
-    let options = SketchOptions {
-        fit: spec.fit,
-        ends: EndSet::Maximal,
-        pose: LoaPoseOptions {
-            squash_stretch: spec.stretch,
-            root: if spec.in_place {
-                RootTranslation::None
-            } else {
-                RootTranslation::Starts
-            },
-            lock_axis: None,
-            twist: None,
-        },
-    };
+    let options = spec.options();
     let drawn = pose_by_stroke(runner, rig, &pose, &camera, &points, &options)
         .map_err(|e| e.to_string())?;
     clip.key_pose(rig, frame, &drawn.posed.pose)

@@ -5,7 +5,10 @@ use crate::model::camera::{framing_camera, Camera, CameraTrack};
 use crate::model::clip::Clip;
 use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
+use crate::tools::bodyline::EndSet;
 use crate::tools::chain::{ChainOptions, ChainStop};
+use crate::tools::posing::{LoaPoseOptions, RootTranslation};
+use crate::tools::sketch_pose::SketchOptions;
 use crate::tools::trajectory::space::offset_stroke;
 use crate::tools::trajectory::{EditOptions, EditRequest, FollowOptions, Space};
 use glam::Vec2;
@@ -137,6 +140,26 @@ pub fn read_files(spec: &EditSpec, folder: &Path) -> Result<SpecFiles, String> {
         stroke: stroke.map(|s| json(&folder.join(s))).transpose()?,
         camera,
     })
+}
+
+impl PoseSpec {
+    /// The pose tool's options this entry asks for (maximal bodylines).
+    pub fn options(&self) -> SketchOptions {
+        SketchOptions {
+            fit: self.fit,
+            ends: EndSet::Maximal,
+            pose: LoaPoseOptions {
+                squash_stretch: self.stretch,
+                root: if self.in_place {
+                    RootTranslation::None
+                } else {
+                    RootTranslation::Starts
+                },
+                lock_axis: None,
+                twist: None,
+            },
+        }
+    }
 }
 
 impl TrajectorySpec {

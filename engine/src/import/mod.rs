@@ -6,6 +6,7 @@
 
 pub mod bvh;
 pub mod gltf;
+pub mod samples;
 
 use crate::model::clip::Clip;
 use crate::model::error::ModelError;

@@ -33,6 +33,14 @@ pub enum SessionError {
         /// Characters loaded.
         count: usize,
     },
+    /// No controller has this index.
+    #[error("no controller {index} in this character ({count} controllers)")]
+    UnknownController {
+        /// Index given.
+        index: usize,
+        /// Controllers of the rig.
+        count: usize,
+    },
     /// A trajectory preview or commit failed (unknown controller, bad
     /// stroke, interval outside the clip, kernel error, ...).
     #[error(transparent)]

@@ -32,9 +32,11 @@
 //! `Arc`s, `Send + Sync`, posed without the session.
 
 mod error;
+mod keys;
 pub mod preview;
 
 pub use error::SessionError;
+pub use keys::{Channel, EditedChannels, LocalKeys};
 pub use preview::PreviewInfo;
 
 use crate::batch::spec::{SpecFiles, TrajectorySpec};
@@ -210,6 +212,32 @@ impl<R: Runner> Session<R> {
             redo: Vec::new(),
         });
         Ok(self.characters.len() - 1)
+    }
+
+    /// Puts a new scene in place of a character (a host re-reading its
+    /// armature after the user changed it): the handle stays, its edit
+    /// stack and any preview of it are dropped.
+    pub fn replace(
+        &mut self,
+        character: usize,
+        scene: ImportedScene,
+        clip: usize,
+    ) -> Result<(), SessionError> {
+        self.character(character)?;
+        self.add(scene, clip)?;
+        if let Some(new) = self.characters.pop() {
+            if let Some(slot) = self.characters.get_mut(character) {
+                *slot = new;
+            }
+        }
+        if self
+            .preview
+            .as_ref()
+            .is_some_and(|p| p.character == character)
+        {
+            self.preview = None;
+        }
+        Ok(())
     }
 
     /// How many edit setups previews have built: a moved stroke builds

@@ -1,0 +1,86 @@
+"""The scene camera as a Croquis camera, and strokes as its pixels."""
+
+import math
+
+import numpy as np
+
+from .mapping import Y_UP, MappingError
+
+
+def render_size(scene):
+    r = scene.render
+    scale = r.resolution_percentage / 100.0
+    return r.resolution_x * scale, r.resolution_y * scale
+
+
+def scene_camera(croquis, scene):
+    """``croquis.Camera`` of the scene camera at the current frame, with
+    the render resolution as its viewport (pixels top-left, y down, as
+    ``world_to_camera_view`` scaled by the resolution and flipped in y)."""
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA":
+        raise MappingError("the scene has no camera: Croquis reads strokes through the scene camera")
+    data = cam.data
+    if data.shift_x or data.shift_y:
+        raise MappingError("camera shift is not supported: set Shift X and Y to 0")
+    if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y:
+        raise MappingError("non-square pixels are not supported")
+    w, h = render_size(scene)
+    fit = data.sensor_fit
+    if fit == "AUTO":
+        fit = "HORIZONTAL" if w >= h else "VERTICAL"
+        size = data.sensor_width
+    else:
+        size = data.sensor_width if fit == "HORIZONTAL" else data.sensor_height
+    view = np.linalg.inv(Y_UP @ np.array(cam.matrix_world))
+    near, far = data.clip_start, data.clip_end
+    if data.type == "ORTHO":
+        height = data.ortho_scale * (h / w if fit == "HORIZONTAL" else 1.0)
+        return croquis.Camera.orthographic(view, height, w, h, near, far)
+    if data.type != "PERSP":
+        raise MappingError(f"a {data.type.lower()} camera is not supported")
+    half = size / (2.0 * data.lens)
+    fov_y = 2.0 * math.atan(half * h / w) if fit == "HORIZONTAL" else 2.0 * math.atan(half)
+    return croquis.Camera.perspective(view, fov_y, w, h, near, far)
+
+
+def last_stroke(context):
+    """World points ``(n, 3)`` of the stroke to read: the last stroke of
+    the active annotation layer, else of the active layer of a selected
+    Grease Pencil object."""
+    now = context.scene.frame_current
+    gp = context.scene.grease_pencil
+    sources = [(gp, np.eye(4))] if gp is not None else []
+    sources += [(o.data, np.array(o.matrix_world)) for o in context.selected_objects if o.type == "GPENCIL"]
+    for data, matrix in sources:
+        frame = _shown_frame(data.layers.active, now)
+        if frame is not None and len(frame.strokes):
+            return _points(frame.strokes[-1], matrix)
+    raise MappingError("no stroke: draw an annotation (or a Grease Pencil stroke) first")
+
+
+def _shown_frame(layer, now):
+    """The layer's drawing shown at frame ``now``: the last one keyed at or
+    before it (the first one before any)."""
+    if layer is None or len(layer.frames) == 0:
+        return None
+    frames = sorted(layer.frames, key=lambda f: f.frame_number)
+    shown = [f for f in frames if f.frame_number <= now]
+    return shown[-1] if shown else frames[0]
+
+
+def _points(stroke, matrix):
+    co = np.empty(3 * len(stroke.points))
+    stroke.points.foreach_get("co", co)
+    p = co.reshape(-1, 3)
+    return p @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def pixels(camera, world_points):
+    """Pixels of Blender world points through a Croquis camera."""
+    p = np.asarray(world_points, dtype=np.float64)
+    croquis_points = p @ Y_UP[:3, :3].T
+    px = camera.project(croquis_points)
+    if np.isnan(px).any():
+        raise MappingError("part of the stroke is behind the camera")
+    return px

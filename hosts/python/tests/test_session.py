@@ -1,0 +1,220 @@
+"""The Python module against the shared data: what a host does with it."""
+
+import os
+import pathlib
+import threading
+
+import numpy as np
+import pytest
+
+import croquis
+
+DATA = pathlib.Path(
+    os.environ.get(
+        "CROQUIS_TEST_DATA",
+        pathlib.Path(__file__).resolve().parents[3] / "shared" / "data",
+    )
+)
+BVH = DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+GLB = DATA / "gltf" / "CesiumMan.glb"
+BACKEND = os.environ.get("CROQUIS_PY_BACKEND", "cpu")
+FIRST, LAST = 200, 319  # 120 frames of the CMU walk
+RDP = 0.2  # percent: the reduced keys keep the wrist within 0.5 px
+
+
+@pytest.fixture()
+def session():
+    return croquis.Session(BACKEND)
+
+
+def wrist_edit(s, ch, offset=(0.0, 40.0)):
+    """The CMU right wrist's trail over FIRST..LAST, redrawn `offset` px
+    away, one stroke sample per frame timed by the drawing rhythm (samples
+    60 Hz apart: frame i is sample i), so every frame's target is its old
+    position moved by `offset`, within the arm's reach."""
+    camera = s.framing_camera(ch, FIRST, LAST)
+    wrist = s.controllers(ch).index("RightWrist")
+    heads = np.stack([s.pose_at(ch, f)[wrist, :3, 3] for f in range(FIRST, LAST + 1)])
+    stroke = camera.project(heads) + np.asarray(offset, dtype=np.float32)
+    spec = {"controllers": ["RightWrist"], "first": FIRST, "last": LAST,
+            "options": {"keep_drawing_rhythm": True, "rdp_tolerance": RDP}}
+    return camera, wrist, heads, stroke, s.trajectory_edit(ch, spec, camera)
+
+
+def distance_to_polyline(p, line):
+    """Pixels from `p` to the polyline `line` (n, 2)."""
+    a, b = line[:-1], line[1:]
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
+
+
+def bone_lengths(world, parents):
+    heads = world[:, :3, 3]
+    return np.array([np.linalg.norm(heads[i] - heads[p]) for i, p in enumerate(parents) if p >= 0])
+
+
+def test_loads_from_path_and_bytes_alike(session):
+    a = session.load_path(BVH)
+    b = session.load_bytes(BVH.read_bytes(), "bvh", "walk")
+    assert len(session) == 2
+    assert session.controllers(a) == session.controllers(b)
+    assert np.array_equal(session.pose_at(a, 37.0), session.pose_at(b, 37.0))
+    (first, last), fps = session.frame_range(a)
+    assert fps == pytest.approx(120.0, rel=1e-3) and last - first == 993
+    g = session.load_path(GLB)
+    assert len(session.controllers(g)) == 19
+    assert session.pose_at(g, 10.0).shape == (19, 4, 4)
+
+
+def test_trajectory_edit_follows_the_stroke_keeps_bones_and_commits(session):
+    ch = session.load_path(BVH)
+    parents = session.parents(ch)
+    camera, wrist, _, stroke, edit = wrist_edit(session, ch)
+    assert (edit.first, edit.last, edit.follow) == (FIRST, LAST, True)
+    before_out = session.pose_at(ch, LAST + 5).copy()
+    rest_lengths = bone_lengths(session.pose_at(ch, FIRST), parents)
+    info = session.preview(edit, stroke)
+    assert info["frames"] == LAST - FIRST + 1
+    for shown in ("preview", "committed"):
+        worst_px, worst_len = 0.0, 0.0
+        for f in range(FIRST, LAST + 1):
+            world = session.pose_at(ch, f)
+            px = camera.project(world[wrist : wrist + 1, :3, 3])[0]
+            worst_px = max(worst_px, distance_to_polyline(px, stroke))
+            worst_len = max(worst_len, float(np.abs(bone_lengths(world, parents) - rest_lengths).max()))
+        print(f"{shown}: max wrist error {worst_px:.3f} px, max bone-length change {worst_len:.2e} m")
+        assert worst_px < 0.5, shown
+        assert worst_len < 1e-4, shown
+        if shown == "preview":
+            session.commit()
+    # Outside the interval the re-keyed tracks differ only by float
+    # rounding (a millionth of the character's size at most).
+    size = np.ptp(before_out[:, :3, 3], axis=0).max()
+    outside = np.abs(session.pose_at(ch, LAST + 5) - before_out).max()
+    print(f"outside the interval: max change {outside:.1e} (character size {size:.1f})")
+    assert outside <= 1e-6 * size, "outside the interval"
+    edited = session.edited_controllers(ch)
+    names = session.controllers(ch)
+    assert wrist not in edited or names[wrist] == "RightWrist"
+    assert {"RightShoulder", "RightElbow"} <= {names[i] for i in edited}
+    keys = session.keys_between(ch, names.index("RightElbow"), FIRST, LAST)
+    k = len(keys["frames"])
+    assert 2 <= k < LAST - FIRST + 1, "keys are reduced"
+    assert keys["locals"].shape == (k, 10) and keys["translation_slopes"].shape == (k, 2, 3)
+    assert session.undo(ch)
+    assert session.edited_controllers(ch) == []
+    assert session.redo(ch)
+    assert session.edited_controllers(ch) == edited
+
+
+def test_an_unreachable_stroke_is_reported_not_hidden(session):
+    # 40 px up is out of the arm's reach around frame 240: the solve stops
+    # at the closest reach and says how far the wrist stayed from its target.
+    ch = session.load_path(BVH)
+    _, _, _, stroke, edit = wrist_edit(session, ch, (0.0, -40.0))
+    info = session.preview(edit, stroke)
+    print(f"unreachable: max end error {info['max_end_error']:.3f}")
+    assert info["max_end_error"] > 0.1
+
+
+def test_pose_at_writes_into_the_callers_buffer(session):
+    ch = session.load_path(GLB)
+    out = np.zeros((19, 4, 4), dtype=np.float32)
+    got = session.pose_at(ch, 12.0, out)
+    assert got is out and np.array_equal(out, session.pose_at(ch, 12.0))
+    assert np.allclose(out[:, 3], [0, 0, 0, 1]), "math layout: the last row is 0 0 0 1"
+    with pytest.raises(croquis.ArgumentError, match=r"shape \(19, 4, 4\)"):
+        session.pose_at(ch, 12.0, np.zeros((18, 4, 4), dtype=np.float32))
+
+
+def test_a_sampled_skeleton_poses_as_its_samples(session):
+    # Host order: the child first; a 90° turn of the root about Z at frame 1.
+    names, parents = ["hand", "arm"], [1, -1]
+    rest = np.array([[1, 0, 0, 0, 0, 0, 1, 1, 1, 1], [0, 2, 0, 0, 0, 0, 1, 1, 1, 1]], dtype=np.float64)
+    locals_ = np.repeat(rest[None], 2, axis=0)
+    s = np.sqrt(0.5)
+    locals_[1, 1, 3:7] = [0, 0, s, s]
+    root = np.eye(4)
+    root[0, 3] = 5.0
+    ch = session.add_sampled(names, parents, rest, locals_, 1.0, 24.0, root, "turn")
+    assert session.controllers(ch) == ["arm", "hand"]
+    at0, at1 = session.pose_at(ch, 1.0), session.pose_at(ch, 2.0)
+    assert np.allclose(at0[1, :3, 3], [6, 2, 0], atol=1e-6)
+    assert np.allclose(at1[1, :3, 3], [5, 3, 0], atol=1e-6), "hand swung about the arm"
+    with pytest.raises(croquis.ArgumentError, match="one each per controller"):
+        session.add_sampled(names, [1], rest, locals_, 1.0, 24.0)
+    with pytest.raises(croquis.ArgumentError, match=r"shape \(n, 2, 10\)"):
+        session.add_sampled(names, parents, rest, locals_[:, :1], 1.0, 24.0)
+    bad = locals_.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(croquis.SceneError, match="non-finite value in sample 0 of `hand`"):
+        session.add_sampled(names, parents, rest, bad, 1.0, 24.0)
+    with pytest.raises(croquis.SceneError):
+        session.add_sampled(names, [0, 1], rest, locals_, 1.0, 24.0)  # a cycle
+
+
+def test_bad_input_raises_typed_errors(session):
+    with pytest.raises(croquis.SceneError):
+        session.load_bytes(b"HIERARCHY\nROOT", "bvh")
+    with pytest.raises(croquis.ArgumentError, match="gltf or bvh"):
+        session.load_bytes(b"", "fbx")
+    with pytest.raises(croquis.ArgumentError, match="no character 0"):
+        session.pose_at(0, 1.0)
+    ch = session.load_path(BVH)
+    with pytest.raises(croquis.ArgumentError, match="not finite"):
+        session.pose_at(ch, float("nan"))
+    with pytest.raises(croquis.ArgumentError, match="RightWirst"):
+        session.trajectory_edit(ch, {"controllers": ["RightWirst"], "first": 1, "last": 9})
+    with pytest.raises(croquis.ArgumentError, match="unknown field"):
+        session.trajectory_edit(ch, {"controllers": ["RightWrist"], "first": 1, "last": 9, "lsat": 3})
+    _, _, _, stroke, edit = wrist_edit(session, ch)
+    with pytest.raises(croquis.ArgumentError, match=r"\(n, 2\), \(n, 3\) or \(n, 4\)"):
+        session.preview(edit, stroke[:, :1])
+    with pytest.raises(croquis.EditError):
+        session.preview(edit, stroke[:1])
+    with pytest.raises(croquis.EditError, match="nothing to commit"):
+        session.commit()
+    with pytest.raises(croquis.ArgumentError, match="unknown backend"):
+        croquis.Session("gpu9000")
+    with pytest.raises(croquis.ArgumentError, match="camera"):
+        croquis.Camera.perspective(np.eye(4), 0.0, 1280, 720)
+    assert issubclass(croquis.EditError, croquis.CroquisError)
+
+
+def test_pose_by_stroke_and_select(session):
+    ch = session.load_path(BVH)
+    camera = session.framing_camera(ch, 100, 100)
+    names = session.controllers(ch)
+    world = session.pose_at(ch, 100.0)
+    ends = camera.project(world[[names.index("Head_end"), names.index("RightToe_end")], :3, 3])
+    stroke = np.linspace(ends[0], ends[1], 20) + np.array([30.0, 0.0], dtype=np.float32)
+    pick = session.select(100.0, camera, stroke)
+    assert pick["character"] == ch and pick["ghost"] == 0
+    picked = {names[i] for i in pick["controllers"]}
+    assert {"Head", "Hips", "RightKnee"} <= picked and "LeftKnee" not in picked, picked
+    keyed = session.pose_by_stroke(ch, 100.0, camera, stroke)
+    assert keyed > 0
+    assert not np.array_equal(session.pose_at(ch, 100.0), world), "posed"
+    assert session.edited_controllers(ch), "one edit on the stack"
+    with pytest.raises(croquis.EditError):
+        session.pose_by_stroke(ch, 100.0, camera, stroke[:1])
+
+
+def test_previews_run_with_the_gil_released(session):
+    ch = session.load_path(BVH)
+    _, _, _, stroke, edit = wrist_edit(session, ch)
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(1)
+
+    t = threading.Thread(target=count)
+    t.start()
+    for _ in range(20):
+        session.preview(edit, stroke)
+    stop.set()
+    t.join()
+    assert ticks, "another Python thread ran during the previews"

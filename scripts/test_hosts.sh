@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The Python module and the Blender add-on in their real hosts: builds the
+# wheel with maturin, runs the pytest suite in .venv-python (PyPI NumPy),
+# then the add-on test in Debian's Blender (its system NumPy), with the
+# wheel installed the way a legacy add-on carries it (wheels/ folder).
+# Run by scripts/test.sh after `. scripts/setup.sh` with CROQUIS_TEST_TOOLS.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=.venv-python
+wheels=target/wheels
+rm -rf "$wheels"
+"$venv/bin/maturin" build --quiet --locked --profile wheel -m hosts/python/Cargo.toml -o "$wheels" --skip-auditwheel
+wheel=$(ls "$wheels"/croquis-*.whl)
+echo "wheel: $wheel"
+"$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps "$wheel"
+"$venv/bin/python" -m pytest -q -rA -s hosts/python/tests
+
+stage=$(mktemp -d)
+trap 'rm -rf "$stage"' EXIT
+cp -r hosts/blender/croquis_blender "$stage/"
+mkdir -p "$stage/croquis_blender/wheels" "$stage/user"
+cp "$wheel" "$stage/croquis_blender/wheels/"
+BLENDER_USER_SCRIPTS="$stage/user" blender -b --factory-startup --python-exit-code 1 \
+  --python tests/blender/test_addon.py -- "$stage"
