@@ -17,8 +17,7 @@ echo "wheel: $wheel"
 
 stage=$(mktemp -d)
 trap 'rm -rf "$stage"' EXIT
-cp -r hosts/blender/croquis_blender "$stage/"
-mkdir -p "$stage/croquis_blender/wheels" "$stage/user"
-cp "$wheel" "$stage/croquis_blender/wheels/"
+scripts/blender_addon.sh "$wheel" "$stage"
+mkdir -p "$stage/user"
 BLENDER_USER_SCRIPTS="$stage/user" blender -b --factory-startup --python-exit-code 1 \
   --python tests/blender/test_addon.py -- "$stage"

@@ -207,6 +207,40 @@ def trajectory_case(label, obj, wrist, chain, first, last, offset):
     return timing, cam
 
 
+def line_of_action_case(obj, frame):
+    """A stroke from the head to the right toe, 30 px to the right: Pick
+    selects that bodyline, Pose keys it at ``frame`` and nowhere else."""
+    scene = bpy.context.scene
+    scene.frame_current = frame
+    cam = scene.camera
+    names = [b.name for b in obj.pose.bones]
+    heads = evaluated_heads(obj, names, [frame])[0]
+    ends = [heads[names.index(n)] for n in ("Head_end", "RightToe_end")]
+    pixels = np.linspace(to_pixel(scene, cam, ends[0]), to_pixel(scene, cam, ends[1]), 20) + [30.0, 0.0]
+    inv = np.array(cam.matrix_world.inverted())
+    depth = -(inv[:3, :3] @ heads[names.index("Hips")] + inv[:3, 3])[2]
+    scene.frame_current = frame
+    stroke_at(scene, cam, pixels, [depth] * len(pixels))
+    bpy.context.view_layer.objects.active = obj
+    check(bpy.ops.croquis.pick_bodyline() == {"FINISHED"}, "Pick Bodyline finished")
+    picked = {b.name for b in obj.data.bones if b.select}
+    check({"Head", "Hips", "RightKnee"} <= picked and "LeftKnee" not in picked,
+          f"Pick Bodyline selects the head-to-right-toe bodyline ({len(picked)} bones)")
+    around = list(range(frame - 10, frame + 11))
+    before = pose_matrices(obj, around)
+    scene.frame_current = frame
+    check(bpy.ops.croquis.pose_line_of_action() == {"FINISHED"}, "Pose With Line of Action finished")
+    after = pose_matrices(obj, around)
+    at = around.index(frame)
+    others = [i for i in range(len(around)) if i != at]
+    moved = float(np.abs(after[at] - before[at]).max())
+    elsewhere = float(np.abs(after[others] - before[others]).max())
+    print(f"line of action at frame {frame}: the pose moved by {moved:.3f}, frames {around[0]}-{around[-1]} "
+          f"besides it by at most {elsewhere:.1e}")
+    check(moved > 1e-2, "the line of action poses the bodyline")
+    check(elsewhere <= MAX_OUTSIDE, "keys only at the posed frame: the frames around it are unchanged")
+
+
 def main():
     ok = addon_utils.enable("croquis_blender", default_set=True, handle_error=lambda e: print(e))
     check(ok is not None, "the add-on registers on Blender " + bpy.app.version_string)
@@ -236,6 +270,8 @@ def main():
         bpy.ops.croquis.redraw_trajectory()
         runs.append(dict(bpy.context.scene["croquis_last_timing"]))
     print("CMU 120-frame edit, warm runs: " + json.dumps(runs))
+
+    line_of_action_case(cmu, 100)
 
     # Bad input: an error report, the action as it was.
     action = cmu.animation_data.action

@@ -16,6 +16,20 @@ import numpy as np
 
 from .mapping import basis_from_rows, channel_curves, continuous, qconj, qrot
 
+# Keyframe point attributes, rewritten as whole arrays (foreach_get/set):
+# per-key calls would each move every key after the one touched.
+ATTRIBUTES = {
+    "co": (2, np.float32), "handle_left": (2, np.float32), "handle_right": (2, np.float32),
+    "interpolation": (1, np.int32), "handle_left_type": (1, np.int32),
+    "handle_right_type": (1, np.int32), "easing": (1, np.int32), "back": (1, np.float32),
+    "amplitude": (1, np.float32), "period": (1, np.float32), "type": (1, np.int32),
+}
+# Raw enum values: interpolation LINEAR / BEZIER, handle type FREE.
+LINEAR, BEZIER, FREE = 1, 2, 0
+# A new key's other attributes: Blender's defaults (easing AUTO, back,
+# amplitude, period of the elastic/back easings, type KEYFRAME).
+DEFAULTS = {"easing": 0, "back": 1.70158, "amplitude": 0.8, "period": 4.1, "type": 0}
+
 # Blender treats keys this close (in frames) as one (BEZT_BINARYSEARCH_THRESH);
 # imported keys often sit a hair off whole frames (glTF seconds × fps).
 SAME_FRAME = 0.01
@@ -83,7 +97,6 @@ def _write(action, curves, pb, prop, frames, values, slopes, interval):
     first, last = interval
     static = np.array(getattr(pb, prop), dtype=np.float64)
     existing = curves.get((pb.name, prop), {})
-    kind = "LINEAR" if slopes is None else "BEZIER"
     for i in range(values.shape[1]):
         fc = existing.get(i)
         if fc is None:
@@ -92,40 +105,59 @@ def _write(action, curves, pb, prop, frames, values, slopes, interval):
             guards = [(first - 1, static[i]), (last + 1, static[i])]
         else:
             guards = _guards(fc, first, last)
-        points = fc.keyframe_points
-        keyed = _co(points)[:, 0]
-        inside = np.nonzero((first - SAME_FRAME <= keyed) & (keyed <= last + SAME_FRAME))[0]
-        # From the last: removing a key moves the ones after it.
-        for j in inside[::-1]:
-            points.remove(points[int(j)], fast=True)
-        added = [(g, v, "LINEAR") for g, v in guards]
-        added += [(f, values[k, i], kind) for k, f in enumerate(frames)]
-        start = len(points)
-        points.add(len(added))
-        co = _co(points)
-        co[start:] = [(f, v) for f, v, _ in added]
-        points.foreach_set("co", co.ravel())
-        for side, shift in (("handle_left", -1.0), ("handle_right", 1.0)):
-            h = _co(points, side)
-            h[start:] = co[start:] + [shift, 0.0]
-            points.foreach_set(side, h.ravel())
-        for j, (_, _, interpolation) in enumerate(added):
-            points[start + j].interpolation = interpolation
+        new = [(f, v, LINEAR, 0.0, 0.0) for f, v in guards]
+        for k, f in enumerate(frames):
+            ins, outs = (0.0, 0.0) if slopes is None else slopes[k, :, i]
+            new.append((f, values[k, i], LINEAR if slopes is None else BEZIER, ins, outs))
+        _replace_inside(fc.keyframe_points, sorted(new), first, last)
         fc.update()
-        if slopes is not None:
-            _handles(fc, frames, values[:, i], slopes[:, :, i])
 
 
-def _co(points, attribute="co"):
-    out = np.empty(2 * len(points))
+def _replace_inside(points, new, first, last):
+    """Replaces the keys in ``[first, last]`` by ``new`` (frame, value,
+    interpolation, slope in, slope out), frame-sorted, rewriting the point
+    arrays once."""
+    old = {a: _array(points, a) for a in ATTRIBUTES}
+    keyed = old["co"][:, 0]
+    keep = ~((first - SAME_FRAME <= keyed) & (keyed <= last + SAME_FRAME))
+    frames = np.array([n[0] for n in new], dtype=np.float64)
+    at = np.searchsorted(keyed[keep], frames)
+    count = int(keep.sum()) + len(new)
+    out = {}
+    for a, (width, dtype) in ATTRIBUTES.items():
+        fresh = np.zeros((len(new), width), dtype=dtype)
+        if a in DEFAULTS:
+            fresh[:] = DEFAULTS[a]
+        out[a] = np.insert(old[a][keep], at, fresh, axis=0)
+    slots = at + np.arange(len(new))
+    all_frames = out["co"][:, 0].astype(np.float64)
+    for (frame, value, interpolation, ins, outs), j in zip(new, slots):
+        left = frame - all_frames[j - 1] if j > 0 else 1.0
+        right = all_frames[j + 1] - frame if j + 1 < count else 1.0
+        out["co"][j] = frame, value
+        out["handle_left"][j] = frame - left / 3, value - ins * left / 3
+        out["handle_right"][j] = frame + right / 3, value + outs * right / 3
+        out["interpolation"][j] = interpolation
+        out["handle_left_type"][j] = out["handle_right_type"][j] = FREE
+    if count > len(points):
+        points.add(count - len(points))
+    while len(points) > count:
+        points.remove(points[len(points) - 1], fast=True)
+    for a, values in out.items():
+        points.foreach_set(a, values.ravel())
+
+
+def _array(points, attribute):
+    width, dtype = ATTRIBUTES[attribute]
+    out = np.empty(width * len(points), dtype=dtype)
     points.foreach_get(attribute, out)
-    return out.reshape(-1, 2)
+    return out.reshape(-1, width)
 
 
 def _guards(fc, first, last):
     """Old values just outside the interval, where the curve has no key
     but its keys reach."""
-    keyed = _co(fc.keyframe_points)[:, 0]
+    keyed = _array(fc.keyframe_points, "co")[:, 0]
     if len(keyed) == 0:
         return []
     lo, hi = keyed.min(), keyed.max()
@@ -134,20 +166,6 @@ def _guards(fc, first, last):
         for g in (first - 1, last + 1)
         if lo <= g <= hi and np.abs(keyed - g).min() > SAME_FRAME
     ]
-
-
-def _handles(fc, frames, values, slopes):
-    """FREE handles at a third of each span with Croquis's slopes."""
-    points = fc.keyframe_points
-    keyed = _co(points)[:, 0]
-    for k, frame in enumerate(frames):
-        j = int(np.searchsorted(keyed, frame))
-        kp = points[j]
-        left = frame - keyed[j - 1] if j > 0 else 1.0
-        right = keyed[j + 1] - frame if j + 1 < len(keyed) else 1.0
-        kp.handle_left_type = kp.handle_right_type = "FREE"
-        kp.handle_left = (frame - left / 3, values[k] - slopes[k, 0] * left / 3)
-        kp.handle_right = (frame + right / 3, values[k] + slopes[k, 1] * right / 3)
 
 
 def _quoted(name):

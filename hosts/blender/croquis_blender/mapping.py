@@ -140,10 +140,31 @@ def channel_curves(action):
     return out
 
 
-def sample(obj, action, first, last):
+def key_array(points, attribute="co"):
+    """``(n, 2)`` float32 pairs of keyframe points (float32: Blender's
+    foreach fast path)."""
+    out = np.empty(2 * len(points), dtype=np.float32)
+    points.foreach_get(attribute, out)
+    return out.reshape(-1, 2)
+
+
+def curve_values(fc, frames):
+    """An F-curve at whole ``frames``: its keys' values where it has a key
+    at every one of them (baked curves), else Blender's evaluation."""
+    co = key_array(fc.keyframe_points)
+    at = np.searchsorted(co[:, 0], frames)
+    if len(co) and (at < len(co)).all() and np.array_equal(co[np.minimum(at, len(co) - 1), 0], frames):
+        return co[at, 1]
+    evaluate = fc.evaluate
+    return [evaluate(x) for x in frames]
+
+
+def sample(obj, action, first, last, bones=None):
     """Local transforms ``(frames, bones, 10)`` of ``obj`` driven by
     ``action`` at the whole frames ``first..last``, evaluated by Blender's
-    own F-curves (a channel without a curve keeps the pose bone's value)."""
+    own F-curves (a channel without a curve keeps the pose bone's value).
+    With ``bones`` (names), only those bones' curves are read; the others
+    hold their current pose (what a tool that moves nothing else needs)."""
     rest = Rest(obj)
     frames = np.arange(first, last + 1, dtype=np.float64)
     curves = channel_curves(action)
@@ -152,10 +173,11 @@ def sample(obj, action, first, last):
     def channel(pb, prop, size):
         static = np.array(getattr(pb, prop), dtype=np.float64)
         values = np.repeat(static[None], f, axis=0)
+        if bones is not None and pb.name not in bones:
+            return values
         for i, fc in curves.get((pb.name, prop), {}).items():
             if i < size:
-                evaluate = fc.evaluate
-                values[:, i] = [evaluate(x) for x in frames]
+                values[:, i] = curve_values(fc, frames)
         return values
 
     loc = np.zeros((f, n, 3))

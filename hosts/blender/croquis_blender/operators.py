@@ -35,13 +35,14 @@ def animated_armature(context):
     return obj, ad.action
 
 
-def load(context, obj, action, first, last):
+def load(context, obj, action, first, last, bones=None):
     """The armature sampled over ``first..last`` into the resident session
     (one character slot per armature, replaced on every call, since the
-    user may have changed the action meanwhile)."""
+    user may have changed the action meanwhile); ``bones``: only these
+    bones' curves are read (``mapping.sample``)."""
     props = context.scene.croquis
     state = session(props.backend)
-    rest, locals_ = mapping.sample(obj, action, first, last)
+    rest, locals_ = mapping.sample(obj, action, first, last, bones)
     s = state["session"]
     slot = state["characters"].get(obj.name_full)
     ch = s.add_sampled(rest.names, rest.parents, rest.rows(), locals_, float(first),
@@ -99,7 +100,9 @@ class CROQUIS_OT_redraw_trajectory(CroquisOperator):
         current = min(max(scene.frame_current, first), last)
         camera = view.scene_camera(croquis, scene)
         stroke = view.pixels(camera, view.last_stroke(context))
-        s, ch, rest = load(context, obj, action, first, last)
+        # The bone's trail and its chain depend on its ancestors only.
+        above = {bone, *(b.name for b in context.active_pose_bone.parent_recursive)}
+        s, ch, rest = load(context, obj, action, first, last, above)
         t1 = time.perf_counter()
         spec = {
             "controllers": [bone],

@@ -117,6 +117,16 @@ impl Session {
         })
     }
 
+    /// Messages the Khronos validation layer reported since the last call
+    /// (with `CROQUIS_VALIDATION=1`); empty on a clean run or the CPU.
+    fn take_validation_messages(&mut self) -> PyResult<Vec<String>> {
+        Ok(self
+            .inner()?
+            .session
+            .runner_mut()
+            .take_validation_messages())
+    }
+
     /// Characters loaded.
     fn __len__(&mut self) -> PyResult<usize> {
         Ok(self.inner()?.session.len())
@@ -359,10 +369,12 @@ impl Session {
             .map_err(session_error)?;
         let out = match out {
             Some(a) if a.shape() == [n, 4, 4] && a.is_c_contiguous() => a,
-            Some(a) => return Err(argument(format!(
+            Some(a) => {
+                return Err(argument(format!(
                 "out must be a C-contiguous float32 array of shape ({n}, 4, 4); it has shape {:?}",
                 a.shape()
-            ))),
+            )))
+            }
             None => array(py, vec![0.0; n * 16], &[n, 4, 4])?,
         };
         {

@@ -118,6 +118,29 @@ def test_an_unreachable_stroke_is_reported_not_hidden(session):
     assert info["max_end_error"] > 0.1
 
 
+def test_the_vulkan_backend_poses_as_the_cpu(monkeypatch):
+    # Every kernel batch to the device, under the validation layer.
+    monkeypatch.setenv("CROQUIS_GPU_MIN_WORKS", "0")
+    monkeypatch.setenv("CROQUIS_VALIDATION", "1")
+    try:
+        gpu = croquis.Session("vulkan")
+    except croquis.EngineError as e:
+        if os.environ.get("CROQUIS_REQUIRE_GPU") == "1":
+            raise
+        pytest.skip(f"no Vulkan device: {e}")
+    cpu = croquis.Session("cpu")
+    poses = []
+    for s in (cpu, gpu):
+        ch = s.load_path(BVH)
+        _, _, _, stroke, edit = wrist_edit(s, ch)
+        s.preview(edit, stroke)
+        poses.append(np.stack([s.pose_at(ch, f) for f in range(FIRST, LAST + 1)]))
+    assert gpu.take_validation_messages() == []
+    worst = float(np.abs(poses[0] - poses[1]).max())
+    print(f"vulkan vs cpu: max pose difference {worst:.1e} over {LAST - FIRST + 1} frames")
+    assert worst == 0.0, "the backends are bit-identical"
+
+
 def test_pose_at_writes_into_the_callers_buffer(session):
     ch = session.load_path(GLB)
     out = np.zeros((19, 4, 4), dtype=np.float32)
@@ -218,3 +241,18 @@ def test_previews_run_with_the_gil_released(session):
     stop.set()
     t.join()
     assert ticks, "another Python thread ran during the previews"
+
+
+def test_the_stubs_name_what_the_module_has():
+    import ast
+
+    stub = ast.parse((pathlib.Path(__file__).parents[1] / "croquis.pyi").read_text())
+    for node in stub.body:
+        if isinstance(node, ast.ClassDef):
+            cls = getattr(croquis, node.name)
+            for item in node.body:
+                if isinstance(item, ast.FunctionDef):
+                    assert hasattr(cls, item.name), f"{node.name}.{item.name} is in the stubs, not the module"
+            stubbed = {i.name for i in node.body if isinstance(i, ast.FunctionDef)}
+            public = {n for n in vars(cls) if not n.startswith("_")}
+            assert public <= stubbed, f"{node.name}: {sorted(public - stubbed)} lack stubs"
