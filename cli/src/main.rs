@@ -11,6 +11,7 @@ macro_rules! out {
 
 mod batch_cmd;
 mod demo_cmd;
+mod inspect_cmd;
 mod kernel_cmd;
 mod pictures;
 mod pose_cmd;
@@ -118,6 +119,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// What a file holds: controllers (tree, flags, animated channels),
+    /// animations (frame range, rate) and the default camera.
+    Inspect(inspect_cmd::InspectArgs),
     /// Rig (controller hierarchy) tools.
     Rig {
         #[command(subcommand)]
@@ -300,6 +304,7 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
             });
         }
         Command::Info { json } => info(&open_engine(backend)?, json),
+        Command::Inspect(args) => inspect_cmd::run(&args),
         Command::Pose(args) => {
             let mut engine = open_engine(backend)?;
             out!("{}", pose_cmd::run(&mut engine, &args)?);

@@ -742,3 +742,83 @@ fn keep_keys_without_a_key_is_an_error() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `croquis inspect` describes a file before any tool runs; a misspelt
+/// controller is answered with the nearest names; a JSON edit is an input
+/// again (to `inspect` and to the next `trajectory`).
+#[test]
+fn inspect_describes_files_and_edits_chain_through_json() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let bvh = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = croquis().args(args).output().unwrap();
+        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        (out.status.success(), text(&out.stdout), text(&out.stderr))
+    };
+    let (ok, text, err) = run(&["inspect".as_ref(), bvh.as_os_str()]);
+    assert!(ok, "{err}");
+    assert!(text.contains("38 controllers, 1 animation(s)"), "{text}");
+    assert!(text.contains("frames 0..993 (994 frames) at 120"), "{text}");
+    assert!(
+        text.contains("\n              RightWrist  [R994]"),
+        "the tree, with keys: {text}"
+    );
+    let (ok, json, err) = run(&["inspect".as_ref(), bvh.as_os_str(), "--json".as_ref()]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["controllers"].as_array().map(Vec::len), Some(38));
+    assert_eq!(
+        v["controllers"][0]["keys"]["translation"], 994,
+        "the root moves"
+    );
+    let camera: croquis_engine::model::camera::Camera =
+        serde_json::from_value(v["camera"].clone()).expect("a camera file");
+    assert!(camera.check().is_ok(), "usable as --camera");
+    let (ok, _, err) = run(&[
+        "inspect".as_ref(),
+        bvh.as_os_str(),
+        "--clip".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert!(!ok && err.contains("has 1 animation(s) (0 to 0)"), "{err}");
+
+    let dir = scratch("inspect-chain");
+    let edit = |input: &std::path::Path, controller: &str, format: &str| {
+        croquis()
+            .args(["--backend", "cpu", "trajectory"])
+            .arg(input)
+            .args(["--controller", controller, "--offset", "0,-20"])
+            .args([
+                "--first", "200", "--last", "260", "--format", format, "--out",
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let typo = edit(&bvh, "RightWirst", "json");
+    let err = String::from_utf8_lossy(&typo.stderr);
+    assert!(
+        !typo.status.success() && err.contains("did you mean `RightWrist`"),
+        "{err}"
+    );
+    let first = edit(&bvh, "RightWrist", "json");
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let written = dir.join("cmu_131_01_start_walk_stop_trajectory.json");
+    let (ok, text, err) = run(&["inspect".as_ref(), written.as_os_str()]);
+    assert!(ok && text.contains("38 controllers"), "{err}{text}");
+    let again = edit(&written, "LeftWrist", "bvh");
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let chained = dir.join("cmu_131_01_start_walk_stop_trajectory_trajectory.bvh");
+    let scene = croquis_engine::import::load(&chained, &Default::default()).unwrap();
+    assert_eq!(scene.rig.len(), 38, "both edits in one BVH");
+}

@@ -241,17 +241,14 @@ pub unsafe extern "C" fn croquis_controller_index(
         *out = s
             .session
             .rig(character as usize)?
-            .index_of(name)
-            .ok_or_else(|| unknown_controller(name))?;
+            .require(name)
+            .map_err(unknown_controller)?;
         Ok(())
     })
 }
 
-fn unknown_controller(name: &str) -> Failure {
-    Failure(
-        CroquisStatus::CroquisUnknownController,
-        format!("no controller `{name}` in the rig"),
-    )
+fn unknown_controller(e: croquis_engine::model::error::ModelError) -> Failure {
+    Failure(CroquisStatus::CroquisUnknownController, e.to_string())
 }
 
 /// Sets up the trajectory edit that `croquis_preview` strokes: a JSON
@@ -278,8 +275,8 @@ pub unsafe extern "C" fn croquis_edit_setup(
             .map_err(|e| Failure(CroquisStatus::CroquisEdit, format!("edit JSON: {e}")))?;
         let character = character as usize;
         let rig = s.session.rig(character)?;
-        if let Some(name) = spec.controllers.iter().find(|n| rig.index_of(n).is_none()) {
-            return Err(unknown_controller(name));
+        for name in &spec.controllers {
+            rig.require(name).map_err(unknown_controller)?;
         }
         let camera = match &spec.camera {
             Some(path) => Some(read_camera(Path::new(path))?),

@@ -1082,7 +1082,7 @@ fn bad_input_is_a_typed_error() {
         "f0 > f1"
     );
     assert!(
-        matches!(run(&|r| r.controllers = vec!["Tail".into()]), Err(TrajectoryError::UnknownController { name }) if name == "Tail"),
+        matches!(run(&|r| r.controllers = vec!["Tail".into()]), Err(TrajectoryError::UnknownController { name, .. }) if name == "Tail"),
         "unknown controller"
     );
     assert!(

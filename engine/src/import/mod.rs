@@ -5,6 +5,7 @@
 //! animation, indexed by that rig's controller indices.
 
 pub mod bvh;
+pub mod croquis_json;
 pub mod gltf;
 pub mod samples;
 
@@ -76,7 +77,8 @@ impl Default for ImportOptions {
     }
 }
 
-/// Loads a `.glb`, `.gltf` or `.bvh` file, chosen by extension.
+/// Loads a `.glb`, `.gltf`, `.bvh` or `.json` (rig or Croquis clip,
+/// [`croquis_json`]) file, chosen by extension.
 pub fn load(path: &Path, options: &ImportOptions) -> Result<ImportedScene, ModelError> {
     let ext = path
         .extension()
@@ -85,9 +87,12 @@ pub fn load(path: &Path, options: &ImportOptions) -> Result<ImportedScene, Model
     match ext.as_deref() {
         Some("bvh") => bvh::load(path),
         Some("glb" | "gltf") => gltf::load(path, options),
+        Some("json") => croquis_json::load(path),
         _ => Err(ModelError::GltfContent {
             path: path.to_path_buf(),
-            message: "unknown extension (expected .glb, .gltf or .bvh)".into(),
+            message:
+                "unknown extension (expected .glb, .gltf, .bvh, or .json: a rig or a Croquis clip)"
+                    .into(),
         }),
     }
 }

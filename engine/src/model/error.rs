@@ -56,10 +56,12 @@ pub enum ModelError {
         controller: String,
     },
     /// A name that should be a controller of the rig is not.
-    #[error("unknown controller `{name}`")]
+    #[error("unknown controller `{name}`{hint}")]
     UnknownController {
         /// The name looked up.
         name: String,
+        /// The nearest valid names ([`crate::model::rig::Rig::hint_for`]).
+        hint: String,
     },
     /// A separator is a fictitious node with no transform of its own, yet
     /// the file gives it a non-identity rest transform.

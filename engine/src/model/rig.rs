@@ -465,7 +465,36 @@ impl Rig {
     /// Index of the controller with this name, or a typed error naming it.
     pub fn require(&self, name: &str) -> Result<usize, ModelError> {
         self.index_of(name)
-            .ok_or_else(|| ModelError::UnknownController { name: name.into() })
+            .ok_or_else(|| ModelError::UnknownController {
+                name: name.into(),
+                hint: self.hint_for(name),
+            })
+    }
+
+    /// What to say after "unknown controller `name`": the closest names
+    /// (edit distance, ignoring case) and how to list them all.
+    pub fn hint_for(&self, name: &str) -> String {
+        let wanted = name.to_lowercase();
+        let mut scored: Vec<(usize, &str)> = self
+            .names
+            .iter()
+            .map(|n| (edit_distance(&wanted, &n.to_lowercase()), n.as_str()))
+            .collect();
+        scored.sort();
+        let close: Vec<String> = scored
+            .iter()
+            .take(3)
+            .filter(|(d, n)| *d <= n.len().max(wanted.len()) / 2)
+            .map(|(_, n)| format!("`{n}`"))
+            .collect();
+        let listing = format!(
+            "the rig has {} controllers; `croquis inspect FILE` lists them",
+            self.len()
+        );
+        match close.as_slice() {
+            [] => format!(" ({listing})"),
+            _ => format!("; did you mean {}? ({listing})", close.join(", ")),
+        }
     }
 
     /// Parent indices, by index (always smaller than the child's).
@@ -731,6 +760,22 @@ fn find_cycle(specs: &[ControllerSpec]) -> Result<(), ModelError> {
         walk.clear();
     }
     Ok(())
+}
+
+/// Levenshtein distance between two strings, by characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitute = diagonal + usize::from(ca != cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitute.min(row[j] + 1).min(diagonal + 1);
+        }
+    }
+    row[b.len()]
 }
 
 #[cfg(test)]

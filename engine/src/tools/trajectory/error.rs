@@ -58,10 +58,12 @@ pub enum TrajectoryError {
     #[error("no controller to edit")]
     NoController,
     /// A controller name is not in the rig.
-    #[error("unknown controller `{name}`")]
+    #[error("unknown controller `{name}`{hint}")]
     UnknownController {
         /// The name looked up.
         name: String,
+        /// The nearest valid names ([`crate::model::rig::Rig::hint_for`]).
+        hint: String,
     },
     /// The same controller is listed twice.
     #[error("controller `{name}` is listed twice")]

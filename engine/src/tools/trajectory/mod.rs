@@ -342,7 +342,10 @@ fn resolve_controllers(rig: &Rig, names: &[String]) -> Result<Vec<usize>, Trajec
     for name in names {
         let i = rig
             .index_of(name)
-            .ok_or_else(|| TrajectoryError::UnknownController { name: name.clone() })?;
+            .ok_or_else(|| TrajectoryError::UnknownController {
+                name: name.clone(),
+                hint: rig.hint_for(name),
+            })?;
         if out.contains(&i) {
             return Err(TrajectoryError::DuplicateController { name: name.clone() });
         }

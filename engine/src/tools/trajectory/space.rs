@@ -106,6 +106,7 @@ pub fn space_frames(
                 rig.index_of(relative_to)
                     .ok_or_else(|| TrajectoryError::UnknownController {
                         name: relative_to.clone(),
+                        hint: rig.hint_for(relative_to),
                     })?;
             let held = world_ref[r];
             Ok(world
@@ -221,6 +222,7 @@ pub fn controller_trail(
         .index_of(controller)
         .ok_or_else(|| TrajectoryError::UnknownController {
             name: controller.into(),
+            hint: rig.hint_for(controller),
         })?;
     let world_at = |f: i32| {
         clip.sample_layered(rig, layers, f as f32)
