@@ -154,7 +154,8 @@ enum Command {
     Batch(batch_cmd::BatchArgs),
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
-        /// Kernel name (e.g. `project`).
+        /// Kernel name.
+        #[arg(value_parser = clap::builder::PossibleValuesParser::new(kernel_cmd::KERNELS))]
         name: String,
         /// Batch JSON (see docs/batches.md).
         #[arg(long)]

@@ -111,9 +111,14 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     };
     let twist = match &args.twist {
         Some(t) => {
-            let p = parse_points(t)?;
+            let usage = || {
+                CliError::Usage(format!(
+                    "--twist {t}: give `start,end` in degrees, e.g. `--twist 0,45`"
+                ))
+            };
+            let p = parse_points(t).map_err(|_| usage())?;
             let [a] = p.as_slice() else {
-                return Err(CliError::Usage("--twist takes `start,end` degrees".into()));
+                return Err(usage());
             };
             Some([a.x.to_radians(), a.y.to_radians()])
         }

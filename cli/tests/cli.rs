@@ -190,8 +190,8 @@ fn kernel_rejects_malformed_batches_with_the_position() {
         .output()
         .unwrap();
     assert!(
-        String::from_utf8_lossy(&unknown.stderr).contains("unknown kernel"),
-        "unknown kernels are named"
+        String::from_utf8_lossy(&unknown.stderr).contains("possible values: project, fabrik"),
+        "unknown kernels are answered with the known ones"
     );
 }
 
