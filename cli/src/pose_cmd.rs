@@ -6,11 +6,12 @@
 use crate::svg::{Style, Svg};
 use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
+use croquis_engine::batch::spec::VIEWPORT;
 use croquis_engine::demo;
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
-use croquis_engine::import::ImportedScene;
+use croquis_engine::import::{self, ImportOptions, ImportedScene};
 use croquis_engine::kernels::project::project_point;
-use croquis_engine::model::camera::Camera;
+use croquis_engine::model::camera::{framing_camera, Camera};
 use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::bodyline::EndSet;
@@ -23,11 +24,28 @@ use std::path::{Path, PathBuf};
 
 /// Arguments of `croquis pose`.
 #[derive(Args)]
+#[command(
+    after_help = "Examples:\n  croquis pose --svg pose.svg                      # the demo walk\n  \
+croquis pose walk.bvh --frame 100 --stroke-file loa.json --svg pose.svg\n                                                   # writes pose.bvh, keyed at 100\n\n\
+Strokes are pixels in the camera (--camera, else the framing camera that\n`croquis inspect FILE --json` prints)."
+)]
 pub(crate) struct PoseArgs {
-    /// The line of action as `x,y x,y ...` pixels in the demo camera's view
-    /// (default: a C-curve from the left foot, leaning right).
+    /// A glTF, BVH or Croquis JSON file to pose (default: the demo walk).
+    file: Option<PathBuf>,
+    /// Which animation of FILE.
+    #[arg(long, default_value_t = 0)]
+    clip: usize,
+    /// The line of action as `x,y x,y ...` pixels in the camera's view
+    /// (default for the demo: a C-curve from the left foot, leaning right).
     #[arg(long, allow_hyphen_values = true)]
     stroke: Option<String>,
+    /// The line of action from a JSON file: `[[x, y], ...]` pixels.
+    #[arg(long, conflicts_with = "stroke")]
+    stroke_file: Option<PathBuf>,
+    /// Camera JSON the stroke was drawn through (default: the demo's, or
+    /// for FILE the camera framing the clip at --frame).
+    #[arg(long)]
+    camera: Option<PathBuf>,
     /// Replace the stroke by the cubic Bézier that fits it (§2.3.1).
     #[arg(long)]
     fit: bool,
@@ -43,14 +61,15 @@ pub(crate) struct PoseArgs {
     /// Any controller may end the bodyline, not only maximal ends.
     #[arg(long)]
     all: bool,
-    /// Frame of the demo walk to pose.
-    #[arg(long, default_value_t = 6.0)]
+    /// Frame to pose (and key).
+    #[arg(long, default_value_t = 6.0, allow_negative_numbers = true)]
     frame: f32,
     /// Where to write the picture (never overwritten).
     #[arg(long)]
     svg: PathBuf,
-    /// Also write the walk with the pose keyed at --frame, next to the
-    /// picture (same name, this format's extension).
+    /// Also write the clip with the pose keyed at --frame, next to the
+    /// picture (same name, this format's extension); for FILE, always
+    /// written, by default in FILE's format.
     #[arg(long, value_enum)]
     format: Option<FormatArg>,
 }
@@ -94,14 +113,84 @@ pub(crate) fn parse_points(text: &str) -> Result<Vec<Vec2>, CliError> {
         .collect()
 }
 
+/// The line of action from `--stroke-file`.
+fn stroke_file(path: &Path) -> Result<Vec<Vec2>, CliError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| CliError::Io(name.clone(), e))?;
+    let points: Vec<[f32; 2]> = serde_json::from_str(&text).map_err(|e| CliError::Json(name, e))?;
+    Ok(points.into_iter().map(Vec2::from).collect())
+}
+
+/// What is posed: the scene, its animation, the camera, and where the
+/// keyed clip goes (format) when it is written.
+struct Subject {
+    scene: ImportedScene,
+    clip: usize,
+    camera: Camera,
+    format: Option<FormatArg>,
+}
+
+fn subject(args: &PoseArgs) -> Result<Subject, CliError> {
+    let camera_file = match &args.camera {
+        Some(path) => Some(Camera::from_file(path).map_err(CliError::Usage)?),
+        None => None,
+    };
+    let Some(file) = &args.file else {
+        let (rig, clip) = demo::character();
+        return Ok(Subject {
+            scene: ImportedScene::generated(rig, vec![clip]),
+            clip: 0,
+            camera: camera_file.unwrap_or_else(demo::camera),
+            format: args.format,
+        });
+    };
+    let scene = import::load(file, &ImportOptions::default())?;
+    let Some(clip) = scene.clips.get(args.clip) else {
+        return Err(CliError::Usage(format!(
+            "--clip {}: {} has {} animation(s)",
+            args.clip,
+            file.display(),
+            scene.clips.len()
+        )));
+    };
+    let near = args.frame.round() as i32;
+    let camera =
+        camera_file.unwrap_or_else(|| framing_camera(&scene.rig, clip, (near, near), VIEWPORT));
+    Ok(Subject {
+        clip: args.clip,
+        camera,
+        format: Some(FormatArg::resolve(args.format, file)?),
+        scene,
+    })
+}
+
 /// Runs the tool; returns the printed summary.
 pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliError> {
-    let (rig, clip) = demo::character();
-    let camera = demo::camera();
-    let pose = clip.sample(&rig, args.frame);
-    let points = match &args.stroke {
-        Some(text) => parse_points(text)?,
-        None => default_stroke(&rig, &pose, &camera)?,
+    if !args.frame.is_finite() {
+        return Err(CliError::Usage(format!(
+            "--frame {} is not a number",
+            args.frame
+        )));
+    }
+    let Subject {
+        scene,
+        clip: clip_index,
+        camera,
+        format,
+    } = subject(args)?;
+    let (rig, clip) = (&scene.rig, &scene.clips[clip_index]);
+    let pose = clip.sample(rig, args.frame);
+    let points = match (&args.stroke, &args.stroke_file, &args.file) {
+        (Some(text), _, _) => parse_points(text)?,
+        (None, Some(path), _) => stroke_file(path)?,
+        (None, None, None) => default_stroke(rig, &pose, &camera)?,
+        (None, None, Some(_)) => {
+            return Err(CliError::Usage(
+                "pose FILE: draw the line of action with --stroke \"x,y x,y ...\" or --stroke-file S.json \
+                 (pixels in the camera `croquis inspect FILE --json` prints)"
+                    .into(),
+            ))
+        }
     };
     let usage = |e: &dyn std::fmt::Display| CliError::Usage(format!("pose: {e}"));
     let ends = if args.all {
@@ -142,17 +231,15 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
         selection,
         loa,
         posed,
-    } = pose_by_stroke(engine, &rig, &pose, &camera, &points, &options).map_err(|e| usage(&e))?;
-    let clip_path = args
-        .format
-        .map(|f| (f, args.svg.with_extension(f.extension())));
+    } = pose_by_stroke(engine, rig, &pose, &camera, &points, &options).map_err(|e| usage(&e))?;
+    let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
     if let Some((_, path)) = &clip_path {
         check_new(&[args.svg.clone(), path.clone(), path.with_extension("bin")])?;
     }
     write_new(
         &args.svg,
         &picture(
-            &rig,
+            rig,
             &pose,
             &posed.pose,
             &camera,
@@ -164,14 +251,13 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     if let Some((format, path)) = clip_path {
         let mut walk = clip.clone();
         let channels = walk
-            .key_pose(&rig, args.frame, &posed.pose)
+            .key_pose(rig, args.frame, &posed.pose)
             .map_err(|e| usage(&e))?;
         match format.export() {
             Some(format) => {
-                let scene = ImportedScene::generated(rig.clone(), vec![clip.clone()]);
                 let options = ExportOptions {
                     format,
-                    source_clip: 0,
+                    source_clip: clip_index,
                     slot: AnimationSlot::Replace,
                 };
                 export::write(&scene, &walk, &[], &options, &path)?;
@@ -189,7 +275,7 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     }
     Ok(format!(
         "posed bodyline {} ({} sub-bodylines) with a {}-point line of action; IK handles: {}{keyed}",
-        selection.bodyline.names(&rig).join(" -> "),
+        selection.bodyline.names(rig).join(" -> "),
         selection.bodyline.sub_bodylines().len(),
         loa.len(),
         posed
@@ -254,7 +340,11 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
     run(
         engine,
         &PoseArgs {
+            file: None,
+            clip: 0,
             stroke: None,
+            stroke_file: None,
+            camera: None,
             fit: true,
             stretch: false,
             in_place: false,

@@ -822,3 +822,82 @@ fn inspect_describes_files_and_edits_chain_through_json() {
     let scene = croquis_engine::import::load(&chained, &Default::default()).unwrap();
     assert_eq!(scene.rig.len(), 38, "both edits in one BVH");
 }
+
+/// `croquis pose FILE` poses a user's clip: the stroke (a JSON file of
+/// pixels in the camera `inspect --json` prints) keys the pose at
+/// `--frame` only, written in the input's format.
+#[test]
+fn pose_on_a_users_bvh_keys_that_frame_only() {
+    use croquis_engine::batch::spec::VIEWPORT;
+    use croquis_engine::model::camera::framing_camera;
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let bvh = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    let scene = croquis_engine::import::load(&bvh, &Default::default()).unwrap();
+    let (rig, clip) = (&scene.rig, &scene.clips[0]);
+    let camera = framing_camera(rig, clip, (100, 100), VIEWPORT);
+    let world = clip.sample(rig, 100.0).world_positions(rig);
+    let px = |name: &str| {
+        camera
+            .world_to_screen(world[rig.require(name).unwrap()])
+            .pixel
+    };
+    let (a, b) = (px("Head_end"), px("RightToe_end"));
+    let stroke: Vec<[f32; 2]> = (0..20)
+        .map(|i| {
+            let t = i as f32 / 19.0;
+            [a[0] + (b[0] - a[0]) * t + 30.0, a[1] + (b[1] - a[1]) * t]
+        })
+        .collect();
+    let dir = scratch("pose-user");
+    let stroke_path = dir.join("loa.json");
+    std::fs::write(&stroke_path, serde_json::to_string(&stroke).unwrap()).unwrap();
+    let out = croquis()
+        .args(["--backend", "cpu", "pose"])
+        .arg(&bvh)
+        .args(["--frame", "100", "--stroke-file"])
+        .arg(&stroke_path)
+        .arg("--svg")
+        .arg(dir.join("pose.svg"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("Head") && stdout.contains("RightToe"),
+        "{stdout}"
+    );
+    let posed = croquis_engine::import::load(&dir.join("pose.bvh"), &Default::default()).unwrap();
+    let moved = |f: f32| {
+        let (p, q) = (
+            clip.sample(rig, f).world_positions(rig),
+            posed.clips[0]
+                .sample(&posed.rig, f)
+                .world_positions(&posed.rig),
+        );
+        p.iter()
+            .zip(&q)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0, f32::max)
+    };
+    assert!(moved(100.0) > 0.5, "posed at frame 100: {}", moved(100.0));
+    for f in [90.0, 99.0, 101.0, 110.0] {
+        assert!(moved(f) < 1e-3, "frame {f} moved by {}", moved(f));
+    }
+    let missing = croquis()
+        .args(["pose"])
+        .arg(&bvh)
+        .arg("--svg")
+        .arg(dir.join("again.svg"))
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&missing.stderr).contains("--stroke-file"),
+        "a file needs a stroke"
+    );
+}

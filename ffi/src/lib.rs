@@ -289,15 +289,8 @@ pub unsafe extern "C" fn croquis_edit_setup(
 }
 
 fn read_camera(path: &Path) -> Result<croquis_engine::model::camera::Camera, Failure> {
-    let edit = |m: String| Failure(CroquisStatus::CroquisEdit, m);
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| edit(format!("camera {}: {e}", path.display())))?;
-    let camera: croquis_engine::model::camera::Camera =
-        serde_json::from_str(&text).map_err(|e| edit(format!("camera {}: {e}", path.display())))?;
-    camera
-        .check()
-        .map_err(|e| edit(format!("camera {}: {e}", path.display())))?;
-    Ok(camera)
+    croquis_engine::model::camera::Camera::from_file(path)
+        .map_err(|e| Failure(CroquisStatus::CroquisEdit, e))
 }
 
 /// Previews the edit set up with the stroke `samples[0..count]`: the

@@ -132,10 +132,9 @@ pub fn read_files(spec: &EditSpec, folder: &Path) -> Result<SpecFiles, String> {
         EditSpec::Trajectory(t) => (t.stroke.as_ref(), t.camera.as_ref()),
         EditSpec::Pose(p) => (None, p.camera.as_ref()),
     };
-    let camera: Option<Camera> = camera.map(|c| json(&folder.join(c))).transpose()?;
-    if let Some(c) = &camera {
-        c.check().map_err(|e| format!("camera: {e}"))?;
-    }
+    let camera = camera
+        .map(|c| Camera::from_file(&folder.join(c)))
+        .transpose()?;
     Ok(SpecFiles {
         stroke: stroke.map(|s| json(&folder.join(s))).transpose()?,
         camera,

@@ -201,6 +201,16 @@ impl Camera {
         }
     }
 
+    /// A camera JSON file (the CLI's, a host's), parsed and checked; the
+    /// error names the file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, String> {
+        let at = |e: &dyn std::fmt::Display| format!("camera {}: {e}", path.display());
+        let text = std::fs::read_to_string(path).map_err(|e| at(&e))?;
+        let camera: Self = serde_json::from_str(&text).map_err(|e| at(&e))?;
+        camera.check().map_err(|e| at(&e))?;
+        Ok(camera)
+    }
+
     /// Projects a world point to pixels.
     pub fn world_to_screen(&self, p: Vec3) -> ScreenPoint {
         project_point(&self.to_gpu(), p)
