@@ -152,6 +152,12 @@ enum Command {
     /// all done, 2 some jobs failed, 1 invalid manifest.
     #[command(allow_negative_numbers = true)]
     Batch(batch_cmd::BatchArgs),
+    /// Print a shell completion script, e.g. `croquis completions bash >
+    /// ~/.local/share/bash-completion/completions/croquis`.
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
     /// Run one kernel on a JSON batch, or compare every backend on it.
     Kernel {
         /// Kernel name.
@@ -306,6 +312,13 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
         }
         Command::Info { json } => info(&open_engine(backend)?, json),
         Command::Inspect(args) => inspect_cmd::run(&args),
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "croquis", &mut script);
+            out!("{}", String::from_utf8_lossy(&script).trim_end());
+            Ok(true)
+        }
         Command::Pose(args) => {
             let mut engine = open_engine(backend)?;
             out!("{}", pose_cmd::run(&mut engine, &args)?);

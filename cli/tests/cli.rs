@@ -901,3 +901,23 @@ fn pose_on_a_users_bvh_keys_that_frame_only() {
         "a file needs a stroke"
     );
 }
+
+#[test]
+fn shell_completions_name_every_subcommand() {
+    for shell in ["bash", "zsh", "fish"] {
+        let out = croquis().args(["completions", shell]).output().unwrap();
+        let script = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{shell}");
+        for sub in [
+            "inspect",
+            "trajectory",
+            "pose",
+            "select",
+            "surface",
+            "batch",
+            "kernel",
+        ] {
+            assert!(script.contains(sub), "{shell} completes {sub}");
+        }
+    }
+}
