@@ -169,7 +169,8 @@ enum Command {
         /// Run every backend and compare; exit 1 past the kernel's tolerance.
         #[arg(long)]
         compare: bool,
-        /// Where to write the outputs (default: stdout). Never overwritten.
+        /// Where to write the outputs (default: stdout): JSON, or raw output
+        /// rows for a `.bin` path. Never overwritten.
         #[arg(long)]
         output: Option<PathBuf>,
     },
@@ -379,10 +380,17 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
                 BackendChoice::Auto
             };
             let engine = Engine::new(&options)?;
-            let (text, pass) = kernel_cmd::run(&engine, &name, &input, mode)?;
-            match output {
-                Some(path) => write_new(&path, &text)?,
-                None => out!("{text}"),
+            let to = match output {
+                Some(path) if path.extension().is_some_and(|e| e == "bin") => {
+                    kernel_cmd::Output::Raw(path)
+                }
+                Some(path) => kernel_cmd::Output::Json(Some(path)),
+                None => kernel_cmd::Output::Json(None),
+            };
+            let (text, pass) = kernel_cmd::run(&engine, &name, &input, mode, &to)?;
+            match to {
+                kernel_cmd::Output::Json(Some(path)) => write_new(&path, &text)?,
+                _ => out!("{text}"),
             }
             Ok(pass & validation_clean(&engine))
         }

@@ -921,3 +921,74 @@ fn shell_completions_name_every_subcommand() {
         }
     }
 }
+
+/// `items_file`: a batch's rows as raw Pod bytes in, raw output rows out
+/// (`--output O.bin`), the same values as the JSON route.
+#[test]
+fn kernel_batches_take_and_give_raw_pod_rows() {
+    let dir = scratch("kernel-raw");
+    let cam = croquis_engine::demo::camera().to_gpu();
+    let mut raw = Vec::new();
+    let mut items = Vec::new();
+    for i in 0..500 {
+        let t = i as f32 * 0.01;
+        let p = [t.sin(), 1.0 + t.cos(), 0.2 * t];
+        p.iter()
+            .for_each(|v| raw.extend_from_slice(&v.to_le_bytes()));
+        raw.extend_from_slice(&0u32.to_le_bytes());
+        items.push(serde_json::json!({ "position": p, "camera": 0 }));
+    }
+    std::fs::write(dir.join("items.bin"), &raw).unwrap();
+    let params = serde_json::json!({ "camera_count": 1, "pad": [0, 0, 0] });
+    let write = |name: &str, v: serde_json::Value| {
+        let path = dir.join(name);
+        std::fs::write(&path, v.to_string()).unwrap();
+        path
+    };
+    let binary = write(
+        "raw.json",
+        serde_json::json!({ "params": params, "table": [cam], "items_file": "items.bin" }),
+    );
+    let text = write(
+        "text.json",
+        serde_json::json!({ "params": params, "table": [cam], "items": items }),
+    );
+    let kernel = |input: &std::path::Path, output: &std::path::Path| {
+        croquis()
+            .args(["--backend", "cpu", "kernel", "project", "--input"])
+            .arg(input)
+            .arg("--output")
+            .arg(output)
+            .output()
+            .unwrap()
+    };
+    let out = kernel(&binary, &dir.join("out.bin"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = std::fs::read(dir.join("out.bin")).unwrap();
+    assert_eq!(rows.len(), 500 * 16, "one 16-byte ScreenPoint per item");
+    assert!(kernel(&text, &dir.join("out.json")).status.success());
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out.json")).unwrap()).unwrap();
+    for (i, row) in rows.chunks_exact(16).enumerate() {
+        let x = f32::from_le_bytes(row[0..4].try_into().unwrap());
+        let want = json["outputs"][i]["pixel"][0].as_f64().unwrap() as f32;
+        assert_eq!(x, want, "row {i}: raw and JSON outputs agree");
+    }
+    std::fs::write(dir.join("items.bin"), &raw[..raw.len() - 3]).unwrap();
+    let short = kernel(&binary, &dir.join("short.bin"));
+    let err = String::from_utf8_lossy(&short.stderr);
+    assert!(
+        !short.status.success() && err.contains("not a whole number of 16-byte rows"),
+        "{err}"
+    );
+    let both = write(
+        "both.json",
+        serde_json::json!({ "params": params, "table": [cam], "items": [], "items_file": "items.bin" }),
+    );
+    let err = kernel(&both, &dir.join("both.bin")).stderr;
+    assert!(String::from_utf8_lossy(&err).contains("exactly one of `items` and `items_file`"));
+}
