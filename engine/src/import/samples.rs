@@ -50,7 +50,9 @@ impl ImportedScene {
         if s.locals.len() > MAX_SAMPLES || s.locals.is_empty() || s.locals.len() % n != 0 {
             return Err(ModelError::LengthMismatch {
                 what: "sampled locals (frames × controllers)",
-                expected: n * (s.locals.len() / n).clamp(1, MAX_SAMPLES / n),
+                // A whole number of frames, at least one (never overflows:
+                // n × (len / n) ≤ len, and n × 1 = n).
+                expected: n * (s.locals.len() / n).max(1),
                 found: s.locals.len(),
             });
         }

@@ -21,6 +21,15 @@ impl Camera {
             .map_err(|e| argument(format!("camera: {e}")))?;
         Ok(Self { inner })
     }
+
+    /// A checked camera from the constructors' common arguments.
+    fn build(view: &Floats<'_>, projection: Projection, width: f32, height: f32) -> PyResult<Self> {
+        Self::checked(camera::Camera {
+            view: matrix(view, "view")?,
+            projection,
+            viewport: Vec2::new(width, height),
+        })
+    }
 }
 
 #[pymethods]
@@ -37,11 +46,8 @@ impl Camera {
         near: f32,
         far: f32,
     ) -> PyResult<Self> {
-        Self::checked(camera::Camera {
-            view: matrix(&view, "view")?,
-            projection: Projection::Perspective { fov_y, near, far },
-            viewport: Vec2::new(width, height),
-        })
+        let projection = Projection::Perspective { fov_y, near, far };
+        Self::build(&view, projection, width, height)
     }
 
     /// A parallel camera whose view volume is `height_m` metres tall.
@@ -55,15 +61,12 @@ impl Camera {
         near: f32,
         far: f32,
     ) -> PyResult<Self> {
-        Self::checked(camera::Camera {
-            view: matrix(&view, "view")?,
-            projection: Projection::Orthographic {
-                height: height_m,
-                near,
-                far,
-            },
-            viewport: Vec2::new(width, height),
-        })
+        let projection = Projection::Orthographic {
+            height: height_m,
+            near,
+            far,
+        };
+        Self::build(&view, projection, width, height)
     }
 
     /// The camera of the CLI's JSON camera files.
