@@ -3,11 +3,12 @@
 //! its animations' frame ranges and rates, and the camera the tools draw
 //! through by default.
 
+use crate::input::{self, InputArgs};
 use crate::CliError;
 use clap::Args;
-use croquis_engine::batch::spec::VIEWPORT;
-use croquis_engine::import::{self, ImportOptions, ImportedScene};
-use croquis_engine::model::camera::framing_camera;
+use croquis_engine::import::ImportedScene;
+use croquis_engine::kernels::project::project_point;
+use croquis_engine::model::camera::Camera;
 use croquis_engine::model::clip::{Clip, ControllerTrack};
 use croquis_engine::model::rig::Rig;
 use serde_json::{json, Value};
@@ -16,32 +17,45 @@ use std::path::PathBuf;
 /// `croquis inspect` arguments.
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  croquis inspect CesiumMan.glb\n  croquis inspect walk.bvh --json > walk.json"
+    after_help = "Examples:\n  croquis inspect CesiumMan.glb\n  croquis inspect walk.bvh --frame 40          # with each controller's pixel at frame 40\n  croquis inspect walk.bvh --json > walk.json"
 )]
 pub(crate) struct InspectArgs {
     /// A glTF (.glb/.gltf), BVH, rig JSON or Croquis clip JSON file.
     file: PathBuf,
-    /// Which animation's channels to list.
-    #[arg(long, default_value_t = 0)]
-    clip: usize,
+    #[command(flatten)]
+    input: InputArgs,
+    /// Also give each controller's pixel position at this frame in the
+    /// default camera: where to start and end a stroke.
+    #[arg(long, allow_negative_numbers = true)]
+    frame: Option<f32>,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
 }
 
+/// Each controller's pixel in `camera` at `frame` (`None` behind it).
+fn pixels(
+    scene: &ImportedScene,
+    clip: &Clip,
+    camera: &Camera,
+    frame: f32,
+) -> Vec<Option<[f32; 2]>> {
+    let cam = camera.to_gpu();
+    clip.sample(&scene.rig, frame)
+        .world_positions(&scene.rig)
+        .iter()
+        .map(|&w| {
+            let s = project_point(&cam, w);
+            (s.flags == 0).then_some(s.pixel)
+        })
+        .collect()
+}
+
 /// Prints the file's description.
 pub(crate) fn run(args: &InspectArgs) -> Result<bool, CliError> {
-    let scene = import::load(&args.file, &ImportOptions::default())?;
-    let clip = scene.clips.get(args.clip).ok_or_else(|| {
-        CliError::Usage(format!(
-            "--clip {}: {} has {} animation(s) (0 to {})",
-            args.clip,
-            args.file.display(),
-            scene.clips.len(),
-            scene.clips.len().saturating_sub(1)
-        ))
-    })?;
-    let description = describe(&scene, clip, args);
+    let scene = input::open(&args.file, &args.input)?;
+    let clip = &scene.clips[args.input.clip];
+    let description = describe(&scene, clip, args)?;
     if args.json {
         out!(
             "{}",
@@ -69,8 +83,16 @@ fn channels(track: Option<&ControllerTrack>) -> [usize; 3] {
     [curves(&t.translation), rotation, curves(&t.scale)]
 }
 
-fn describe(scene: &ImportedScene, clip: &Clip, args: &InspectArgs) -> Value {
+fn describe(scene: &ImportedScene, clip: &Clip, args: &InspectArgs) -> Result<Value, CliError> {
     let rig = &scene.rig;
+    let camera = input::camera(None, scene, args.input.clip)?;
+    let at = match args.frame {
+        Some(f) if !f.is_finite() => {
+            return Err(CliError::Usage(format!("--frame {f} is not a number")))
+        }
+        Some(f) => Some(pixels(scene, clip, &camera, f)),
+        None => None,
+    };
     let controllers: Vec<Value> = (0..rig.len())
         .map(|i| {
             let [t, r, s] = channels(clip.track(i));
@@ -81,6 +103,7 @@ fn describe(scene: &ImportedScene, clip: &Clip, args: &InspectArgs) -> Value {
                 "separator": rig.is_separator(i),
                 "flags": rig.flags(i),
                 "keys": {"translation": t, "rotation": r, "scale": s},
+                "pixel": at.as_ref().map(|p| p[i]),
             })
         })
         .collect();
@@ -99,16 +122,14 @@ fn describe(scene: &ImportedScene, clip: &Clip, args: &InspectArgs) -> Value {
             })
         })
         .collect();
-    let (first, last) = clip
-        .frame_range()
-        .map_or((0, 0), |(a, b)| (a.floor() as i32, b.ceil() as i32));
-    json!({
+    Ok(json!({
         "file": args.file.display().to_string(),
         "controllers": controllers,
         "animations": animations,
         "fabrik_effectors": rig.fabrik_effectors(),
-        "camera": framing_camera(rig, clip, (first, last), VIEWPORT),
-    })
+        "frame": args.frame,
+        "camera": camera,
+    }))
 }
 
 fn print_text(scene: &ImportedScene, clip: &Clip, description: &Value, args: &InspectArgs) {
@@ -131,10 +152,22 @@ fn print_text(scene: &ImportedScene, clip: &Clip, description: &Value, args: &In
     }
     out!(
         "controllers of animation {} (keys: T translation, R rotation, S scale):",
-        args.clip
+        args.input.clip
     );
+    if let Some(f) = args.frame {
+        out!("(x, y): pixels at frame {f} in the default camera");
+    }
     for i in 0..rig.len() {
-        out!("{}", controller_line(rig, clip, i));
+        let pixel = match description["controllers"][i]["pixel"].as_array() {
+            Some(p) => format!(
+                "  ({:.0}, {:.0})",
+                p[0].as_f64().unwrap_or(f64::NAN),
+                p[1].as_f64().unwrap_or(f64::NAN)
+            ),
+            None if args.frame.is_some() => "  (behind the camera)".into(),
+            None => String::new(),
+        };
+        out!("{}{pixel}", controller_line(rig, clip, i));
     }
     if !rig.fabrik_effectors().is_empty() {
         let limbs: Vec<&String> = rig.fabrik_effectors().keys().collect();

@@ -10,7 +10,9 @@ macro_rules! out {
 }
 
 mod batch_cmd;
+mod bodyline_arg;
 mod demo_cmd;
+mod input;
 mod inspect_cmd;
 mod kernel_cmd;
 mod pictures;

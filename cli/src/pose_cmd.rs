@@ -3,21 +3,25 @@
 //! (optionally replaced by its §2.3.1 cubic fit) poses it in the plane of
 //! action, and a picture shows the pose before and after.
 
+use crate::bodyline_arg;
+use crate::input::{self, InputArgs};
 use crate::svg::{Style, Svg};
 use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
-use croquis_engine::batch::spec::VIEWPORT;
 use croquis_engine::demo;
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
-use croquis_engine::import::{self, ImportOptions, ImportedScene};
+use croquis_engine::import::{croquis_json, ImportedScene};
 use croquis_engine::kernels::project::project_point;
-use croquis_engine::model::camera::{framing_camera, Camera};
+use croquis_engine::model::camera::Camera;
+use croquis_engine::model::clip::Clip;
 use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::bodyline::EndSet;
 use croquis_engine::tools::loa::CubicBez2;
 use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
-use croquis_engine::tools::sketch_pose::{pose_by_stroke, SketchOptions, SketchPose};
+use croquis_engine::tools::sketch_pose::{
+    pose_bodyline, pose_by_stroke, SketchOptions, SketchPose,
+};
 use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
@@ -26,15 +30,19 @@ use std::path::{Path, PathBuf};
 #[derive(Args)]
 #[command(
     after_help = "Examples:\n  croquis pose --svg pose.svg                      # the demo walk\n  \
-croquis pose walk.bvh --frame 100 --stroke-file loa.json --svg pose.svg\n                                                   # writes pose.bvh, keyed at 100\n\n\
-Strokes are pixels in the camera (--camera, else the framing camera that\n`croquis inspect FILE --json` prints)."
+croquis pose walk.bvh --frame 100 --stroke-file loa.json --svg pose.svg\n                                                   # writes pose.bvh, keyed at 100\n  \
+croquis pose walk.bvh --frame 100 --bodyline line.json --stroke-file loa.json --svg pose.svg\n                                                   # the bodyline `croquis select --save-bodyline` chose\n\n\
+Strokes are pixels in the camera (--camera, else the framing camera that\n`croquis inspect FILE --json` prints); it is written beside the picture (pose_camera.json)."
 )]
 pub(crate) struct PoseArgs {
     /// A glTF, BVH or Croquis JSON file to pose (default: the demo walk).
     file: Option<PathBuf>,
-    /// Which animation of FILE.
-    #[arg(long, default_value_t = 0)]
-    clip: usize,
+    #[command(flatten)]
+    input: InputArgs,
+    /// The bodyline to pose, `START..END` or a file from `croquis select
+    /// --save-bodyline` (default: the one the stroke's ends select, §2.2).
+    #[arg(long)]
+    bodyline: Option<String>,
     /// The line of action as `x,y x,y ...` pixels in the camera's view
     /// (default for the demo: a C-curve from the left foot, leaning right).
     #[arg(long, allow_hyphen_values = true)]
@@ -43,7 +51,7 @@ pub(crate) struct PoseArgs {
     #[arg(long, conflicts_with = "stroke")]
     stroke_file: Option<PathBuf>,
     /// Camera JSON the stroke was drawn through (default: the demo's, or
-    /// for FILE the camera framing the clip at --frame).
+    /// for FILE the one `croquis inspect FILE --json` prints).
     #[arg(long)]
     camera: Option<PathBuf>,
     /// Replace the stroke by the cubic Bézier that fits it (§2.3.1).
@@ -114,7 +122,7 @@ pub(crate) fn parse_points(text: &str) -> Result<Vec<Vec2>, CliError> {
 }
 
 /// The line of action from `--stroke-file`.
-fn stroke_file(path: &Path) -> Result<Vec<Vec2>, CliError> {
+pub(crate) fn stroke_file(path: &Path) -> Result<Vec<Vec2>, CliError> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| CliError::Io(name.clone(), e))?;
     let points: Vec<[f32; 2]> = serde_json::from_str(&text).map_err(|e| CliError::Json(name, e))?;
@@ -131,33 +139,23 @@ struct Subject {
 }
 
 fn subject(args: &PoseArgs) -> Result<Subject, CliError> {
-    let camera_file = match &args.camera {
-        Some(path) => Some(Camera::from_file(path).map_err(CliError::Usage)?),
-        None => None,
-    };
     let Some(file) = &args.file else {
         let (rig, clip) = demo::character();
+        let camera = match &args.camera {
+            Some(path) => Camera::from_file(path).map_err(CliError::Usage)?,
+            None => demo::camera(),
+        };
         return Ok(Subject {
             scene: ImportedScene::generated(rig, vec![clip]),
             clip: 0,
-            camera: camera_file.unwrap_or_else(demo::camera),
+            camera,
             format: args.format,
         });
     };
-    let scene = import::load(file, &ImportOptions::default())?;
-    let Some(clip) = scene.clips.get(args.clip) else {
-        return Err(CliError::Usage(format!(
-            "--clip {}: {} has {} animation(s)",
-            args.clip,
-            file.display(),
-            scene.clips.len()
-        )));
-    };
-    let near = args.frame.round() as i32;
-    let camera =
-        camera_file.unwrap_or_else(|| framing_camera(&scene.rig, clip, (near, near), VIEWPORT));
+    let scene = input::open(file, &args.input)?;
+    let camera = input::camera(args.camera.as_deref(), &scene, args.input.clip)?;
     Ok(Subject {
-        clip: args.clip,
+        clip: args.input.clip,
         camera,
         format: Some(FormatArg::resolve(args.format, file)?),
         scene,
@@ -227,15 +225,34 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             twist,
         },
     };
-    let SketchPose {
-        selection,
-        loa,
-        posed,
-    } = pose_by_stroke(engine, rig, &pose, &camera, &points, &options).map_err(|e| usage(&e))?;
+    let (bodyline, loa, posed) = match &args.bodyline {
+        Some(spec) => {
+            let bodyline = bodyline_arg::parse(rig, spec)?;
+            let (loa, posed) = pose_bodyline(rig, &pose, &camera, &bodyline, &points, &options)
+                .map_err(|e| usage(&e))?;
+            (bodyline, loa, posed)
+        }
+        None => {
+            let SketchPose {
+                selection,
+                loa,
+                posed,
+            } = pose_by_stroke(engine, rig, &pose, &camera, &points, &options)
+                .map_err(|e| usage(&e))?;
+            (selection.bodyline, loa, posed)
+        }
+    };
     let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
+    let camera_path = input::camera_path(&args.svg);
+    let mut outputs = vec![args.svg.clone(), camera_path.clone()];
     if let Some((_, path)) = &clip_path {
-        check_new(&[args.svg.clone(), path.clone(), path.with_extension("bin")])?;
+        outputs.extend([path.clone(), path.with_extension("bin")]);
     }
+    check_new(&outputs)?;
+    write_new(
+        &camera_path,
+        &serde_json::to_string_pretty(&camera).unwrap_or_default(),
+    )?;
     write_new(
         &args.svg,
         &picture(
@@ -244,7 +261,7 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             &posed.pose,
             &camera,
             &loa,
-            selection.bodyline.controllers(),
+            bodyline.controllers(),
         ),
     )?;
     let mut keyed = String::new();
@@ -253,20 +270,7 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
         let channels = walk
             .key_pose(rig, args.frame, &posed.pose)
             .map_err(|e| usage(&e))?;
-        match format.export() {
-            Some(format) => {
-                let options = ExportOptions {
-                    format,
-                    source_clip: clip_index,
-                    slot: AnimationSlot::Replace,
-                };
-                export::write(&scene, &walk, &[], &options, &path)?;
-            }
-            None => write_new(
-                &path,
-                &serde_json::to_string_pretty(&walk).unwrap_or_default(),
-            )?,
-        }
+        write_clip(&scene, &walk, clip_index, format, &path)?;
         keyed = format!(
             "; keyed {channels} channels at frame {}: wrote {}",
             args.frame,
@@ -275,16 +279,42 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     }
     Ok(format!(
         "posed bodyline {} ({} sub-bodylines) with a {}-point line of action; IK handles: {}{keyed}",
-        selection.bodyline.names(rig).join(" -> "),
-        selection.bodyline.sub_bodylines().len(),
+        bodyline.names(rig).join(" -> "),
+        bodyline.sub_bodylines().len(),
         loa.len(),
-        posed
-            .ik
-            .iter()
-            .map(|h| h.ik_controller.as_str())
-            .collect::<Vec<_>>()
-            .join(", "),
+        match posed.ik.is_empty() {
+            true => "none (the rig JSON declares no fabrik_effectors)".to_string(),
+            false => posed
+                .ik
+                .iter()
+                .map(|h| h.ik_controller.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        },
     ))
+}
+
+/// Writes `clip` (an edit of animation `source_clip` of `scene`) to `path`
+/// in `format`: into the source file's glTF or BVH, or as a Croquis clip.
+pub(crate) fn write_clip(
+    scene: &ImportedScene,
+    clip: &Clip,
+    source_clip: usize,
+    format: FormatArg,
+    path: &Path,
+) -> Result<(), CliError> {
+    match format.export() {
+        Some(format) => {
+            let options = ExportOptions {
+                format,
+                source_clip,
+                slot: AnimationSlot::Replace,
+            };
+            export::write(scene, clip, &[], &options, path)?;
+            Ok(())
+        }
+        None => write_new(path, &croquis_json::clip_file(&scene.rig, clip)),
+    }
 }
 
 /// Before (grey), after (dark, bodyline in red) and the LOA.
@@ -341,7 +371,8 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
         engine,
         &PoseArgs {
             file: None,
-            clip: 0,
+            input: InputArgs::default(),
+            bodyline: None,
             stroke: None,
             stroke_file: None,
             camera: None,

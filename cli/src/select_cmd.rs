@@ -5,8 +5,11 @@
 //! `docs/select.md`; without `--scene` a built-in one is used (the demo
 //! character three times, with two ghosts each).
 
+use crate::bodyline_arg::{self, PickJson};
+use crate::input::{self, InputArgs};
+use crate::pose_cmd::{parse_points, stroke_file};
 use crate::svg::{Style, Svg};
-use crate::{write_new, CliError};
+use crate::{check_new, write_new, CliError};
 use clap::{Args, ValueEnum};
 use croquis_engine::import::{self, ImportOptions};
 use croquis_engine::model::camera::Camera;
@@ -34,7 +37,30 @@ pub(crate) enum SelectMode {
 
 /// Arguments of `croquis select`.
 #[derive(Args)]
+#[command(
+    after_help = "Examples:\n  croquis select --svg select.svg                  # the built-in three-character scene\n  \
+croquis select walk.bvh --frame 40 --ghosts 60,80 --stroke-file s.json --svg sel.svg \\\n      --save-bodyline line.json                     # then: croquis pose walk.bvh --bodyline line.json ...\n  \
+croquis select --scene scene.json --mode split --svg sel.svg\n\n\
+Strokes are pixels in the camera written beside the picture (sel_camera.json); for\n\
+FILE without --camera it is the one `croquis inspect FILE --json` prints."
+)]
 pub(crate) struct SelectArgs {
+    /// A glTF, BVH or Croquis JSON character to select on (one character;
+    /// several characters go in a --scene).
+    #[arg(conflicts_with = "scene")]
+    file: Option<PathBuf>,
+    #[command(flatten)]
+    input: InputArgs,
+    /// The current frame of FILE (default: its first frame).
+    #[arg(long, allow_negative_numbers = true)]
+    frame: Option<f32>,
+    /// Ghost (keyframe) frames of FILE shown beside it, e.g. `20,40`.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    ghosts: Vec<f32>,
+    /// Camera JSON the strokes are drawn in (FILE only; default: the file's
+    /// framing camera).
+    #[arg(long)]
+    camera: Option<PathBuf>,
     /// Scene JSON (docs/select.md); default: the built-in scene.
     #[arg(long)]
     scene: Option<PathBuf>,
@@ -42,6 +68,13 @@ pub(crate) struct SelectArgs {
     /// Overrides the scene's strokes.
     #[arg(long, allow_hyphen_values = true)]
     stroke: Vec<String>,
+    /// A stroke from a JSON file, `[[x, y], ...]` pixels; repeatable.
+    #[arg(long, conflicts_with = "stroke")]
+    stroke_file: Vec<PathBuf>,
+    /// Also write the selected bodylines to this JSON, for `pose`,
+    /// `trajectory` and `surface --bodyline FILE` (never overwritten).
+    #[arg(long)]
+    save_bodyline: Option<PathBuf>,
     /// Selection mode (default: the scene's, else `pick`).
     #[arg(long, value_enum)]
     mode: Option<SelectMode>,
@@ -57,8 +90,15 @@ impl SelectArgs {
     /// The built-in scene and stroke, drawn to `svg` (used by `croquis demo`).
     pub(crate) fn builtin(svg: PathBuf) -> Self {
         Self {
+            file: None,
+            input: InputArgs::default(),
+            frame: None,
+            ghosts: Vec::new(),
+            camera: None,
             scene: None,
             stroke: Vec::new(),
+            stroke_file: Vec::new(),
+            save_bodyline: None,
             mode: None,
             all: false,
             svg,
@@ -175,6 +215,43 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
     Ok((Scene { camera, characters }, json))
 }
 
+/// One character from a user's file at `--frame`, with its `--ghosts`.
+fn file_scene(file: &Path, args: &SelectArgs) -> Result<Scene, CliError> {
+    let scene = input::open(file, &args.input)?;
+    let clip = &scene.clips[args.input.clip];
+    let current = match args.frame {
+        Some(f) if !f.is_finite() => {
+            return Err(CliError::Usage(format!("--frame {f} is not a number")))
+        }
+        Some(f) => f,
+        None => clip.frame_range().map_or(0.0, |r| r.0),
+    };
+    if let Some(g) = args.ghosts.iter().find(|g| !g.is_finite()) {
+        return Err(CliError::Usage(format!("--ghosts: {g} is not a frame")));
+    }
+    let camera = input::camera(args.camera.as_deref(), &scene, args.input.clip)?;
+    let instances = instances(
+        &scene.rig,
+        clip,
+        current,
+        &args.ghosts,
+        ScreenSpaceOffset::default(),
+    );
+    let name = file
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("character")
+        .to_string();
+    Ok(Scene {
+        camera,
+        characters: vec![SceneCharacter {
+            name,
+            rig: scene.rig,
+            instances,
+        }],
+    })
+}
+
 /// The built-in scene: three demo characters, ghosts at frames 12 and 24,
 /// and a stroke from the middle character's frame-12 ghost's left foot to
 /// its right hand.
@@ -203,22 +280,6 @@ fn builtin() -> (Scene, Vec<Vec<Vec2>>) {
     (scene, vec![stroke])
 }
 
-fn parse_stroke(text: &str) -> Result<Vec<Vec2>, CliError> {
-    text.split_whitespace()
-        .map(|p| {
-            let (x, y) = p
-                .split_once(',')
-                .ok_or_else(|| CliError::Usage(format!("stroke point `{p}` is not x,y")))?;
-            let num = |s: &str| {
-                s.trim()
-                    .parse::<f32>()
-                    .map_err(|_| CliError::Usage(format!("stroke point `{p}`: bad number `{s}`")))
-            };
-            Ok(Vec2::new(num(x)?, num(y)?))
-        })
-        .collect()
-}
-
 /// Runs `croquis select`; returns whether something was selected.
 pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliError> {
     let (scene, file_strokes, file_mode, file_all) = match &args.scene {
@@ -231,18 +292,26 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
                 .collect();
             (scene, strokes, json.mode, json.all)
         }
-        None => {
-            let (scene, strokes) = builtin();
-            (scene, strokes, None, false)
-        }
+        None => match &args.file {
+            Some(file) => (file_scene(file, args)?, Vec::new(), None, false),
+            None => {
+                let (scene, strokes) = builtin();
+                (scene, strokes, None, false)
+            }
+        },
     };
-    let points: Vec<Vec<Vec2>> = if args.stroke.is_empty() {
-        file_strokes
-    } else {
+    let points: Vec<Vec<Vec2>> = if !args.stroke.is_empty() {
         args.stroke
             .iter()
-            .map(|s| parse_stroke(s))
+            .map(|s| parse_points(s))
             .collect::<Result<_, _>>()?
+    } else if !args.stroke_file.is_empty() {
+        args.stroke_file
+            .iter()
+            .map(|p| stroke_file(p))
+            .collect::<Result<_, _>>()?
+    } else {
+        file_strokes
     };
     let strokes: Vec<Stroke> = points
         .iter()
@@ -299,10 +368,11 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
             p.character,
             p.selection.score
         );
-        out!(
-            "  bodyline: {}",
-            p.selection.bodyline.names(&ch.rig).join(" -> ")
-        );
+        let names = p.selection.bodyline.names(&ch.rig);
+        out!("  bodyline: {}", names.join(" -> "));
+        if let (Some(a), Some(b)) = (names.first(), names.last()) {
+            out!("  for pose/trajectory/surface: --bodyline {a}..{b}");
+        }
         for (k, s) in p.selection.bodyline.sub_bodylines().iter().enumerate() {
             let names: Vec<&str> = s.controllers.iter().map(|&c| ch.rig.name(c)).collect();
             out!(
@@ -315,8 +385,39 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
     if picks.is_empty() {
         out!("nothing selected: no character shows a controller in front of the camera");
     }
+    let camera_path = input::camera_path(&args.svg);
+    let mut outputs = vec![args.svg.clone(), camera_path.clone()];
+    outputs.extend(args.save_bodyline.clone());
+    check_new(&outputs)?;
     write_new(&args.svg, &draw(&scene, &points, &picks))?;
-    out!("wrote {}", args.svg.display());
+    write_new(
+        &camera_path,
+        &serde_json::to_string_pretty(&scene.camera).unwrap_or_default(),
+    )?;
+    out!("wrote {} and {}", args.svg.display(), camera_path.display());
+    if let Some(path) = &args.save_bodyline {
+        let saved = picks
+            .iter()
+            .map(|p| {
+                let ch = &scene.characters[p.character];
+                PickJson {
+                    character: ch.name.clone(),
+                    frame: ch.instances[p.ghost].frame,
+                    ghost: p.ghost,
+                    score: p.selection.score,
+                    bodyline: p
+                        .selection
+                        .bodyline
+                        .names(&ch.rig)
+                        .iter()
+                        .map(|n| n.to_string())
+                        .collect(),
+                }
+            })
+            .collect();
+        bodyline_arg::save(path, saved)?;
+        out!("wrote {}", path.display());
+    }
     Ok(!picks.is_empty())
 }
 

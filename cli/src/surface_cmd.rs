@@ -8,11 +8,15 @@
 //! data-parallel kernel: it runs in the engine's library code on the CPU,
 //! and the output says so (`kernel_steps` is empty).
 
+use crate::bodyline_arg;
+use crate::input::{self, InputArgs};
 use crate::pictures::figure_svg;
-use crate::{write_new, CliError};
+use crate::{check_new, write_new, CliError, FormatArg};
 use croquis_engine::tools::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
-use croquis_engine::tools::loa::{KeyLoaFile, LoaError, DEFAULT_ALPHA};
+use croquis_engine::tools::loa::{FrameLoa, KeyLoa, KeyLoaFile, LoaError, DEFAULT_ALPHA};
+use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
 use croquis_engine::tools::surface::ActionSurface;
+use croquis_engine::tools::surface_pose::{key_loas_from_clip, pose_frames};
 use croquis_engine::Engine;
 use std::path::{Path, PathBuf};
 
@@ -36,9 +40,57 @@ pub(crate) enum Angles {
 
 /// Arguments of `croquis surface`.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  croquis surface keys.json --svg lines.svg        # bare key curves (docs/surface.md)\n  \
+croquis surface walk.bvh --bodyline FootL..Head --keys 0,12,24 --out re/\n                                                   # fit key lines to the clip, re-animate it\n  \
+croquis surface walk.bvh --bodyline line.json --key-lines drawn.json --out re/\n                                                   # animate drawn key lines on the clip\n\n\
+With --bodyline, INPUT is an animated file: its bodyline is fitted at the key frames\n\
+(or --key-lines gives the keys), the lines are interpolated, and the bodyline is posed\n\
+onto each frame's line and keyed; the re-animated clip, the lines, the camera and a\n\
+picture go to --out."
+)]
 pub(crate) struct SurfaceArgs {
-    /// Key lines of action JSON (see docs/surface.md).
-    keys: PathBuf,
+    /// Key lines of action JSON (see docs/surface.md), or with --bodyline
+    /// an animated .glb, .gltf, .bvh or Croquis clip .json.
+    input: PathBuf,
+    #[command(flatten)]
+    source: InputArgs,
+    /// The bodyline whose line of action is animated, `START..END` or a
+    /// file from `croquis select --save-bodyline` (INPUT is then a clip).
+    #[arg(long)]
+    bodyline: Option<String>,
+    /// Key frames where the clip's line of action is fitted, e.g. `0,12,24`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        conflicts_with = "key_lines",
+        requires = "bodyline"
+    )]
+    keys: Vec<f32>,
+    /// Drawn key lines of action (docs/surface.md) to animate the clip
+    /// with, instead of lines fitted at --keys.
+    #[arg(long, requires = "bodyline")]
+    key_lines: Option<PathBuf>,
+    /// First frame re-animated (default: the first key).
+    #[arg(long, allow_negative_numbers = true, requires = "bodyline")]
+    first: Option<f32>,
+    /// Last frame re-animated (default: the last key).
+    #[arg(long, allow_negative_numbers = true, requires = "bodyline")]
+    last: Option<f32>,
+    /// Camera JSON the key lines are drawn in (default: the file's framing
+    /// camera, as `croquis inspect FILE --json` prints).
+    #[arg(long, requires = "bodyline")]
+    camera: Option<PathBuf>,
+    /// Keep the root in place while posing each frame.
+    #[arg(long, requires = "bodyline")]
+    in_place: bool,
+    /// Format of the re-animated clip (default: INPUT's).
+    #[arg(long, value_enum, requires = "bodyline")]
+    format: Option<FormatArg>,
+    /// Output folder for the re-animated clip (with --bodyline).
+    #[arg(long, requires = "bodyline")]
+    out: Option<PathBuf>,
     /// Interpolation method.
     #[arg(long, value_enum, default_value_t = Method::Surface)]
     method: Method,
@@ -108,17 +160,40 @@ fn frame_list(
     Ok(frames)
 }
 
-/// Runs the command; prints or writes the JSON and writes the SVG.
-pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliError> {
-    let path = &args.keys;
+fn key_file(path: &Path) -> Result<Vec<KeyLoa>, CliError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
     let file: KeyLoaFile =
         serde_json::from_str(&text).map_err(|e| CliError::Json(path.display().to_string(), e))?;
+    Ok(file.keys)
+}
+
+/// Runs the command: bare key curves, or a clip's bodyline with --bodyline.
+pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliError> {
+    match &args.bodyline {
+        Some(spec) => on_clip(engine, args, spec),
+        None => {
+            let keys = key_file(&args.input)?;
+            let (_, lines) = interpolate(engine, args, &args.input, &keys)?;
+            if let Some(svg) = &args.svg {
+                write_new(svg, &figure_svg(&lines))?;
+            }
+            Ok(true)
+        }
+    }
+}
+
+/// The key lines interpolated by `--method`; prints (or writes with
+/// `--output`) the per-frame JSON and returns the key frames and lines.
+fn interpolate(
+    engine: &mut Engine,
+    args: &SurfaceArgs,
+    path: &Path,
+    keys: &[KeyLoa],
+) -> Result<(Vec<f32>, Vec<FrameLoa>), CliError> {
     let (method, key_frames, lines) = match args.method {
         Method::Surface => {
-            let surface =
-                ActionSurface::new(&file.keys, args.alpha).map_err(|e| loa_error(path, e))?;
+            let surface = ActionSurface::new(keys, args.alpha).map_err(|e| loa_error(path, e))?;
             let frames = frame_list(
                 surface.key_frames(),
                 args.step,
@@ -138,7 +213,7 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
                     Angles::Relative => AngleMode::Relative,
                 },
             };
-            let al = AngleLength::new(&file.keys, &options).map_err(|e| loa_error(path, e))?;
+            let al = AngleLength::new(keys, &options).map_err(|e| loa_error(path, e))?;
             let frames = frame_list(
                 al.key_frames(),
                 args.step,
@@ -148,9 +223,6 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
             ("angle_length", al.key_frames().to_vec(), al.frames(&frames))
         }
     };
-    if let Some(svg) = &args.svg {
-        write_new(svg, &figure_svg(&lines))?;
-    }
     let steps: Vec<String> = engine.take_steps().iter().map(|s| s.to_string()).collect();
     if steps.is_empty() {
         eprintln!(
@@ -169,7 +241,105 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
     let text = serde_json::to_string_pretty(&json).unwrap_or_default();
     match &args.output {
         Some(p) => write_new(p, &text)?,
-        None => out!("{text}"),
+        None if args.bodyline.is_none() => out!("{text}"),
+        None => {}
     }
+    Ok((key_frames, lines))
+}
+
+/// `surface FILE --bodyline`: key lines fitted to (or drawn on) the clip,
+/// interpolated, and the bodyline posed onto each frame's line and keyed.
+fn on_clip(engine: &mut Engine, args: &SurfaceArgs, spec: &str) -> Result<bool, CliError> {
+    let out = args.out.as_ref().ok_or_else(|| {
+        CliError::Usage("surface --bodyline: give --out DIR for the re-animated clip".into())
+    })?;
+    let scene = input::open(&args.input, &args.source)?;
+    let clip_index = args.source.clip;
+    let (rig, clip) = (&scene.rig, &scene.clips[clip_index]);
+    let bodyline = bodyline_arg::parse(rig, spec)?;
+    let camera = input::camera(args.camera.as_deref(), &scene, clip_index)?;
+    let keys = match &args.key_lines {
+        Some(path) => key_file(path)?,
+        None if args.keys.len() < 2 => {
+            return Err(CliError::Usage(format!(
+                "surface --bodyline: give two or more --keys frames (the clip spans {}), or --key-lines K.json",
+                clip.frame_range().map_or("no frames".into(), |(a, b)| format!("frames {a} to {b}"))
+            )))
+        }
+        None => key_loas_from_clip(rig, clip, &camera, &bodyline, &args.keys, args.alpha)
+            .map_err(|e| loa_error(&args.input, e))?,
+    };
+    let (key_frames, lines) = interpolate(engine, args, &args.input, &keys)?;
+    let (lo, hi) = (
+        key_frames.first().copied().unwrap_or(0.0),
+        key_frames.last().copied().unwrap_or(0.0),
+    );
+    let (first, last) = (args.first.unwrap_or(lo), args.last.unwrap_or(hi));
+    if !(lo <= first && first <= last && last <= hi) {
+        return Err(CliError::Usage(format!(
+            "--first {first} --last {last}: the re-animated frames must lie within the keys, {lo} to {hi}"
+        )));
+    }
+    let lines: Vec<FrameLoa> = lines
+        .into_iter()
+        .filter(|l| (first..=last).contains(&l.frame))
+        .collect();
+    let options = LoaPoseOptions {
+        root: if args.in_place {
+            RootTranslation::None
+        } else {
+            RootTranslation::Starts
+        },
+        ..LoaPoseOptions::default()
+    };
+    let done = pose_frames(rig, clip, &camera, &bodyline, &lines, &options)
+        .map_err(|e| CliError::Usage(format!("surface: {e}")))?;
+
+    let stem = args
+        .input
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("clip");
+    let format = FormatArg::resolve(args.format, &args.input)?;
+    let clip_path = out.join(format!("{stem}_surface.{}", format.extension()));
+    let svg_path = out.join(format!("{stem}_surface.svg"));
+    let camera_path = input::camera_path(&svg_path);
+    let mut outputs = vec![clip_path.clone(), svg_path.clone(), camera_path.clone()];
+    if format == FormatArg::Gltf {
+        outputs.push(clip_path.with_extension("bin"));
+    }
+    check_new(&outputs)?;
+    std::fs::create_dir_all(out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
+    crate::pose_cmd::write_clip(&scene, &done.clip, clip_index, format, &clip_path)?;
+    write_new(
+        &camera_path,
+        &serde_json::to_string_pretty(&camera).unwrap_or_default(),
+    )?;
+    let middle = lines.get(lines.len() / 2).map_or(first, |l| l.frame);
+    write_new(
+        &svg_path,
+        &crate::pose_cmd::picture(
+            rig,
+            &clip.sample(rig, middle),
+            &done.clip.sample(rig, middle),
+            &camera,
+            lines.get(lines.len() / 2).map_or(&[][..], |l| &l.points),
+            bodyline.controllers(),
+        ),
+    )?;
+    out!(
+        "surface: bodyline {} posed onto {} lines of action (frames {first} to {last}, keys {key_frames:?}): {} channel keys; bodyline within {:.1} px of its lines (the clip was {:.1} px off them)",
+        bodyline.names(rig).join(" -> "),
+        lines.len(),
+        done.keyed_channels,
+        done.max_deviation_px,
+        done.clip_deviation_px
+    );
+    out!(
+        "wrote {}, {} and {}",
+        clip_path.display(),
+        svg_path.display(),
+        camera_path.display()
+    );
     Ok(true)
 }

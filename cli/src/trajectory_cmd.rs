@@ -10,15 +10,17 @@
 //! `docs/trajectory.md` with the edit records), the camera the stroke is
 //! drawn in, and an SVG of the trails.
 
+use crate::bodyline_arg;
+use crate::input::{self, InputArgs};
 use crate::pictures::edit_svg;
 use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::batch::spec::{read_files, ChainStopSpec, EditSpec, TrajectorySpec, VIEWPORT};
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
-use croquis_engine::import::{self, ImportOptions};
 use croquis_engine::model::clip::{Clip, Layer};
 use croquis_engine::model::rig::Rig;
 use croquis_engine::model::stroke::StrokeSample;
+use croquis_engine::tools::bodyline::Bodyline;
 use croquis_engine::tools::trajectory::{
     edit, edit_following, AxisLock, EditOptions, EditOutput, EditRequest, EditResult,
     EditedAnimation, FollowResult, Space, TrajectoryError,
@@ -55,14 +57,19 @@ pub(crate) enum ChainStopArg {
 /// Arguments of `croquis trajectory`.
 #[derive(clap::Args)]
 pub(crate) struct TrajectoryArgs {
-    /// The animated file: .glb, .gltf or .bvh.
+    /// The animated file: .glb, .gltf, .bvh or a Croquis clip .json (an
+    /// earlier edit's output, so edits chain).
     input: PathBuf,
-    /// Which animation of the file (0 = the first).
-    #[arg(long, default_value_t = 0)]
-    clip: usize,
+    #[command(flatten)]
+    source: InputArgs,
     /// Controller to edit (repeat for several; the stroke is the first's).
-    #[arg(long, required = true)]
+    #[arg(long, required_unless_present = "bodyline")]
     controller: Vec<String>,
+    /// The chain to edit, `BASE..END` or a file from `croquis select
+    /// --save-bodyline`: END is edited, its chain followed from BASE
+    /// (the same as --controller END --chain-base BASE).
+    #[arg(long, conflicts_with_all = ["controller", "chain_base"])]
+    bodyline: Option<String>,
     /// First frame of the edit interval.
     #[arg(long)]
     first: i32,
@@ -174,22 +181,42 @@ fn lock_of(spec: &str, local: bool) -> Result<AxisLock, CliError> {
     Ok(lock)
 }
 
+/// The chain a bodyline names: its end nearest the leaves is edited, the
+/// other is the chain's base; a bodyline through a common ancestor (hand
+/// to hand) is two chains, not one.
+fn chain_of(rig: &Rig, bodyline: &Bodyline, spec: &str) -> Result<(String, String), CliError> {
+    let (a, b) = (bodyline.start(), bodyline.end());
+    let (base, end) = if rig.ancestors(b).any(|c| c == a) {
+        (a, b)
+    } else if rig.ancestors(a).any(|c| c == b) {
+        (b, a)
+    } else {
+        return Err(CliError::Usage(format!(
+            "--bodyline `{spec}`: a trajectory edits one chain, and `{}` and `{}` meet at `{}`; edit each side from there",
+            rig.name(a),
+            rig.name(b),
+            rig.common_ancestor(a, b).map_or("no common ancestor", |c| rig.name(c)),
+        )));
+    };
+    Ok((rig.name(base).to_string(), rig.name(end).to_string()))
+}
+
 fn edit_error(e: TrajectoryError) -> CliError {
     CliError::Usage(format!("trajectory edit: {e}"))
 }
 
 /// Runs the subcommand; returns whether every file was written.
 pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
-    let scene = import::load(&args.input, &ImportOptions::default())?;
-    let clip = scene.clips.get(args.clip).ok_or_else(|| {
-        CliError::Usage(format!(
-            "{} has {} animation(s); --clip {} does not exist",
-            args.input.display(),
-            scene.clips.len(),
-            args.clip
-        ))
-    })?;
+    let scene = input::open(&args.input, &args.source)?;
+    let clip = &scene.clips[args.source.clip];
     let rig = &scene.rig;
+    let (controllers, chain_base) = match &args.bodyline {
+        Some(spec) => {
+            let (base, end) = chain_of(rig, &bodyline_arg::parse(rig, spec)?, spec)?;
+            (vec![end], Some(base))
+        }
+        None => (args.controller.clone(), args.chain_base.clone()),
+    };
     let current = args.current.unwrap_or(args.first);
     let space = match args.space {
         SpaceArg::Global => Space::Global,
@@ -211,7 +238,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     }
     // The same edit spec a batch job holds, turned into a request the same way.
     let spec = TrajectorySpec {
-        controllers: args.controller.clone(),
+        controllers: controllers.clone(),
         first: args.first,
         last: args.last,
         current: Some(current),
@@ -239,7 +266,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
             ChainStopArg::Separator => ChainStopSpec::Separator,
             ChainStopArg::Root => ChainStopSpec::Root,
         },
-        chain_base: args.chain_base.clone(),
+        chain_base,
     };
     let files =
         read_files(&EditSpec::Trajectory(spec.clone()), Path::new("")).map_err(CliError::Usage)?;
@@ -247,7 +274,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         .request(rig, clip, &files)
         .map_err(|e| CliError::Usage(format!("trajectory edit: {e}")))?;
     if spec.follow && !args.layer {
-        for name in &args.controller {
+        for name in &controllers {
             if rig.index_of(name).is_some_and(|c| rig.parent(c).is_none()) {
                 out!("{name}: a root has no chain to carry; moved by translation keys");
             }
@@ -270,7 +297,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         outputs.push(clip_path.with_extension("bin"));
     }
     check_new(&outputs)?;
-    scene.check_editable(args.clip)?;
+    scene.check_editable(args.source.clip)?;
 
     let (result, followed) = match follow {
         Some(options) => {
@@ -296,7 +323,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         Some(format) => {
             let options = ExportOptions {
                 format,
-                source_clip: args.clip,
+                source_clip: args.source.clip,
                 slot: match &args.as_new_animation {
                     Some(name) => AnimationSlot::New(name.clone()),
                     None => AnimationSlot::Replace,

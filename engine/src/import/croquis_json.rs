@@ -25,6 +25,15 @@ pub fn load(path: &Path) -> Result<ImportedScene, ModelError> {
     parse(&text)
 }
 
+/// A clip file [`parse`] reads back: the rig and one clip (the form
+/// `croquis pose` and `croquis surface` write; `croquis trajectory` adds
+/// its edit records to the same keys).
+pub fn clip_file(rig: &Rig, clip: &Clip) -> String {
+    let rig: Value = serde_json::from_str(&rig.to_json()).unwrap_or(Value::Null);
+    let file = serde_json::json!({"format": CLIP_FORMAT, "version": 1, "rig": rig, "clip": clip});
+    serde_json::to_string_pretty(&file).unwrap_or_default()
+}
+
 /// Parses either form (told apart by the clip file's `format` key).
 pub fn parse(text: &str) -> Result<ImportedScene, ModelError> {
     let value: Value = serde_json::from_str(text).map_err(|e| ModelError::from_json(&e))?;
@@ -76,6 +85,15 @@ mod tests {
     use super::*;
 
     const RIG: &str = r#"{"root": {"name": "hips", "children": [{"name": "knee", "rest": {"translation": [0, -1, 0]}}]}}"#;
+
+    #[test]
+    fn a_written_clip_file_reads_back() {
+        let rig = Rig::from_json(RIG).expect("rig");
+        let clip = parse(RIG).expect("rest").clips.remove(0);
+        let back = parse(&clip_file(&rig, &clip)).expect("read back");
+        assert_eq!(back.rig, rig);
+        assert_eq!(back.clips, vec![clip]);
+    }
 
     #[test]
     fn a_rig_file_is_its_rest_pose() {

@@ -63,6 +63,14 @@ pub enum ModelError {
         /// The nearest valid names ([`crate::model::rig::Rig::hint_for`]).
         hint: String,
     },
+    /// A rig JSON laid over a file's skeleton disagrees with it.
+    #[error("rig JSON controller `{controller}` does not match the file: {reason}")]
+    RigMismatch {
+        /// The controller named in the rig JSON.
+        controller: String,
+        /// What differs.
+        reason: String,
+    },
     /// A separator is a fictitious node with no transform of its own, yet
     /// the file gives it a non-identity rest transform.
     #[error("separator `{name}` has a rest transform; separators have none")]

@@ -5,7 +5,8 @@
 //! - posing with a line of action: [`bodyline`] (§2.2), [`loa`] (§2.3,
 //!   §2.6), [`posing`] (§2.3–2.5);
 //! - several characters and ghosts: [`select`] (§3, §6), [`ghost`];
-//! - action surfaces: [`surface`], [`angle_length`] (§4);
+//! - action surfaces: [`surface`], [`angle_length`] (§4), applied to a
+//!   clip's bodyline by [`surface_pose`];
 //! - trajectories: [`trajectory`] (§5), with [`chain`] and [`fabrik`]
 //!   carrying an FK end's chain along (§5.5).
 
@@ -19,4 +20,5 @@ pub mod posing;
 pub mod select;
 pub mod sketch_pose;
 pub mod surface;
+pub mod surface_pose;
 pub mod trajectory;

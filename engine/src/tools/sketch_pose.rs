@@ -8,7 +8,7 @@ use crate::model::camera::Camera;
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::model::stroke::{Stroke, StrokeError};
-use crate::tools::bodyline::{select, EndSet, SelectError, Selection};
+use crate::tools::bodyline::{select, Bodyline, EndSet, SelectError, Selection};
 use crate::tools::loa::{CubicBez2, LoaError, DEFAULT_ALPHA};
 use crate::tools::posing::{pose_with_loa, LoaPose, LoaPoseOptions, PoseError};
 use croquis_reference::kernel::Runner;
@@ -64,11 +64,7 @@ pub fn pose_by_stroke<R: Runner>(
     options: &SketchOptions,
 ) -> Result<SketchPose, SketchPoseError> {
     let stroke = Stroke::from_points(points)?;
-    let loa = if options.fit {
-        CubicBez2::fit_stroke(&stroke, DEFAULT_ALPHA)?.flatten(64)
-    } else {
-        points.to_vec()
-    };
+    let loa = line_of_action(&stroke, points, options.fit)?;
     let world = pose.world_positions(rig);
     let selection = select(
         runner,
@@ -84,5 +80,31 @@ pub fn pose_by_stroke<R: Runner>(
         selection,
         loa,
         posed,
+    })
+}
+
+/// Poses a bodyline chosen beforehand (by `select`, or by name) with the
+/// line of action `points` (pixels, drawn from its start to its end);
+/// returns the line used and the pose.
+pub fn pose_bodyline(
+    rig: &Rig,
+    pose: &Pose,
+    camera: &Camera,
+    bodyline: &Bodyline,
+    points: &[Vec2],
+    options: &SketchOptions,
+) -> Result<(Vec<Vec2>, LoaPose), SketchPoseError> {
+    let stroke = Stroke::from_points(points)?;
+    let loa = line_of_action(&stroke, points, options.fit)?;
+    let posed = pose_with_loa(rig, pose, camera, bodyline, &loa, &options.pose)?;
+    Ok((loa, posed))
+}
+
+/// The stroke as drawn, or its cubic fit (§2.3.1).
+fn line_of_action(stroke: &Stroke, points: &[Vec2], fit: bool) -> Result<Vec<Vec2>, LoaError> {
+    Ok(if fit {
+        CubicBez2::fit_stroke(stroke, DEFAULT_ALPHA)?.flatten(64)
+    } else {
+        points.to_vec()
     })
 }
