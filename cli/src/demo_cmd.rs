@@ -4,34 +4,42 @@
 //! projection kernel (frames × controllers in one batch, on whatever backend
 //! the engine picked) and draws what a host would show.
 
-use crate::pictures::{edit_svg, figure_svg};
-use crate::svg::{Style, Svg};
+use crate::pictures::{lines_picture, project, EditPicture, Paint, Picture};
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::demo;
 use croquis_engine::export::{self, AnimationSlot, ExportOptions, Format};
 use croquis_engine::import::ImportedScene;
 use croquis_engine::kernels::project::Project;
 use croquis_engine::layout::{ProjectItem, ProjectParams, ScreenPoint};
-use croquis_engine::model::stroke::Stroke;
-use croquis_engine::tools::loa::{CubicBez2, KeyCurve, KeyLoa, DEFAULT_ALPHA};
+use croquis_engine::tools::bodyline::Bodyline;
+use croquis_engine::tools::loa::DEFAULT_ALPHA;
 use croquis_engine::tools::surface::ActionSurface;
+use croquis_engine::tools::surface_pose::key_loas_from_clip;
 use croquis_engine::tools::trajectory::{edit_following, FollowOptions};
 use croquis_engine::{Engine, Runner};
 use glam::Vec2;
 use std::path::Path;
 
 /// Every file the demo writes, checked before the first is written.
-const OUTPUTS: [&str; 10] = [
+const OUTPUTS: [&str; 18] = [
     "pose.svg",
+    "pose.png",
     "rig.json",
     "projected.json",
     "surface.svg",
+    "surface.png",
     "surface.json",
     "trajectory.svg",
+    "trajectory.png",
     "arm_follow.svg",
+    "arm_follow.png",
     "arm_follow.glb",
     "loa_pose.svg",
+    "loa_pose.png",
+    "loa_pose_camera.json",
     "select.svg",
+    "select.png",
+    "select_camera.json",
 ];
 
 /// Runs the demo, writing its files into `out` (created if needed; files
@@ -63,42 +71,31 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
         .map_err(CliError::Run)?;
     let at = |f: usize, c: usize| Vec2::from(screen[f * n + c].pixel);
 
-    let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
-    svg.background("#fbfaf7");
+    let mut picture = Picture::new(
+        "Croquis demo: walk cycle at frame 0 (projection kernel), ghosts every 8 frames",
+        demo::VIEWPORT,
+    );
+    picture
+        .legend(Paint::After, "frame 0")
+        .legend(Paint::Ghost, "ghosts")
+        .legend(Paint::OldTrail, "hand and foot trails");
     for f in (0..frames).step_by(8).skip(1) {
         let ghost: Vec<Vec2> = (0..n).map(|c| at(f, c)).collect();
-        svg.skeleton(
-            rig.parents(),
-            &ghost,
-            &Style::stroke("#c8c3b8", 1.5),
-            &Style::fill("#c8c3b8"),
-            2.0,
-        );
+        picture.skeleton(rig.parents(), &ghost, Paint::Ghost);
     }
     for name in ["HandL", "HandR", "FootL", "FootR"] {
         let c = rig.require(name)?;
         let trail: Vec<Vec2> = (0..frames).map(|f| at(f, c)).collect();
-        svg.polyline(&trail, &Style::stroke("#e07a5f", 1.5));
+        picture.line(&trail, Paint::OldTrail, false);
     }
     let pose: Vec<Vec2> = (0..n).map(|c| at(0, c)).collect();
-    svg.skeleton(
-        rig.parents(),
-        &pose,
-        &Style::stroke("#3d405b", 3.0),
-        &Style::fill("#3d405b"),
-        4.0,
-    );
-    for (c, p) in pose.iter().enumerate() {
-        svg.text(*p + Vec2::new(6.0, -6.0), rig.name(c), 10.0, "#3d405b");
+    picture.skeleton(rig.parents(), &pose, Paint::After);
+    // The ends first: they are what a stroke starts and ends on.
+    for c in rig.leaves().into_iter().chain(0..n) {
+        picture.label(pose[c], rig.name(c));
     }
-    svg.text(
-        Vec2::new(12.0, 24.0),
-        "Croquis demo: walk cycle, frame 0, ghosts every 8 frames, hand/foot trails",
-        14.0,
-        "#3d405b",
-    );
     let pose_svg = out.join("pose.svg");
-    write_new(&pose_svg, &svg.finish())?;
+    picture.write(&pose_svg, true)?;
     write_new(&out.join("rig.json"), &rig.to_json())?;
     let projected: Vec<Vec<[f32; 2]>> = (0..frames)
         .map(|f| (0..n).map(|c| screen[f * n + c].pixel).collect())
@@ -111,7 +108,7 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
         pose_svg.display()
     );
     print_steps("demo", engine);
-    walk_surface(engine, out, &rig, frames, &at)?;
+    walk_surface(engine, out, &rig, &clip)?;
     hand_trajectory(engine, out, &rig, &clip)?;
     out!(
         "demo: {}; wrote loa_pose.svg",
@@ -124,44 +121,46 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
     )
 }
 
-/// Lines of action of the walk: at every 12th frame the projected bodyline
-/// HandL → FootR is turned into a key LOA (§2.6), and the action surface
+/// Lines of action of the walk: at every 12th frame the bodyline HandL →
+/// FootR is fitted by a key line of action (§2.6), and the action surface
 /// through those keys (§4.3, kernel 4) gives the line at every frame.
 fn walk_surface(
     engine: &mut Engine,
     out: &Path,
     rig: &croquis_engine::model::rig::Rig,
-    frames: usize,
-    at: &dyn Fn(usize, usize) -> Vec2,
+    clip: &croquis_engine::model::clip::Clip,
 ) -> Result<(), CliError> {
-    let bodyline = rig
-        .path(rig.require("HandL")?, rig.require("FootR")?)
-        .unwrap_or_default();
+    let bodyline = Bodyline::between(rig, rig.require("HandL")?, rig.require("FootR")?)
+        .map_err(|e| CliError::Usage(format!("demo surface: {e}")))?;
     let model =
         |e: croquis_engine::tools::loa::LoaError| CliError::Usage(format!("demo surface: {e}"));
-    let mut keys = Vec::new();
-    let mut worst = 0.0f32;
-    for f in (0..frames).step_by(12) {
-        let points: Vec<Vec2> = bodyline.iter().map(|&c| at(f, c)).collect();
-        let fit = CubicBez2::fit(&points, DEFAULT_ALPHA).map_err(model)?;
-        if let Ok(stroke) = Stroke::from_points(&points) {
-            worst = worst.max(fit.max_deviation(&stroke));
-        }
-        keys.push(KeyLoa {
-            frame: f as f32,
-            curve: KeyCurve::Bezier(fit),
-            intermediate: None,
-        });
-    }
+    let key_frames: Vec<f32> = (0..=demo::WALK_FRAMES as usize)
+        .step_by(12)
+        .map(|f| f as f32)
+        .collect();
+    let keys = key_loas_from_clip(
+        rig,
+        clip,
+        &demo::camera(),
+        &bodyline,
+        &key_frames,
+        DEFAULT_ALPHA,
+    )
+    .map_err(model)?;
     let surface = ActionSurface::new(&keys, DEFAULT_ALPHA).map_err(model)?;
     let last = surface.key_frames().last().copied().unwrap_or(0.0);
     let times: Vec<f32> = (0..=last as usize).map(|f| f as f32).collect();
     let lines = surface.evaluate(engine, &times, 32).map_err(model)?;
-    write_new(&out.join("surface.svg"), &figure_svg(&lines))?;
-    let json = serde_json::json!({ "bodyline": bodyline.iter().map(|&c| rig.name(c)).collect::<Vec<_>>(), "frames": lines });
+    lines_picture(
+        "Action surface through the walk's key lines of action (HandL to FootR)",
+        demo::VIEWPORT,
+        &lines,
+    )
+    .write(&out.join("surface.svg"), true)?;
+    let json = serde_json::json!({ "bodyline": bodyline.names(rig), "frames": lines });
     write_new(&out.join("surface.json"), &json.to_string())?;
     out!(
-        "demo: {} key LOAs fitted to the walk (max deviation {worst:.1} px), {} frames of action surface; wrote surface.svg",
+        "demo: {} key LOAs fitted to the walk, {} frames of action surface; wrote surface.svg",
         keys.len(),
         times.len(),
     );
@@ -190,44 +189,42 @@ fn hand_trajectory(
     let done = edit_following(engine, rig, clip, &[], &request, &options).map_err(traj)?;
     let (edit, followed) = (&done.edit, &done.follow);
     let hand = &edit.controllers[0];
-    write_new(
-        &out.join("trajectory.svg"),
-        &edit_svg(
-            camera.viewport,
-            &hand.old_trail.pixels(),
-            &hand.stroke,
-            &hand.new_trail.pixels(),
-        ),
-    )?;
-    let mut svg = Svg::new(demo::VIEWPORT.x, demo::VIEWPORT.y);
-    svg.background("#fbfaf7");
-    for (k, target) in hand.targets.iter().enumerate().step_by(6) {
-        let world = followed
-            .clip
-            .sample(rig, (edit.first_frame + k as i32) as f32)
-            .world_positions(rig);
-        let px: Vec<Vec2> = world
-            .iter()
-            .map(|p| Vec2::from(camera.world_to_screen(*p).pixel))
-            .collect();
-        svg.skeleton(
-            rig.parents(),
-            &px,
-            &Style::stroke("#3d405b", 1.5),
-            &Style::fill("#3d405b"),
-            2.5,
-        );
-        let t = Vec2::from(camera.world_to_screen(*target).pixel);
-        svg.circle(t, 5.0, &Style::stroke("#e07a5f", 1.5));
+    let current = request.current_frame as f32;
+    EditPicture {
+        title: "Trajectory edit: HandL redrawn higher over frames 4 to 40 (skeletons at frame 4)",
+        rig,
+        camera: &camera,
+        before: &clip.sample(rig, current),
+        after: Some(&followed.clip.sample(rig, current)),
+        old: &hand.old_trail.pixels(),
+        stroke: &hand.stroke,
+        new: &hand.new_trail.pixels(),
     }
-    svg.polyline(&hand.stroke, &Style::stroke("#e07a5f", 2.0));
-    svg.text(
-        Vec2::new(12.0, 24.0),
-        "Trajectory edit of HandL, arm carried by FABRIK (every 6th frame)",
-        14.0,
-        "#3d405b",
+    .picture()
+    .write(&out.join("trajectory.svg"), true)?;
+    let mut picture = Picture::new(
+        "The arm carried along by FABRIK, every 6th frame: before (grey), after (colour)",
+        camera.viewport,
     );
-    write_new(&out.join("arm_follow.svg"), &svg.finish())?;
+    picture
+        .legend(Paint::Before, "before")
+        .legend(Paint::After, "after")
+        .legend(Paint::Stroke, "stroke");
+    for k in (0..hand.targets.len()).step_by(6) {
+        let frame = (edit.first_frame + k as i32) as f32;
+        picture.skeleton(
+            rig.parents(),
+            &project(rig, &clip.sample(rig, frame), &camera),
+            Paint::Before,
+        );
+        picture.skeleton(
+            rig.parents(),
+            &project(rig, &followed.clip.sample(rig, frame), &camera),
+            Paint::After,
+        );
+    }
+    picture.line(&hand.stroke, Paint::Stroke, true);
+    picture.write(&out.join("arm_follow.svg"), true)?;
     // The edited walk as a glTF any viewer plays (a document built from
     // the demo rig).
     let scene = ImportedScene::generated(rig.clone(), vec![clip.clone()]);

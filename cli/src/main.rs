@@ -185,6 +185,20 @@ enum RigCommand {
         /// The rig JSON file.
         file: PathBuf,
     },
+    /// Write a file's skeleton as a rig JSON, to add limbs, separators,
+    /// flags and FABRIK effectors to and pass back as `--rig` (docs/rig.md).
+    #[command(
+        after_help = "Example:\n  croquis rig export walk.bvh --out walk_rig.json\n  \
+(edit walk_rig.json: \"limb\", \"flags\", \"fabrik_effectors\")\n  \
+croquis pose walk.bvh --rig walk_rig.json ..."
+    )]
+    Export {
+        /// A glTF, BVH or Croquis JSON file.
+        file: PathBuf,
+        /// Where to write the rig JSON (never overwritten).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// What a command can fail with.
@@ -347,6 +361,18 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
                 rig.roots().len(),
                 rig.leaves().len(),
                 rig.fabrik_effectors().len()
+            );
+            Ok(true)
+        }
+        Command::Rig {
+            command: RigCommand::Export { file, out },
+        } => {
+            let scene = croquis_engine::import::load(&file, &Default::default())?;
+            write_new(&out, &scene.rig.to_json())?;
+            out!(
+                "wrote {} ({} controllers); edit it and pass it as --rig",
+                out.display(),
+                scene.rig.len()
             );
             Ok(true)
         }

@@ -5,7 +5,7 @@
 
 use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
-use crate::svg::{Style, Svg};
+use crate::pictures::{project, Paint, Picture};
 use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
 use croquis_engine::demo;
@@ -75,6 +75,9 @@ pub(crate) struct PoseArgs {
     /// Where to write the picture (never overwritten).
     #[arg(long)]
     svg: PathBuf,
+    /// Also write the picture as PNG (same name, .png).
+    #[arg(long)]
+    png: bool,
     /// Also write the clip with the pose keyed at --frame, next to the
     /// picture (same name, this format's extension); for FILE, always
     /// written, by default in FILE's format.
@@ -245,6 +248,9 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
     let camera_path = input::camera_path(&args.svg);
     let mut outputs = vec![args.svg.clone(), camera_path.clone()];
+    if args.png {
+        outputs.push(args.svg.with_extension("png"));
+    }
     if let Some((_, path)) = &clip_path {
         outputs.extend([path.clone(), path.with_extension("bin")]);
     }
@@ -253,17 +259,16 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
         &camera_path,
         &serde_json::to_string_pretty(&camera).unwrap_or_default(),
     )?;
-    write_new(
-        &args.svg,
-        &picture(
-            rig,
-            &pose,
-            &posed.pose,
-            &camera,
-            &loa,
-            bodyline.controllers(),
-        ),
-    )?;
+    picture(
+        &format!("pose: line of action at frame {}", args.frame),
+        rig,
+        &pose,
+        &posed.pose,
+        &camera,
+        &loa,
+        bodyline.controllers(),
+    )
+    .write(&args.svg, args.png)?;
     let mut keyed = String::new();
     if let Some((format, path)) = clip_path {
         let mut walk = clip.clone();
@@ -317,52 +322,31 @@ pub(crate) fn write_clip(
     }
 }
 
-/// Before (grey), after (dark, bodyline in red) and the LOA.
+/// Before (grey), after (colour, bodyline in red) and the line of action.
 pub(crate) fn picture(
+    title: &str,
     rig: &Rig,
     before: &Pose,
     after: &Pose,
     camera: &Camera,
     loa: &[Vec2],
     chain: &[usize],
-) -> String {
-    let cam = camera.to_gpu();
-    let px = |p: &Pose| -> Vec<Vec2> {
-        p.world_positions(rig)
-            .iter()
-            .map(|w| Vec2::from(project_point(&cam, *w).pixel))
-            .collect()
-    };
-    let mut svg = Svg::new(camera.viewport.x, camera.viewport.y);
-    svg.background("#fbfaf7");
-    svg.skeleton(
-        rig.parents(),
-        &px(before),
-        &Style::stroke("#c8c3b8", 2.0),
-        &Style::fill("#c8c3b8"),
-        3.0,
-    );
-    let now = px(after);
-    svg.skeleton(
-        rig.parents(),
-        &now,
-        &Style::stroke("#3d405b", 3.0),
-        &Style::fill("#3d405b"),
-        4.0,
-    );
+) -> Picture {
+    let mut p = Picture::new(title, camera.viewport);
+    p.legend(Paint::Before, "before")
+        .legend(Paint::After, "after")
+        .legend(Paint::Bodyline, "posed bodyline")
+        .legend(Paint::Stroke, "line of action (drawn start to end)");
+    p.skeleton(rig.parents(), &project(rig, before, camera), Paint::Before);
+    let now = project(rig, after, camera);
+    p.skeleton(rig.parents(), &now, Paint::After);
     let line: Vec<Vec2> = chain.iter().map(|&c| now[c]).collect();
-    svg.polyline(&line, &Style::stroke("#d62828", 2.0));
-    svg.polyline(loa, &Style::stroke("#e07a5f", 2.5));
-    if let [.., a, b] = loa {
-        svg.arrow(*a, *b, 10.0, &Style::stroke("#e07a5f", 2.5));
+    p.line(&line, Paint::Bodyline, false);
+    p.line(loa, Paint::Stroke, true);
+    for &c in [chain.first(), chain.last()].into_iter().flatten() {
+        p.label(now[c], rig.name(c));
     }
-    svg.text(
-        Vec2::new(12.0, 24.0),
-        "Line of action (orange) poses the selected bodyline (red); grey: before",
-        14.0,
-        "#3d405b",
-    );
-    svg.finish()
+    p
 }
 
 /// `croquis demo`'s posing step.
@@ -383,6 +367,7 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
             all: false,
             frame: 6.0,
             svg: out.join("loa_pose.svg"),
+            png: true,
             format: None,
         },
     )

@@ -7,8 +7,8 @@
 
 use crate::bodyline_arg::{self, PickJson};
 use crate::input::{self, InputArgs};
+use crate::pictures::{Paint, Picture};
 use crate::pose_cmd::{parse_points, stroke_file};
-use crate::svg::{Style, Svg};
 use crate::{check_new, write_new, CliError};
 use clap::{Args, ValueEnum};
 use croquis_engine::import::{self, ImportOptions};
@@ -84,6 +84,9 @@ pub(crate) struct SelectArgs {
     /// Where to write the picture (never overwritten).
     #[arg(long)]
     svg: PathBuf,
+    /// Also write the picture as PNG (same name, .png).
+    #[arg(long)]
+    png: bool,
 }
 
 impl SelectArgs {
@@ -102,6 +105,7 @@ impl SelectArgs {
             mode: None,
             all: false,
             svg,
+            png: true,
         }
     }
 }
@@ -388,8 +392,11 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
     let camera_path = input::camera_path(&args.svg);
     let mut outputs = vec![args.svg.clone(), camera_path.clone()];
     outputs.extend(args.save_bodyline.clone());
+    if args.png {
+        outputs.push(args.svg.with_extension("png"));
+    }
     check_new(&outputs)?;
-    write_new(&args.svg, &draw(&scene, &points, &picks))?;
+    draw(&scene, &points, &picks).write(&args.svg, args.png)?;
     write_new(
         &camera_path,
         &serde_json::to_string_pretty(&scene.camera).unwrap_or_default(),
@@ -421,53 +428,49 @@ pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliErr
     Ok(!picks.is_empty())
 }
 
-fn draw(scene: &Scene, strokes: &[Vec<Vec2>], picks: &[Pick]) -> String {
-    let vp = scene.camera.viewport;
-    let mut svg = Svg::new(vp.x, vp.y);
-    svg.background("#ffffff");
+/// The characters (current frame dark, ghosts light), the strokes, and
+/// each chosen bodyline in red with an arrow giving its direction (§7.1).
+fn draw(scene: &Scene, strokes: &[Vec<Vec2>], picks: &[Pick]) -> Picture {
+    let mut p = Picture::new("select: what each stroke picks", scene.camera.viewport);
+    p.legend(Paint::After, "character (current frame)")
+        .legend(Paint::Ghost, "ghost")
+        .legend(Paint::Stroke, "stroke")
+        .legend(Paint::Bodyline, "selected bodyline (arrow: its direction)");
     let nan = Vec2::splat(f32::NAN);
     for ch in &scene.characters {
-        // Ghosts first (light), the current frame on top.
+        // Ghosts first, the current frame on top.
         for (g, inst) in ch.instances.iter().enumerate().rev() {
             let pts: Vec<Vec2> = inst
                 .screen(&scene.camera)
                 .iter()
                 .map(|p| p.unwrap_or(nan))
                 .collect();
-            let (bone, dot) = if g == 0 {
-                (Style::stroke("#444444", 2.0), Style::fill("#222222"))
-            } else {
-                (Style::stroke("#bbbbbb", 1.5), Style::fill("#aaaaaa"))
-            };
-            svg.skeleton(ch.rig.parents(), &pts, &bone, &dot, 2.5);
-            if g == 0 {
-                if let Some(&root) = ch.rig.roots().first() {
-                    svg.text(pts[root] + Vec2::new(8.0, -8.0), &ch.name, 12.0, "#444444");
-                }
+            let paint = if g == 0 { Paint::After } else { Paint::Ghost };
+            p.skeleton(ch.rig.parents(), &pts, paint);
+            if let Some(&root) = ch.rig.roots().first() {
+                let name = match g {
+                    0 => ch.name.clone(),
+                    _ => format!("{} @{}", ch.name, inst.frame),
+                };
+                p.label(pts[root], &name);
             }
         }
     }
     for s in strokes {
-        svg.polyline(s, &Style::stroke("#3366cc", 2.0));
+        p.line(s, Paint::Stroke, false);
     }
-    for p in picks {
-        let ch = &scene.characters[p.character];
-        let pts = ch.instances[p.ghost].screen(&scene.camera);
-        let line: Vec<Vec2> = p
+    for pick in picks {
+        let ch = &scene.characters[pick.character];
+        let pts = ch.instances[pick.ghost].screen(&scene.camera);
+        let line: Vec<Vec2> = pick
             .selection
             .bodyline
             .controllers()
             .iter()
             .filter_map(|&c| pts[c])
             .collect();
-        let red = Style::stroke("#d62728", 4.0);
-        svg.polyline(&line, &red);
-        if let [.., a, b] = line.as_slice() {
-            svg.arrow(*a, *b, 14.0, &red);
-        }
-        if let Some(&start) = line.first() {
-            svg.circle(start, 5.0, &Style::fill("#d62728"));
-        }
+        p.line(&line, Paint::Bodyline, true);
+        p.dots(&line[..line.len().min(1)], Paint::Bodyline);
     }
-    svg.finish()
+    p
 }

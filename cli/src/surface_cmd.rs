@@ -10,8 +10,9 @@
 
 use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
-use crate::pictures::figure_svg;
+use crate::pictures::{lines_picture, Paint};
 use crate::{check_new, write_new, CliError, FormatArg};
+use croquis_engine::batch::spec::VIEWPORT;
 use croquis_engine::tools::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
 use croquis_engine::tools::loa::{FrameLoa, KeyLoa, KeyLoaFile, LoaError, DEFAULT_ALPHA};
 use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
@@ -116,9 +117,13 @@ pub(crate) struct SurfaceArgs {
     /// Where to write the per-frame JSON (default: stdout). Never overwritten.
     #[arg(long)]
     output: Option<PathBuf>,
-    /// Where to write the SVG picture. Never overwritten.
+    /// Where to write the SVG picture (without --bodyline; with it, the
+    /// picture goes to --out). Never overwritten.
     #[arg(long)]
     svg: Option<PathBuf>,
+    /// Also write the picture as PNG (same name, .png).
+    #[arg(long)]
+    png: bool,
 }
 
 fn loa_error(path: &Path, e: LoaError) -> CliError {
@@ -176,7 +181,7 @@ pub(crate) fn run(engine: &mut Engine, args: &SurfaceArgs) -> Result<bool, CliEr
             let keys = key_file(&args.input)?;
             let (_, lines) = interpolate(engine, args, &args.input, &keys)?;
             if let Some(svg) = &args.svg {
-                write_new(svg, &figure_svg(&lines))?;
+                lines_picture("surface: lines of action", VIEWPORT, &lines).write(svg, args.png)?;
             }
             Ok(true)
         }
@@ -305,6 +310,9 @@ fn on_clip(engine: &mut Engine, args: &SurfaceArgs, spec: &str) -> Result<bool, 
     let svg_path = out.join(format!("{stem}_surface.svg"));
     let camera_path = input::camera_path(&svg_path);
     let mut outputs = vec![clip_path.clone(), svg_path.clone(), camera_path.clone()];
+    if args.png {
+        outputs.push(svg_path.with_extension("png"));
+    }
     if format == FormatArg::Gltf {
         outputs.push(clip_path.with_extension("bin"));
     }
@@ -315,18 +323,22 @@ fn on_clip(engine: &mut Engine, args: &SurfaceArgs, spec: &str) -> Result<bool, 
         &camera_path,
         &serde_json::to_string_pretty(&camera).unwrap_or_default(),
     )?;
-    let middle = lines.get(lines.len() / 2).map_or(first, |l| l.frame);
-    write_new(
-        &svg_path,
-        &crate::pose_cmd::picture(
-            rig,
-            &clip.sample(rig, middle),
-            &done.clip.sample(rig, middle),
-            &camera,
-            lines.get(lines.len() / 2).map_or(&[][..], |l| &l.points),
-            bodyline.controllers(),
-        ),
-    )?;
+    let middle = lines.get(lines.len() / 2);
+    let frame = middle.map_or(first, |l| l.frame);
+    let mut picture = crate::pose_cmd::picture(
+        &format!("surface: the bodyline posed onto the animated line of action (frame {frame})"),
+        rig,
+        &clip.sample(rig, frame),
+        &done.clip.sample(rig, frame),
+        &camera,
+        middle.map_or(&[][..], |l| &l.points),
+        bodyline.controllers(),
+    );
+    picture.legend(Paint::Key, "key lines of action");
+    for l in lines.iter().filter(|l| l.key) {
+        picture.line(&l.points, Paint::Key, false);
+    }
+    picture.write(&svg_path, args.png)?;
     out!(
         "surface: bodyline {} posed onto {} lines of action (frames {first} to {last}, keys {key_frames:?}): {} channel keys; bodyline within {:.1} px of its lines (the clip was {:.1} px off them)",
         bodyline.names(rig).join(" -> "),

@@ -12,10 +12,10 @@
 
 use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
-use crate::pictures::edit_svg;
+use crate::pictures::EditPicture;
 use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
-use croquis_engine::batch::spec::{read_files, ChainStopSpec, EditSpec, TrajectorySpec, VIEWPORT};
+use croquis_engine::batch::spec::{read_files, ChainStopSpec, EditSpec, TrajectorySpec};
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
 use croquis_engine::model::clip::{Clip, Layer};
 use croquis_engine::model::rig::Rig;
@@ -151,6 +151,9 @@ pub(crate) struct TrajectoryArgs {
     /// Output folder (created if needed; existing files are never overwritten).
     #[arg(long)]
     out: PathBuf,
+    /// Also write the picture as PNG.
+    #[arg(long)]
+    png: bool,
 }
 
 fn parse_pair(s: &str) -> Result<[f32; 2], String> {
@@ -296,6 +299,9 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     if format == FormatArg::Gltf {
         outputs.push(clip_path.with_extension("bin"));
     }
+    if args.png {
+        outputs.push(svg_path.with_extension("png"));
+    }
     check_new(&outputs)?;
     scene.check_editable(args.source.clip)?;
 
@@ -343,13 +349,27 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     write_new(&camera_path, &camera_json)?;
     let first = &result.controllers[0];
     let stroke_px: Vec<Vec2> = request.stroke.iter().map(StrokeSample::pos).collect();
-    let svg = edit_svg(
-        VIEWPORT,
-        &first.old_trail.pixels(),
-        &stroke_px,
-        &first.new_trail.pixels(),
-    );
-    write_new(&svg_path, &svg)?;
+    let after = match layers {
+        [] => Some(edited.sample(rig, current as f32)),
+        _ => None,
+    };
+    EditPicture {
+        title: &format!(
+            "trajectory: {} redrawn over frames {}..={} (skeletons at frame {current})",
+            rig.name(first.controller),
+            args.first,
+            args.last
+        ),
+        rig,
+        camera: request.camera.at(current),
+        before: &clip.sample(rig, current as f32),
+        after: after.as_ref(),
+        old: &first.old_trail.pixels(),
+        stroke: &stroke_px,
+        new: &first.new_trail.pixels(),
+    }
+    .picture()
+    .write(&svg_path, args.png)?;
     report(rig, &result, followed.as_ref());
     out!(
         "wrote {}, {} and {}",

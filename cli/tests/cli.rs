@@ -828,15 +828,21 @@ fn inspect_describes_files_and_edits_chain_through_json() {
 /// `--frame` only, written in the input's format.
 #[test]
 fn pose_on_a_users_bvh_keys_that_frame_only() {
-    use croquis_engine::batch::spec::VIEWPORT;
-    use croquis_engine::model::camera::framing_camera;
     let Some(data) = croquis_tests::data_dir() else {
         return;
     };
     let bvh = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
     let scene = croquis_engine::import::load(&bvh, &Default::default()).unwrap();
     let (rig, clip) = (&scene.rig, &scene.clips[0]);
-    let camera = framing_camera(rig, clip, (100, 100), VIEWPORT);
+    let inspect = croquis()
+        .arg("inspect")
+        .arg(&bvh)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let description: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
+    let camera: croquis_engine::model::camera::Camera =
+        serde_json::from_value(description["camera"].clone()).unwrap();
     let world = clip.sample(rig, 100.0).world_positions(rig);
     let px = |name: &str| {
         camera
@@ -847,7 +853,10 @@ fn pose_on_a_users_bvh_keys_that_frame_only() {
     let stroke: Vec<[f32; 2]> = (0..20)
         .map(|i| {
             let t = i as f32 / 19.0;
-            [a[0] + (b[0] - a[0]) * t + 30.0, a[1] + (b[1] - a[1]) * t]
+            [
+                a[0] + (b[0] - a[0]) * t + 4.0 * (1.0 - (2.0 * t - 1.0).powi(2)),
+                a[1] + (b[1] - a[1]) * t,
+            ]
         })
         .collect();
     let dir = scratch("pose-user");
