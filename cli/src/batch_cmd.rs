@@ -24,6 +24,13 @@ pub(crate) enum ProgressArg {
 
 /// Arguments of `croquis batch`.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  croquis batch jobs.json --out results/            # every job, kernels pooled across jobs\n  \
+croquis batch jobs.json --out results/ --resume   # skip the jobs already done\n  \
+croquis batch jobs.json --out results/ --shard 2/8 --progress jsonl\n\n\
+A manifest lists jobs: {\"jobs\": [{\"id\": \"walk1\", \"input\": \"walk.bvh\", \"edit\": {\"trajectory\": {...}}}]};\n\
+each edit takes the same fields as `croquis trajectory` / `croquis pose`."
+)]
 pub(crate) struct BatchArgs {
     /// The manifest: `.toml` or `.json` (docs/batch.md).
     jobs: PathBuf,

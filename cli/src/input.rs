@@ -25,7 +25,9 @@ pub(crate) struct InputArgs {
 
 /// Loads `file` with `args.rig` laid over it, and checks `args.clip`.
 pub(crate) fn open(file: &Path, args: &InputArgs) -> Result<ImportedScene, CliError> {
-    let mut scene = import::load(file, &ImportOptions::default())?;
+    let mut scene = crate::progress::step(&format!("reading {}", file.display()), || {
+        import::load(file, &ImportOptions::default())
+    })?;
     if let Some(path) = &args.rig {
         let metadata = Rig::from_json_file(path)
             .map_err(|e| CliError::Usage(format!("--rig {}: {e}", path.display())))?;

@@ -123,9 +123,12 @@ fn run_kernel<K: Kernel>(
         .map_err(|e| CliError::Run(e.into()))?;
     let mut session = engine.session::<K>(table)?;
     let has_gpu = session.has_gpu();
+    let works = items.len();
     let mut run_on = |ran: Ran| -> Result<Vec<K::Out>, CliError> {
         let mut out = vec![bytemuck::Zeroable::zeroed(); len];
-        session.run_on(ran, params, items, &mut out)?;
+        crate::progress::step(&format!("{} on {ran} ({works} items)", K::NAME), || {
+            session.run_on(ran, params, items, &mut out)
+        })?;
         Ok(out)
     };
     match (mode, output) {

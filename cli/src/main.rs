@@ -17,6 +17,7 @@ mod inspect_cmd;
 mod kernel_cmd;
 mod pictures;
 mod pose_cmd;
+mod progress;
 mod select_cmd;
 mod surface_cmd;
 mod svg;
@@ -29,7 +30,18 @@ use std::process::ExitCode;
 
 /// Sketch-based character animation engine (CPU reference + Vulkan compute).
 #[derive(Parser)]
-#[command(name = "croquis", version)]
+#[command(
+    name = "croquis",
+    version,
+    after_help = "Getting started (any glTF or BVH):\n  \
+croquis demo --out demo/                                 # the built-in character, every tool\n  \
+croquis inspect walk.bvh --frame 40                      # controllers, frames, pixels to draw at\n  \
+croquis select walk.bvh --frame 40 --stroke-file s.json --svg sel.svg --save-bodyline line.json\n  \
+croquis pose walk.bvh --frame 40 --bodyline line.json --stroke-file loa.json --svg pose.svg\n  \
+croquis trajectory pose.bvh --controller LeftWrist --first 30 --last 60 --offset 0,-40 --out edit/\n  \
+croquis surface edit/pose_trajectory.bvh --bodyline line.json --keys 30,45,60 --out surf/\n\n\
+`croquis help COMMAND` shows each command's examples."
+)]
 struct Cli {
     /// Where kernels run: auto (Vulkan for large batches when a device
     /// opens, else the CPU), cpu-seq, cpu-rayon, cpu (fastest CPU driver),
@@ -129,7 +141,9 @@ enum Command {
         #[command(subcommand)]
         command: RigCommand,
     },
-    /// Run the built-in demo scene and write its pictures and data.
+    /// Run the built-in demo scene and write its pictures (SVG and PNG)
+    /// and data.
+    #[command(after_help = "Example:\n  croquis demo --out demo/     # then open demo/*.png")]
     Demo {
         /// Output folder (created if needed; existing files are never overwritten).
         #[arg(long)]
@@ -138,15 +152,16 @@ enum Command {
     /// Which character, ghost and bodyline a stroke selects (docs/select.md).
     #[command(allow_negative_numbers = true)]
     Select(select_cmd::SelectArgs),
-    /// Animate key lines of action (action surface or angle-length) and
-    /// write the per-frame lines as JSON and SVG (docs/surface.md).
+    /// Animate key lines of action (action surface or angle-length):
+    /// bare key curves, or a clip's bodyline re-animated (docs/surface.md).
     #[command(allow_negative_numbers = true)]
     Surface(surface_cmd::SurfaceArgs),
-    /// Apply one trajectory edit (a drawn path) to a glTF or BVH clip and
-    /// write the edited clip plus an SVG of the trails (docs/trajectory.md).
+    /// Apply one trajectory edit (a drawn path) to a clip and write the
+    /// edited clip, its camera and a picture (docs/trajectory.md).
     #[command(allow_negative_numbers = true)]
     Trajectory(trajectory_cmd::TrajectoryArgs),
-    /// Pose the demo character with a drawn line of action (§2).
+    /// Pose a character (a file, or the demo's) with a drawn line of
+    /// action (§2) and key the pose.
     #[command(allow_negative_numbers = true)]
     Pose(pose_cmd::PoseArgs),
     /// Re-animate many clips from a manifest: one engine, kernel work
@@ -161,6 +176,13 @@ enum Command {
         shell: clap_complete::Shell,
     },
     /// Run one kernel on a JSON batch, or compare every backend on it.
+    #[command(
+        after_help = "Examples:\n  croquis kernel fabrik --input chains.json --compare      # every backend against cpu-seq\n  \
+croquis --backend vulkan kernel project --input points.json --output screen.bin\n\n\
+Kernels: project, unproject, fabrik, score, surface. A batch is\n\
+{\"params\": {...}, \"table\": [...], \"items\": [...]} or, for large batches, \"items_file\": raw rows;\n\
+each kernel's fields are in docs/batches.md."
+    )]
     Kernel {
         /// Kernel name.
         #[arg(value_parser = clap::builder::PossibleValuesParser::new(kernel_cmd::KERNELS))]

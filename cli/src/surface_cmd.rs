@@ -297,8 +297,10 @@ fn on_clip(engine: &mut Engine, args: &SurfaceArgs, spec: &str) -> Result<bool, 
         },
         ..LoaPoseOptions::default()
     };
-    let done = pose_frames(rig, clip, &camera, &bodyline, &lines, &options)
-        .map_err(|e| CliError::Usage(format!("surface: {e}")))?;
+    let done = crate::progress::step(&format!("posing {} frames", lines.len()), || {
+        pose_frames(rig, clip, &camera, &bodyline, &lines, &options)
+    })
+    .map_err(|e| CliError::Usage(format!("surface: {e}")))?;
 
     let stem = args
         .input

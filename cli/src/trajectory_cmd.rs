@@ -56,6 +56,14 @@ pub(crate) enum ChainStopArg {
 
 /// Arguments of `croquis trajectory`.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  croquis trajectory walk.bvh --controller LeftWrist --first 90 --last 130 --offset 0,-40 --out edit/\n                       # the wrist's own trail, 40 px higher; the arm follows by FABRIK\n  \
+croquis trajectory walk.bvh --bodyline LeftShoulder..LeftWrist --first 90 --last 130 \\\n      --stroke path.json --camera walk_camera.json --rhythm --out edit/\n  \
+croquis trajectory edit/walk_trajectory.bvh --controller RightWrist ...   # chain a second edit\n\n\
+A stroke file is [{\"x\": px, \"y\": px, \"t\": seconds}, ...] in the camera's pixels; without\n\
+--camera that camera frames the clip over the interval, and is written to\n\
+edit/<name>_trajectory_camera.json for the next stroke."
+)]
 pub(crate) struct TrajectoryArgs {
     /// The animated file: .glb, .gltf, .bvh or a Croquis clip .json (an
     /// earlier edit's output, so edits chain).
@@ -80,7 +88,7 @@ pub(crate) struct TrajectoryArgs {
     #[arg(long)]
     current: Option<i32>,
     /// Stroke JSON: an array of `{"x", "y", "t", "frame"?}` samples (pixels
-    /// of the generated 1280×720 camera).
+    /// of --camera, else of the 1280×720 camera framing the interval).
     #[arg(long, conflicts_with = "offset")]
     stroke: Option<PathBuf>,
     /// Instead of a stroke file: redraw the controller's own trail shifted
@@ -305,17 +313,18 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     check_new(&outputs)?;
     scene.check_editable(args.source.clip)?;
 
-    let (result, followed) = match follow {
+    let solved = crate::progress::step("solving the edit", || match follow {
         Some(options) => {
             let done =
                 edit_following(engine, rig, clip, &[], &request, &options).map_err(edit_error)?;
-            (done.edit, Some(done.follow))
+            Ok((done.edit, Some(done.follow)))
         }
-        None => (
+        None => Ok::<_, CliError>((
             edit(engine, rig, clip, &[], &request).map_err(edit_error)?,
             None,
-        ),
-    };
+        )),
+    });
+    let (result, followed) = solved?;
     print_steps("trajectory", engine);
 
     std::fs::create_dir_all(&args.out)

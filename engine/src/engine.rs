@@ -10,6 +10,7 @@ use crate::vulkan::VulkanBackend;
 use croquis_reference::kernel::{validate, CpuRunner, Kernel, Ran, RunError, Runner};
 use std::any::{Any, TypeId};
 use std::collections::HashMap;
+use std::path::PathBuf;
 
 /// Which backend the engine should use (`CROQUIS_BACKEND`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -64,11 +65,30 @@ pub struct EngineOptions {
     /// `maxStorageBufferRange` (bounds per-dispatch memory; tests use it to
     /// force batch splitting on a device with a large limit).
     pub max_dispatch_bytes: Option<u64>,
+    /// Folder where compiled GPU pipelines are kept across runs
+    /// (`CROQUIS_CACHE_DIR`, else the user cache folder; `off` for none).
+    /// `None`: compiled each time the engine opens.
+    pub pipeline_cache_dir: Option<PathBuf>,
+}
+
+/// `CROQUIS_CACHE_DIR`, else `$XDG_CACHE_HOME/croquis`, else
+/// `$HOME/.cache/croquis`; `off` (or no home) for none.
+fn cache_dir_from_env() -> Option<PathBuf> {
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    match var("CROQUIS_CACHE_DIR") {
+        Some(v) if v == "off" => None,
+        Some(v) => Some(PathBuf::from(v)),
+        None => var("XDG_CACHE_HOME")
+            .map(PathBuf::from)
+            .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".cache")))
+            .map(|d| d.join("croquis")),
+    }
 }
 
 impl EngineOptions {
-    /// Options from `CROQUIS_BACKEND`, `CROQUIS_DEVICE`, `CROQUIS_VALIDATION`
-    /// and `CROQUIS_GPU_MIN_WORKS` (`CROQUIS_SIMD` is checked too); a value
+    /// Options from `CROQUIS_BACKEND`, `CROQUIS_DEVICE`, `CROQUIS_VALIDATION`,
+    /// `CROQUIS_GPU_MIN_WORKS` and `CROQUIS_CACHE_DIR` (`CROQUIS_SIMD` is
+    /// checked too); a value
     /// a variable cannot take is an [`EngineError::Environment`], never
     /// silently the default.
     pub fn from_env() -> Result<Self, EngineError> {
@@ -114,6 +134,7 @@ impl EngineOptions {
             device_filter: var("CROQUIS_DEVICE"),
             gpu_min_works,
             max_dispatch_bytes: None,
+            pipeline_cache_dir: cache_dir_from_env(),
         })
     }
 }
@@ -175,7 +196,8 @@ impl Engine {
                     if let Some(cap) = options.max_dispatch_bytes {
                         d.cap_storage_range(cap);
                     }
-                    (Some(VulkanBackend::new(d)), None)
+                    let cache = options.pipeline_cache_dir.as_deref();
+                    (Some(VulkanBackend::new(d, cache)), None)
                 }
                 Err(e) if options.backend == BackendChoice::Auto => {
                     eprintln!("croquis: no Vulkan device ({e}); using the CPU reference");
@@ -205,6 +227,12 @@ impl Engine {
     /// The device, when the Vulkan backend is open.
     pub fn device_info(&self) -> Option<&DeviceInfo> {
         self.vulkan.as_ref().map(|v| v.device().info())
+    }
+
+    /// Kernels whose GPU pipelines the on-disk cache held when the engine
+    /// opened (empty without a device or a cache folder, or on a first run).
+    pub fn cached_pipelines(&self) -> &[String] {
+        self.vulkan.as_ref().map_or(&[], |v| v.cached_pipelines())
     }
 
     /// Why the engine fell back to the CPU, if it did.

@@ -44,6 +44,21 @@ pub struct DeviceInfo {
     pub unified_memory: bool,
     /// Whether the validation layer is on.
     pub validation: bool,
+    /// `vendorID`, `deviceID` and `pipelineCacheUUID`: which saved
+    /// pipeline caches this device can read.
+    pub cache_identity: CacheIdentity,
+}
+
+/// What a Vulkan pipeline cache blob must match to be read back
+/// (`VkPipelineCacheHeaderVersionOne`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CacheIdentity {
+    /// `vendorID`.
+    pub vendor_id: u32,
+    /// `deviceID`.
+    pub device_id: u32,
+    /// `pipelineCacheUUID`.
+    pub uuid: [u8; 16],
 }
 
 /// Validation messages collected by the debug messenger.
@@ -417,5 +432,10 @@ fn describe(
             .then_some(l.timestamp_period),
         unified_memory: unified,
         validation,
+        cache_identity: CacheIdentity {
+            vendor_id: props.vendor_id,
+            device_id: props.device_id,
+            uuid: props.pipeline_cache_uuid,
+        },
     }
 }

@@ -3,6 +3,7 @@
 pub(crate) mod buffer;
 pub(crate) mod chunks;
 pub(crate) mod device;
+pub(crate) mod disk_cache;
 pub(crate) mod pipeline;
 pub(crate) mod session;
 
@@ -20,13 +21,19 @@ pub(crate) struct VulkanBackend {
 }
 
 impl VulkanBackend {
-    /// Wraps an open device.
-    pub(crate) fn new(device: Device) -> Self {
+    /// Wraps an open device; compiled pipelines are cached in
+    /// `cache_dir` across runs when it is given.
+    pub(crate) fn new(device: Device, cache_dir: Option<&std::path::Path>) -> Self {
         let device = Arc::new(device);
         Self {
-            pipelines: Arc::new(PipelineCache::new(&device)),
+            pipelines: Arc::new(PipelineCache::new(&device, cache_dir)),
             device,
         }
+    }
+
+    /// Shader names the on-disk pipeline cache held when the device opened.
+    pub(crate) fn cached_pipelines(&self) -> &[String] {
+        self.pipelines.loaded()
     }
 
     /// The device.

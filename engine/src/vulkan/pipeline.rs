@@ -2,9 +2,11 @@
 
 use crate::error::{vk_call, EngineError};
 use crate::vulkan::device::Device;
+use crate::vulkan::disk_cache::DiskCache;
 use ash::vk;
 use croquis_shaders::Shader;
 use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// A compute pipeline and the layouts its descriptor sets and push
@@ -18,8 +20,12 @@ pub(crate) struct Pipeline {
 }
 
 impl Pipeline {
-    /// Builds the pipeline for one reflected shader.
-    pub(crate) fn new(device: &Arc<Device>, shader: &'static Shader) -> Result<Self, EngineError> {
+    /// Builds the pipeline for one reflected shader through `cache`.
+    pub(crate) fn new(
+        device: &Arc<Device>,
+        shader: &'static Shader,
+        cache: vk::PipelineCache,
+    ) -> Result<Self, EngineError> {
         if shader.push_constant_size > device.info.max_push_constants {
             return Err(EngineError::TooLarge {
                 kernel: shader.name,
@@ -77,7 +83,7 @@ impl Pipeline {
             .layout(pipeline.layout)];
         // SAFETY: as above; the module may be destroyed once the pipeline exists.
         let created = unsafe {
-            let r = raw_device.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            let r = raw_device.create_compute_pipelines(cache, &info, None);
             raw_device.destroy_shader_module(module, None);
             r
         };
@@ -122,19 +128,30 @@ impl Drop for Pipeline {
 
 /// The pipelines built so far on one device, by shader table name (plain
 /// builds and variants alike), shared by the backend and its sessions so
-/// that each shader is built once however many sessions use it.
+/// that each shader is built once however many sessions use it, and
+/// compiled once across runs through the [`DiskCache`].
 pub(crate) struct PipelineCache {
     device: Arc<Device>,
     built: Mutex<HashMap<&'static str, Arc<Pipeline>>>,
+    disk: DiskCache,
+    dir: Option<PathBuf>,
 }
 
 impl PipelineCache {
-    /// An empty cache for `device`.
-    pub(crate) fn new(device: &Arc<Device>) -> Self {
+    /// An empty table for `device`, its compiles cached in `dir` (`None`:
+    /// in memory only, and no first-compile notice).
+    pub(crate) fn new(device: &Arc<Device>, dir: Option<&Path>) -> Self {
         Self {
             device: device.clone(),
             built: Mutex::default(),
+            disk: DiskCache::open(device, dir),
+            dir: dir.map(Path::to_path_buf),
         }
+    }
+
+    /// Shader names the on-disk cache held when the device opened.
+    pub(crate) fn loaded(&self) -> &[String] {
+        self.disk.loaded()
     }
 
     /// The pipeline of `shader`, built on first request.
@@ -146,7 +163,18 @@ impl PipelineCache {
         if let Some(p) = built.get(shader.name) {
             return Ok(p.clone());
         }
-        let p = Arc::new(Pipeline::new(&self.device, shader)?);
+        if self.disk.note_build(shader.name) {
+            if let Some(dir) = &self.dir {
+                // Before the wait, not after: lavapipe's JIT can take tens
+                // of seconds on the first run.
+                eprintln!(
+                    "croquis: compiling GPU kernel `{}` (first run on this device; cached in {})…",
+                    shader.name,
+                    dir.display()
+                );
+            }
+        }
+        let p = Arc::new(Pipeline::new(&self.device, shader, self.disk.raw)?);
         built.insert(shader.name, p.clone());
         Ok(p)
     }
