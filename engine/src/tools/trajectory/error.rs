@@ -37,6 +37,12 @@ pub enum TrajectoryError {
         /// Last frame asked for.
         last: i32,
     },
+    /// The edit interval holds one frame: a trajectory needs two at least.
+    #[error("edit interval [{frame}, {frame}] is one frame; a trajectory spans two frames or more (raise the last frame)")]
+    SingleFrame {
+        /// The interval's only frame.
+        frame: i32,
+    },
     /// The edit interval leaves the frames the clip animates.
     #[error(
         "edit interval [{first}, {last}] is outside the clip's frames [{clip_first}, {clip_last}]"

@@ -311,6 +311,9 @@ fn check_interval(clip_range: (f32, f32), first: i32, last: i32) -> Result<(), T
     if first > last {
         return Err(TrajectoryError::IntervalReversed { first, last });
     }
+    if first == last {
+        return Err(TrajectoryError::SingleFrame { frame: first });
+    }
     if (first as f32) < clip_range.0 || (last as f32) > clip_range.1 {
         return Err(TrajectoryError::IntervalOutsideClip {
             first,
