@@ -38,7 +38,7 @@ pub(crate) fn open(file: &Path, args: &InputArgs) -> Result<ImportedScene, CliEr
     }
     if args.clip >= scene.clips.len() {
         return Err(CliError::Usage(format!(
-            "--clip {}: {} has {} animation(s){}",
+            "animation {} of {} does not exist: it has {} animation(s){}",
             args.clip,
             file.display(),
             scene.clips.len(),

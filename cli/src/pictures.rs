@@ -185,9 +185,15 @@ impl Picture {
         let margin = 32.0;
         let inset = Vec2::new(160.0, 160.0 * self.viewport.y / self.viewport.x.max(1.0))
             .min(Vec2::splat(160.0));
-        let size_x = (extent.x * scale + 2.0 * margin).max(560.0);
+        let title_width = text_width(&self.title) * 1.1 + 2.0 * margin;
+        let size_x = (extent.x * scale + 2.0 * margin)
+            .max(560.0)
+            .max(title_width);
         let legend_rows = self.legend_rows(size_x - inset.x - 3.0 * margin);
-        let header = (TEXT * 1.8 * (1 + legend_rows.len()) as f32 + 16.0).max(inset.y + 24.0);
+        // The title on its own line; the legend rows and the inset below.
+        let below_title = 12.0 + TEXT * 1.8;
+        let header =
+            below_title + (TEXT * 1.8 * legend_rows.len() as f32 + 16.0).max(inset.y + TEXT + 12.0);
         let size = Vec2::new(size_x, extent.y * scale + 2.0 * margin + header);
         let origin = Vec2::new((size.x - extent.x * scale) / 2.0, header + margin);
         let map = |p: Vec2| origin + (p - lo) * scale;
@@ -210,7 +216,7 @@ impl Picture {
         }
         self.draw_inset(
             &mut svg,
-            Vec2::new(size.x - margin - inset.x, 12.0),
+            Vec2::new(size.x - margin - inset.x, below_title),
             inset,
             lo,
             hi,

@@ -11,7 +11,6 @@ use crate::pictures::{Paint, Picture};
 use crate::pose_cmd::{parse_points, stroke_file};
 use crate::{check_new, write_new, CliError};
 use clap::{Args, ValueEnum};
-use croquis_engine::import::{self, ImportOptions};
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::stroke::Stroke;
 use croquis_engine::tools::bodyline::{EndSet, SelectError};
@@ -137,6 +136,8 @@ struct CharacterJson {
     source: String,
     #[serde(default)]
     clip: usize,
+    /// A rig JSON laid over the source's skeleton (relative to the scene file).
+    rig: Option<String>,
     #[serde(default)]
     translation: [f32; 3],
     #[serde(default = "one")]
@@ -184,16 +185,12 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
         let (mut rig, clip) = if c.source == "demo" {
             croquis_engine::demo::character()
         } else {
-            let mut scene = import::load(&base.join(&c.source), &ImportOptions::default())?;
-            if c.clip >= scene.clips.len() {
-                return Err(CliError::Usage(format!(
-                    "character `{}`: clip {} of {} in {}",
-                    c.name,
-                    c.clip,
-                    scene.clips.len(),
-                    c.source
-                )));
-            }
+            let input = InputArgs {
+                clip: c.clip,
+                rig: c.rig.as_ref().map(|r| base.join(r)),
+            };
+            let mut scene = input::open(&base.join(&c.source), &input)
+                .map_err(|e| CliError::Usage(format!("character `{}`: {e}", c.name)))?;
             let clip = scene.clips.swap_remove(c.clip);
             (scene.rig, clip)
         };

@@ -380,8 +380,12 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     .picture()
     .write(&svg_path, args.png)?;
     report(rig, &result, followed.as_ref());
+    let png = match args.png {
+        true => format!(" (and {})", svg_path.with_extension("png").display()),
+        false => String::new(),
+    };
     out!(
-        "wrote {}, {} and {}",
+        "wrote {}, {} and {}{png}",
         clip_path.display(),
         camera_path.display(),
         svg_path.display()

@@ -51,6 +51,8 @@ struct JobFile {
     input: PathBuf,
     #[serde(default)]
     clip: usize,
+    #[serde(default)]
+    rig: Option<PathBuf>,
     edits: Vec<EditSpec>,
     #[serde(default)]
     output: Option<PathBuf>,
@@ -67,6 +69,9 @@ pub struct Job {
     pub input: PathBuf,
     /// Which animation of the input.
     pub clip: usize,
+    /// A rig JSON laid over the input's skeleton ([`crate::model::rig::Rig::overlay`]),
+    /// resolved against the manifest's folder.
+    pub rig: Option<PathBuf>,
     /// Edits, applied in order.
     pub edits: Vec<EditSpec>,
     /// Output path relative to the output folder.
@@ -185,11 +190,13 @@ impl Manifest {
         }
         if let Some(key) = defaults
             .keys()
-            .find(|k| !["clip", "format", "trajectory", "pose"].contains(&k.as_str()))
+            .find(|k| !["clip", "format", "rig", "trajectory", "pose"].contains(&k.as_str()))
         {
             return Err(one(
                 None,
-                format!("unknown key `defaults.{key}` (expected clip, format, trajectory, pose)"),
+                format!(
+                    "unknown key `defaults.{key}` (expected clip, format, rig, trajectory, pose)"
+                ),
             ));
         }
         if jobs.len() > MAX_JOBS {
@@ -283,7 +290,7 @@ fn with_defaults(job: Value, defaults: &Map<String, Value>) -> Result<Value, Str
     let Value::Object(mut job) = job else {
         return Err("a job is a table".into());
     };
-    for key in ["clip", "format"] {
+    for key in ["clip", "format", "rig"] {
         if let (Some(v), false) = (defaults.get(key), job.contains_key(key)) {
             job.insert(key.into(), v.clone());
         }
@@ -380,6 +387,7 @@ fn check_job(job: JobFile, folder: &Path, line: usize) -> Result<Job, Vec<String
         id: job.id,
         input: folder.join(job.input),
         clip: job.clip,
+        rig: job.rig.map(|r| folder.join(r)),
         edits: job.edits,
         output,
         format,
@@ -418,6 +426,23 @@ mod tests {
             Path::new("cesium-arm.glb"),
             "default output"
         );
+    }
+
+    /// A rig JSON given once in `defaults` reaches every job, resolved
+    /// against the manifest's folder; a job's own wins.
+    #[test]
+    fn a_default_rig_reaches_every_job() {
+        let pose = r#""edits": [{"kind": "pose", "frame": 1, "stroke": [[0, 0], [1, 1]]}]"#;
+        let text = format!(
+            r#"{{"defaults": {{"rig": "rigs/walk.json"}}, "jobs": [{{"id": "a", "input": "a.bvh", {pose}}},
+               {{"id": "b", "input": "b.bvh", "rig": "own.json", {pose}}}]}}"#
+        );
+        let m = Manifest::parse(&text, false, Path::new("/m")).expect("valid");
+        assert_eq!(
+            m.jobs[0].rig.as_deref(),
+            Some(Path::new("/m/rigs/walk.json"))
+        );
+        assert_eq!(m.jobs[1].rig.as_deref(), Some(Path::new("/m/own.json")));
     }
 
     #[test]

@@ -229,7 +229,10 @@ pub fn run<R: Runner>(
 
     // Read and digest every input on all cores.
     on_event(Event::Stage("read"));
-    let mut paths: Vec<&Path> = jobs.iter().map(|j| j.input.as_path()).collect();
+    let mut paths: Vec<&Path> = jobs
+        .iter()
+        .flat_map(|j| std::iter::once(j.input.as_path()).chain(j.rig.as_deref()))
+        .collect();
     paths.sort();
     paths.dedup();
     let input_digests: HashMap<&Path, Result<String, String>> = paths
@@ -242,7 +245,10 @@ pub fn run<R: Runner>(
     let read: Vec<Result<(Vec<SpecFiles>, String), String>> = jobs
         .par_iter()
         .map(|job| {
-            let input = input_digests[job.input.as_path()].clone()?;
+            let mut input = input_digests[job.input.as_path()].clone()?;
+            if let Some(rig) = &job.rig {
+                input.push_str(&input_digests[rig.as_path()].clone()?);
+            }
             read_job(job, &manifest.folder, &options.backend, &input)
         })
         .collect();
@@ -264,22 +270,20 @@ pub fn run<R: Runner>(
     end_stage(&mut report, "read", &mut stage_start);
 
     on_event(Event::Stage("load"));
-    let mut inputs: Vec<&Path> = ready.iter().map(|(j, ..)| j.input.as_path()).collect();
+    let mut inputs: Vec<InputKey<'_>> = ready
+        .iter()
+        .map(|(j, ..)| (j.input.as_path(), j.rig.as_deref()))
+        .collect();
     inputs.sort();
     inputs.dedup();
-    let loaded: HashMap<&Path, Result<Arc<ImportedScene>, String>> = inputs
+    let loaded: HashMap<InputKey<'_>, Result<Arc<ImportedScene>, String>> = inputs
         .par_iter()
-        .map(|&p| {
-            let scene = import::load(p, &ImportOptions::default())
-                .map(Arc::new)
-                .map_err(|e| e.to_string());
-            (p, scene)
-        })
+        .map(|&(p, rig)| ((p, rig), load_input(p, rig).map(Arc::new)))
         .collect();
     let mut work: Vec<Work<'_>> = Vec::new();
     for (job, files, digest) in ready {
         let scene = loaded
-            .get(job.input.as_path())
+            .get(&(job.input.as_path(), job.rig.as_deref()))
             .cloned()
             .unwrap_or_else(|| Err("not loaded".into()));
         let checked = scene.and_then(|scene| {
@@ -727,4 +731,19 @@ fn save(out: &Path, files: &[(PathBuf, Vec<u8>)]) -> Result<Vec<PathBuf>, String
         export::write_new(&full, bytes).map_err(|e| format!("{}: {e}", full.display()))?;
     }
     Ok(files.iter().map(|(p, _)| p.clone()).collect())
+}
+
+/// An input file and the rig JSON laid over it: jobs sharing both share
+/// one load.
+type InputKey<'a> = (&'a Path, Option<&'a Path>);
+
+/// A job's input with its rig JSON (if any) laid over the skeleton.
+fn load_input(path: &Path, rig: Option<&Path>) -> Result<ImportedScene, String> {
+    let mut scene = import::load(path, &ImportOptions::default()).map_err(|e| e.to_string())?;
+    if let Some(rig) = rig {
+        let at = |e: crate::model::error::ModelError| format!("rig {}: {e}", rig.display());
+        let metadata = crate::model::rig::Rig::from_json_file(rig).map_err(at)?;
+        scene.rig = scene.rig.overlay(&metadata).map_err(at)?;
+    }
+    Ok(scene)
 }
