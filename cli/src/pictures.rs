@@ -252,8 +252,10 @@ impl Picture {
                     }
                 }
                 Item::Label { at, text } => {
-                    let a = map(*at) + Vec2::new(7.0, -7.0);
                     let box_size = Vec2::new(text_width(text) * 0.9 + 6.0, TEXT * 0.8);
+                    // Beside the point, kept inside the drawing.
+                    let a = map(*at) + Vec2::new(7.0, -7.0);
+                    let a = Vec2::new(a.x.min(size.x - box_size.x - 4.0).max(4.0), a.y);
                     let overlaps = placed.iter().any(|&(b, s)| {
                         a.x < b.x + s.x
                             && b.x < a.x + box_size.x

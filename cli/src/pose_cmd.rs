@@ -6,6 +6,7 @@
 use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
 use crate::pictures::{project, Paint, Picture};
+use crate::select_cmd::load_scene;
 use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
 use croquis_engine::demo;
@@ -19,6 +20,8 @@ use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::bodyline::EndSet;
 use croquis_engine::tools::loa::CubicBez2;
 use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
+use croquis_engine::tools::scene_pose::{pose_scene, CharacterPose, ScenePoseMode};
+use croquis_engine::tools::select::Scene;
 use croquis_engine::tools::sketch_pose::{
     pose_bodyline, pose_by_stroke, SketchOptions, SketchPose,
 };
@@ -31,7 +34,8 @@ use std::path::{Path, PathBuf};
 #[command(
     after_help = "Examples:\n  croquis pose --svg pose.svg                      # the demo walk\n  \
 croquis pose walk.bvh --frame 100 --stroke-file loa.json --svg pose.svg\n                                                   # writes pose.bvh, keyed at 100\n  \
-croquis pose walk.bvh --frame 100 --bodyline line.json --stroke-file loa.json --svg pose.svg\n                                                   # the bodyline `croquis select --save-bodyline` chose\n\n\
+croquis pose walk.bvh --frame 100 --bodyline line.json --stroke-file loa.json --svg pose.svg\n                                                   # the bodyline `croquis select --save-bodyline` chose\n  \
+croquis pose --scene dance.json --mode sync --stroke-file loa.json --svg dance.svg\n                                                   # every character of the scene on one line\n\n\
 Strokes are pixels in the camera (--camera, else the framing camera that\n`croquis inspect FILE --json` prints); it is written beside the picture (pose_camera.json)."
 )]
 pub(crate) struct PoseArgs {
@@ -63,6 +67,20 @@ pub(crate) struct PoseArgs {
     /// Keep the root in place.
     #[arg(long)]
     in_place: bool,
+    /// A scene JSON of several characters (docs/select.md) posed together
+    /// by one stroke, at the scene's current frame (see --mode).
+    #[arg(long, conflicts_with_all = ["file", "bodyline"])]
+    scene: Option<PathBuf>,
+    /// With --scene: `sync`, every character's same bodyline follows the
+    /// whole line moved to that character (a dance); `shared`, the line is
+    /// cut and each character follows its own piece.
+    #[arg(long, value_enum, requires = "scene", default_value_t = SceneMode::Sync)]
+    mode: SceneMode,
+    /// With --mode sync: use the line where it was drawn for every
+    /// character, the roots carrying each bodyline onto it (they snap
+    /// together), instead of moving the line to each character.
+    #[arg(long, requires = "scene")]
+    snap: bool,
     /// Two-cans twist: start and end angles in degrees, e.g. `0,45`.
     #[arg(long, allow_hyphen_values = true)]
     twist: Option<String>,
@@ -83,6 +101,15 @@ pub(crate) struct PoseArgs {
     /// written, by default in FILE's format.
     #[arg(long, value_enum)]
     format: Option<FormatArg>,
+}
+
+/// `--mode` of `pose --scene`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum SceneMode {
+    /// One bodyline per character, each on the whole line (§3.2.2).
+    Sync,
+    /// One piece of the line per character (§3.2.3).
+    Shared,
 }
 
 /// The default stroke: a "C" from the left foot leaning right, as long as
@@ -167,6 +194,9 @@ fn subject(args: &PoseArgs) -> Result<Subject, CliError> {
 
 /// Runs the tool; returns the printed summary.
 pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliError> {
+    if let Some(path) = &args.scene {
+        return scene_run(engine, args, path);
+    }
     if !args.frame.is_finite() {
         return Err(CliError::Usage(format!(
             "--frame {} is not a number",
@@ -363,6 +393,9 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
             fit: true,
             stretch: false,
             in_place: false,
+            scene: None,
+            mode: SceneMode::Sync,
+            snap: false,
             twist: None,
             all: false,
             frame: 6.0,
@@ -371,4 +404,142 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
             format: None,
         },
     )
+}
+
+/// `pose --scene`: one stroke poses the scene's characters (§3.2.2–3.2.3);
+/// each posed character's clip is keyed at the scene's current frame and
+/// written beside the picture.
+fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String, CliError> {
+    let (scene, json, sources) = load_scene(path)?;
+    let frame = json.current_frame;
+    let points = match (&args.stroke, &args.stroke_file, json.strokes.first()) {
+        (Some(text), _, _) => parse_points(text)?,
+        (None, Some(file), _) => stroke_file(file)?,
+        (None, None, Some(s)) => s.iter().map(|&p| Vec2::from(p)).collect(),
+        (None, None, None) => {
+            return Err(CliError::Usage(format!(
+                "pose --scene: draw the line with --stroke or --stroke-file (or give {} `strokes`)",
+                path.display()
+            )))
+        }
+    };
+    let poses: Vec<Pose> = sources
+        .iter()
+        .map(|s| s.imported.clips[s.clip].sample(&s.imported.rig, frame))
+        .collect();
+    let mode = match args.mode {
+        SceneMode::Sync => ScenePoseMode::Sync,
+        SceneMode::Shared => ScenePoseMode::Shared,
+    };
+    let root = match (args.in_place, args.mode, args.snap) {
+        (true, _, _) | (false, SceneMode::Sync, false) => RootTranslation::None,
+        _ => RootTranslation::Starts,
+    };
+    let options = LoaPoseOptions {
+        squash_stretch: args.stretch,
+        root,
+        ..LoaPoseOptions::default()
+    };
+    let ends = if args.all {
+        EndSet::All
+    } else {
+        EndSet::Maximal
+    };
+    let posed = pose_scene(engine, &scene, &poses, &points, mode, ends, &options)
+        .map_err(|e| CliError::Usage(format!("pose --scene: {e}")))?;
+
+    let stem = args
+        .svg
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("pose");
+    let outputs: Vec<(usize, FormatArg, PathBuf)> = posed
+        .iter()
+        .map(|p| {
+            let source = &sources[p.character];
+            let format = match &source.path {
+                Some(file) => FormatArg::resolve(args.format, file)?,
+                None => args.format.unwrap_or(FormatArg::Json),
+            };
+            let name = &scene.characters[p.character].name;
+            let file = args
+                .svg
+                .with_file_name(format!("{stem}_{name}.{}", format.extension()));
+            Ok((p.character, format, file))
+        })
+        .collect::<Result<_, CliError>>()?;
+    let camera_path = input::camera_path(&args.svg);
+    let mut all = vec![args.svg.clone(), camera_path.clone()];
+    all.extend(
+        outputs
+            .iter()
+            .flat_map(|(_, _, f)| [f.clone(), f.with_extension("bin")]),
+    );
+    if args.png {
+        all.push(args.svg.with_extension("png"));
+    }
+    check_new(&all)?;
+
+    let mut lines = Vec::new();
+    for (p, (character, format, file)) in posed.iter().zip(&outputs) {
+        let source = &sources[*character];
+        let mut clip = source.imported.clips[source.clip].clone();
+        let keyed = clip
+            .key_pose(&source.imported.rig, frame, &p.posed.pose)
+            .map_err(|e| CliError::Usage(format!("pose --scene: {e}")))?;
+        write_clip(&source.imported, &clip, source.clip, *format, file)?;
+        let ch = &scene.characters[*character];
+        lines.push(format!(
+            "{}: bodyline {} posed, {keyed} channels keyed at frame {frame}: wrote {}",
+            ch.name,
+            p.bodyline.names(&ch.rig).join(" -> "),
+            file.display()
+        ));
+    }
+    write_new(
+        &camera_path,
+        &serde_json::to_string_pretty(&scene.camera).unwrap_or_default(),
+    )?;
+    scene_picture(&scene, &posed, args.mode).write(&args.svg, args.png)?;
+    lines.push(format!(
+        "wrote {} and {}",
+        args.svg.display(),
+        camera_path.display()
+    ));
+    Ok(lines.join("\n"))
+}
+
+/// Every character before (grey) and, when posed, after (colour), with
+/// its bodyline and the line (or piece) it was posed with.
+fn scene_picture(scene: &Scene, posed: &[CharacterPose], mode: SceneMode) -> Picture {
+    let title = match mode {
+        SceneMode::Sync => "pose --scene, sync: every character's bodyline on the line",
+        SceneMode::Shared => "pose --scene, shared: each character on its piece of the line",
+    };
+    let mut p = Picture::new(title, scene.camera.viewport);
+    p.legend(Paint::Before, "before")
+        .legend(Paint::After, "after")
+        .legend(Paint::Bodyline, "posed bodyline")
+        .legend(Paint::Stroke, "line of action");
+    let nan = Vec2::splat(f32::NAN);
+    for ch in &scene.characters {
+        let before: Vec<Vec2> = ch.instances[0]
+            .screen(&scene.camera)
+            .iter()
+            .map(|q| q.unwrap_or(nan))
+            .collect();
+        p.skeleton(ch.rig.parents(), &before, Paint::Before);
+        if let Some(&root) = ch.rig.roots().first() {
+            p.label(before[root], &ch.name);
+        }
+    }
+    for c in posed {
+        let rig = &scene.characters[c.character].rig;
+        let now = project(rig, &c.posed.pose, &scene.camera);
+        p.skeleton(rig.parents(), &now, Paint::After);
+        let line: Vec<Vec2> = c.bodyline.controllers().iter().map(|&k| now[k]).collect();
+        p.line(&line, Paint::Bodyline, false);
+        p.line(&c.loa, Paint::Stroke, true);
+    }
+    p
 }

@@ -11,6 +11,7 @@ use crate::pictures::{Paint, Picture};
 use crate::pose_cmd::{parse_points, stroke_file};
 use crate::{check_new, write_new, CliError};
 use clap::{Args, ValueEnum};
+use croquis_engine::import::ImportedScene;
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::stroke::Stroke;
 use croquis_engine::tools::bodyline::{EndSet, SelectError};
@@ -150,16 +151,16 @@ fn one() -> f32 {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SceneJson {
+pub(crate) struct SceneJson {
     camera: Option<CameraJson>,
     #[serde(default)]
-    current_frame: f32,
+    pub(crate) current_frame: f32,
     #[serde(default)]
     ghost_frames: Vec<f32>,
     offset_per_frame: Option<[f32; 2]>,
     characters: Vec<CharacterJson>,
     #[serde(default)]
-    strokes: Vec<Vec<[f32; 2]>>,
+    pub(crate) strokes: Vec<Vec<[f32; 2]>>,
     mode: Option<SelectMode>,
     #[serde(default)]
     all: bool,
@@ -169,7 +170,19 @@ fn select_error(e: SelectError) -> CliError {
     CliError::Usage(format!("selection failed: {e}"))
 }
 
-fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
+/// A character's file as loaded, before it is placed in the scene: what
+/// a tool keys and writes back.
+pub(crate) struct SourceFile {
+    /// The imported file (the demo's for `"demo"`).
+    pub imported: ImportedScene,
+    /// Which animation the scene shows.
+    pub clip: usize,
+    /// The file (`None` for the demo).
+    pub path: Option<PathBuf>,
+}
+
+/// Reads a scene file: the scene, its JSON, and each character's source.
+pub(crate) fn load_scene(path: &Path) -> Result<(Scene, SceneJson, Vec<SourceFile>), CliError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
     let json: SceneJson =
@@ -181,28 +194,41 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
             per_frame: Vec2::from(o),
         });
     let mut characters = Vec::new();
+    let mut sources = Vec::new();
     for c in &json.characters {
-        let (mut rig, clip) = if c.source == "demo" {
-            croquis_engine::demo::character()
+        let source = if c.source == "demo" {
+            let (rig, clip) = croquis_engine::demo::character();
+            SourceFile {
+                imported: ImportedScene::generated(rig, vec![clip]),
+                clip: 0,
+                path: None,
+            }
         } else {
             let input = InputArgs {
                 clip: c.clip,
                 rig: c.rig.as_ref().map(|r| base.join(r)),
             };
-            let mut scene = input::open(&base.join(&c.source), &input)
+            let file = base.join(&c.source);
+            let imported = input::open(&file, &input)
                 .map_err(|e| CliError::Usage(format!("character `{}`: {e}", c.name)))?;
-            let clip = scene.clips.swap_remove(c.clip);
-            (scene.rig, clip)
+            SourceFile {
+                imported,
+                clip: c.clip,
+                path: Some(file),
+            }
         };
+        let mut rig = source.imported.rig.clone();
+        let clip = &source.imported.clips[source.clip];
         let place = Mat4::from_translation(Vec3::from(c.translation))
             * Mat4::from_scale(Vec3::splat(c.scale));
         rig.set_root_parent(place * rig.root_parent());
-        let instances = instances(&rig, &clip, json.current_frame, &json.ghost_frames, offset);
+        let instances = instances(&rig, clip, json.current_frame, &json.ghost_frames, offset);
         characters.push(SceneCharacter {
             name: c.name.clone(),
             rig,
             instances,
         });
+        sources.push(source);
     }
     let camera = match &json.camera {
         Some(c) => Camera::look_at(
@@ -213,7 +239,7 @@ fn load_scene(path: &Path) -> Result<(Scene, SceneJson), CliError> {
         ),
         None => croquis_engine::demo::camera(),
     };
-    Ok((Scene { camera, characters }, json))
+    Ok((Scene { camera, characters }, json, sources))
 }
 
 /// One character from a user's file at `--frame`, with its `--ghosts`.
@@ -285,7 +311,7 @@ fn builtin() -> (Scene, Vec<Vec<Vec2>>) {
 pub(crate) fn run(engine: &mut Engine, args: &SelectArgs) -> Result<bool, CliError> {
     let (scene, file_strokes, file_mode, file_all) = match &args.scene {
         Some(path) => {
-            let (scene, json) = load_scene(path)?;
+            let (scene, json, _) = load_scene(path)?;
             let strokes = json
                 .strokes
                 .iter()

@@ -1001,3 +1001,116 @@ fn kernel_batches_take_and_give_raw_pod_rows() {
     let err = kernel(&both, &dir.join("both.bin")).stderr;
     assert!(String::from_utf8_lossy(&err).contains("exactly one of `items` and `items_file`"));
 }
+
+/// `pose --scene`: one line poses three demo characters, in sync (each on
+/// the line moved to its own foot) and shared (each on its piece); every
+/// posed character's clip is written and reads back posed at the scene's
+/// frame, its animated channels unchanged past their next key.
+#[test]
+fn one_line_poses_a_scene_in_sync_and_shared() {
+    use croquis_engine::demo;
+    let dir = scratch("scene-pose");
+    let places = [-1.2f32, 0.0, 1.2];
+    let scene = serde_json::json!({"characters": places.iter().enumerate().map(|(k, x)| serde_json::json!(
+        {"name": format!("d{k}"), "source": "demo", "translation": [x, 0, 0]})).collect::<Vec<_>>()});
+    let scene_path = dir.join("scene.json");
+    std::fs::write(&scene_path, scene.to_string()).unwrap();
+    let (rig, clip) = demo::character();
+    let camera = demo::camera();
+    let px = |k: usize, name: &str| {
+        let mut placed = rig.clone();
+        placed.set_root_parent(glam::Mat4::from_translation(glam::Vec3::new(
+            places[k], 0.0, 0.0,
+        )));
+        let w = clip.sample(&placed, 0.0).world_positions(&placed);
+        glam::Vec2::from(
+            camera
+                .world_to_screen(w[placed.require(name).unwrap()])
+                .pixel,
+        )
+    };
+    let (a, b) = (px(1, "FootL"), px(1, "Head"));
+    let bow = (b - a).perp() * 0.12;
+    let sync: Vec<[f32; 2]> = (0..=20)
+        .map(|i| {
+            let t = i as f32 / 20.0;
+            (a.lerp(b, t) + bow * 4.0 * t * (1.0 - t)).to_array()
+        })
+        .collect();
+    let stroke = dir.join("sync.json");
+    std::fs::write(&stroke, serde_json::to_string(&sync).unwrap()).unwrap();
+    let out = croquis()
+        .args(["--backend", "cpu", "pose", "--scene"])
+        .arg(&scene_path)
+        .args(["--mode", "sync", "--stroke-file"])
+        .arg(&stroke)
+        .arg("--svg")
+        .arg(dir.join("sync.svg"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}{text}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for k in 0..3 {
+        assert!(text.contains(&format!("d{k}: bodyline FootL")), "{text}");
+        let posed =
+            croquis_engine::import::load(&dir.join(format!("sync_d{k}.json")), &Default::default())
+                .unwrap();
+        let moved = |f: f32| {
+            let (p, q) = (
+                clip.sample(&rig, f).world_positions(&rig),
+                posed.clips[0]
+                    .sample(&posed.rig, f)
+                    .world_positions(&posed.rig),
+            );
+            p.iter()
+                .zip(&q)
+                .map(|(u, v)| u.distance(*v))
+                .fold(0.0, f32::max)
+        };
+        assert!(moved(0.0) > 0.01, "d{k} posed at frame 0");
+        // An animated channel keyed at 0 keeps its keys from frame 4 on.
+        let hip = rig.require("HipL").unwrap();
+        let (was, now) = (
+            clip.sample(&rig, 24.0),
+            posed.clips[0].sample(&posed.rig, 24.0),
+        );
+        assert!(
+            was.local[hip]
+                .rotation
+                .abs_diff_eq(now.local[hip].rotation, 1e-6),
+            "d{k} frame 24"
+        );
+    }
+    let mut shared = Vec::new();
+    for k in 0..3 {
+        let (a, b) = (px(k, "FootL"), px(k, "HandR"));
+        shared.extend((0..=8).map(|i| a.lerp(b, i as f32 / 8.0).to_array()));
+    }
+    std::fs::write(&stroke, serde_json::to_string(&shared).unwrap()).unwrap();
+    let out = croquis()
+        .args(["--backend", "cpu", "pose", "--scene"])
+        .arg(&scene_path)
+        .args(["--mode", "shared", "--stroke-file"])
+        .arg(&stroke)
+        .arg("--svg")
+        .arg(dir.join("shared.svg"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}{text}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for k in 0..3 {
+        assert!(
+            text.contains(&format!("d{k}: bodyline ")),
+            "each character its piece: {text}"
+        );
+        assert!(dir.join(format!("shared_d{k}.json")).exists());
+    }
+}

@@ -4,7 +4,8 @@
 //!
 //! - posing with a line of action: [`bodyline`] (§2.2), [`loa`] (§2.3,
 //!   §2.6), [`posing`] (§2.3–2.5);
-//! - several characters and ghosts: [`select`] (§3, §6), [`ghost`];
+//! - several characters and ghosts: [`select`] (§3, §6), [`ghost`], posed
+//!   together by [`scene_pose`] (§3.2.2–3.2.3);
 //! - action surfaces: [`surface`], [`angle_length`] (§4), applied to a
 //!   clip's bodyline by [`surface_pose`];
 //! - trajectories: [`trajectory`] (§5), with [`chain`] and [`fabrik`]
@@ -17,6 +18,7 @@ pub mod fabrik;
 pub mod ghost;
 pub mod loa;
 pub mod posing;
+pub mod scene_pose;
 pub mod select;
 pub mod sketch_pose;
 pub mod surface;
