@@ -18,6 +18,8 @@ use croquis_engine::model::clip::Clip;
 use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::bodyline::EndSet;
+use croquis_engine::tools::ghost::{instances, ScreenSpaceOffset};
+use croquis_engine::tools::ghost_pose::{pose_ghost, GhostView};
 use croquis_engine::tools::loa::CubicBez2;
 use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
 use croquis_engine::tools::scene_pose::{pose_scene, CharacterPose, ScenePoseMode};
@@ -67,6 +69,21 @@ pub(crate) struct PoseArgs {
     /// Keep the root in place.
     #[arg(long)]
     in_place: bool,
+    /// Ghost (keyframe) frames drawn beside --frame, e.g. `8,16,24` (§6):
+    /// the stroke poses the ghost it is drawn on (or --ghost), keyed at that
+    /// ghost's frame only.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, conflicts_with_all = ["scene", "bodyline"])]
+    ghosts: Vec<f32>,
+    /// Which ghost to pose: 1 = the first of --ghosts (default: the one the
+    /// stroke is drawn on).
+    #[arg(long, requires = "ghosts")]
+    ghost: Option<usize>,
+    /// Also key the posed bodyline at every later ghost (§6 propagation).
+    #[arg(long, requires = "ghosts")]
+    propagate: bool,
+    /// Screen offset per frame the ghosts are drawn with, `DX,DY` pixels.
+    #[arg(long, value_delimiter = ',', num_args = 2, allow_negative_numbers = true, default_values_t = [4.0, 0.0])]
+    ghost_offset: Vec<f32>,
     /// A scene JSON of several characters (docs/select.md) posed together
     /// by one stroke, at the scene's current frame (see --mode).
     #[arg(long, conflicts_with_all = ["file", "bodyline"])]
@@ -258,6 +275,21 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             twist,
         },
     };
+    if !args.ghosts.is_empty() {
+        let view = GhostView {
+            rig,
+            clip,
+            camera: &camera,
+            current: args.frame,
+            ghost_frames: &args.ghosts,
+            offset: ScreenSpaceOffset {
+                per_frame: Vec2::new(args.ghost_offset[0], args.ghost_offset[1]),
+            },
+        };
+        return ghost_run(
+            engine, args, &scene, clip_index, &view, &points, &options, format,
+        );
+    }
     let (bodyline, loa, posed) = match &args.bodyline {
         Some(spec) => {
             let bodyline = bodyline_arg::parse(rig, spec)?;
@@ -393,6 +425,10 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
             fit: true,
             stretch: false,
             in_place: false,
+            ghosts: Vec::new(),
+            ghost: None,
+            propagate: false,
+            ghost_offset: vec![4.0, 0.0],
             scene: None,
             mode: SceneMode::Sync,
             snap: false,
@@ -542,4 +578,90 @@ fn scene_picture(scene: &Scene, posed: &[CharacterPose], mode: SceneMode) -> Pic
         p.line(&c.loa, Paint::Stroke, true);
     }
     p
+}
+
+/// `pose FILE --ghosts`: the stroke poses a ghost (§6), keyed at its frame
+/// (and, with --propagate, at the later ghosts).
+#[allow(clippy::too_many_arguments)]
+fn ghost_run(
+    engine: &mut Engine,
+    args: &PoseArgs,
+    scene: &ImportedScene,
+    clip_index: usize,
+    view: &GhostView<'_>,
+    points: &[Vec2],
+    options: &SketchOptions,
+    format: Option<FormatArg>,
+) -> Result<String, CliError> {
+    if let Some(f) = args.ghosts.iter().find(|f| !f.is_finite()) {
+        return Err(CliError::Usage(format!("--ghosts: {f} is not a frame")));
+    }
+    let done = pose_ghost(engine, view, args.ghost, points, options, args.propagate)
+        .map_err(|e| CliError::Usage(format!("pose: {e}")))?;
+    let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
+    let camera_path = input::camera_path(&args.svg);
+    let mut outputs = vec![args.svg.clone(), camera_path.clone()];
+    if args.png {
+        outputs.push(args.svg.with_extension("png"));
+    }
+    if let Some((_, path)) = &clip_path {
+        outputs.extend([path.clone(), path.with_extension("bin")]);
+    }
+    check_new(&outputs)?;
+    write_new(
+        &camera_path,
+        &serde_json::to_string_pretty(view.camera).unwrap_or_default(),
+    )?;
+    let rig = view.rig;
+    let mut p = Picture::new(
+        &format!(
+            "pose: ghost {} (frame {}) posed by drawing on it",
+            done.ghost, done.frame
+        ),
+        view.camera.viewport,
+    );
+    p.legend(Paint::Ghost, "ghosts and the current frame")
+        .legend(Paint::After, "the posed ghost, after")
+        .legend(Paint::Bodyline, "posed bodyline")
+        .legend(Paint::Stroke, "line of action");
+    let all = instances(rig, view.clip, view.current, view.ghost_frames, view.offset);
+    let nan = Vec2::splat(f32::NAN);
+    for g in &all {
+        let pts: Vec<Vec2> = g
+            .screen(view.camera)
+            .iter()
+            .map(|q| q.unwrap_or(nan))
+            .collect();
+        p.skeleton(rig.parents(), &pts, Paint::Ghost);
+        if let Some(&root) = rig.roots().first() {
+            p.label(pts[root], &format!("{}", g.frame));
+        }
+    }
+    let offset = all[done.ghost].offset;
+    let now: Vec<Vec2> = project(rig, &done.posed.pose, view.camera)
+        .iter()
+        .map(|q| *q + offset)
+        .collect();
+    p.skeleton(rig.parents(), &now, Paint::After);
+    let line: Vec<Vec2> = done
+        .bodyline
+        .controllers()
+        .iter()
+        .map(|&c| now[c])
+        .collect();
+    p.line(&line, Paint::Bodyline, false);
+    p.line(&done.loa, Paint::Stroke, true);
+    p.write(&args.svg, args.png)?;
+    let mut wrote = String::new();
+    if let Some((format, path)) = clip_path {
+        write_clip(scene, &done.clip, clip_index, format, &path)?;
+        wrote = format!(": wrote {}", path.display());
+    }
+    Ok(format!(
+        "posed ghost {} (frame {}), bodyline {}; keyed at frame(s) {:?}{wrote}",
+        done.ghost,
+        done.frame,
+        done.bodyline.names(rig).join(" -> "),
+        done.keyed_frames
+    ))
 }

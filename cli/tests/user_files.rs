@@ -329,3 +329,68 @@ fn cmu_bvh_chained_through_croquis_json_with_a_rig_overlay() {
     let err = String::from_utf8_lossy(&mismatch.stderr);
     assert!(err.contains("`LeftAnkle` does not match the file"), "{err}");
 }
+
+/// `pose FILE --ghosts`: a line drawn on a ghost (drawn 4 px per frame to
+/// the right of where the camera sees it) poses that ghost's frame; the
+/// current frame and the other ghost keep their poses, and `--ghost` past
+/// the last one is a typed error.
+#[test]
+fn a_line_drawn_on_a_ghost_poses_its_frame() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let bvh = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    let dir = scratch("ghost");
+    let px = pixels(&bvh, 140.0);
+    let shift =
+        |p: &Value| serde_json::json!([p[0].as_f64().unwrap() + 160.0, p[1].as_f64().unwrap()]);
+    let loa = dir.join("loa.json");
+    std::fs::write(
+        &loa,
+        stroke(
+            &shift(&px["LeftToe_end"]),
+            &shift(&px["Head_end"]),
+            30.0,
+            20,
+        ),
+    )
+    .unwrap();
+    let text = ok(&croquis(&[
+        "pose",
+        s(&bvh),
+        "--frame",
+        "100",
+        "--ghosts",
+        "140,180",
+        "--stroke-file",
+        s(&loa),
+        "--svg",
+        s(&dir.join("ghost.svg")),
+        "--png",
+    ]));
+    assert!(text.contains("posed ghost 1 (frame 140)"), "{text}");
+    let posed = dir.join("ghost.bvh");
+    assert!(
+        moved(&bvh, &posed, 140.0) > 0.01,
+        "the ghost's frame is posed"
+    );
+    for f in [100.0, 180.0] {
+        assert!(moved(&bvh, &posed, f) < 1e-4, "frame {f} kept");
+    }
+    let past = croquis(&[
+        "pose",
+        s(&bvh),
+        "--frame",
+        "100",
+        "--ghosts",
+        "140,180",
+        "--ghost",
+        "3",
+        "--stroke-file",
+        s(&loa),
+        "--svg",
+        s(&dir.join("past.svg")),
+    ]);
+    let err = String::from_utf8_lossy(&past.stderr);
+    assert!(err.contains("ghost 3: there are 2 ghost(s)"), "{err}");
+}

@@ -326,7 +326,30 @@ impl Clip {
     /// through the pose. A channel without curve gets its first key, which
     /// holds everywhere. Returns how many channels were keyed.
     pub fn key_pose(&mut self, rig: &Rig, frame: f32, pose: &Pose) -> Result<usize, ModelError> {
+        self.key_pose_held(rig, frame, pose, &[])
+    }
+
+    /// [`Clip::key_pose`], except that a channel without curve also gets
+    /// keys at `hold` (other frames than `frame`) keeping its old value,
+    /// so it changes only between them: how a ghost's keyframe is posed
+    /// without moving the clip's other keyframes.
+    pub fn key_pose_held(
+        &mut self,
+        rig: &Rig,
+        frame: f32,
+        pose: &Pose,
+        hold: &[f32],
+    ) -> Result<usize, ModelError> {
         const EPS: f32 = 1e-6;
+        let mut hold: Vec<f32> = hold.iter().copied().filter(|&f| f != frame).collect();
+        hold.sort_by(f32::total_cmp);
+        hold.dedup();
+        let first_keys = |was: f32, now: f32| {
+            let mut keys: Vec<Key> = hold.iter().map(|&f| Key::flat(f, was)).collect();
+            keys.push(Key::flat(frame, now));
+            keys.sort_by(|a, b| a.frame.total_cmp(&b.frame));
+            keys
+        };
         let before = self.sample(rig, frame);
         let mut keyed = 0;
         for (c, (old, new)) in before.local.iter().zip(&pose.local).enumerate() {
@@ -343,10 +366,9 @@ impl Clip {
                     if (was - now).abs() <= EPS * now.abs().max(1.0) {
                         continue;
                     }
-                    let key = Key::flat(frame, now);
                     match curve {
-                        Some(c) => c.set_key(key)?,
-                        None => *curve = Some(Curve::new(vec![key])?),
+                        Some(c) => c.set_key(Key::flat(frame, now))?,
+                        None => *curve = Some(Curve::new(first_keys(was, now))?),
                     }
                     keyed += 1;
                 }
@@ -360,7 +382,18 @@ impl Clip {
                 };
                 match &mut track.rotation {
                     Some(r) => r.set_key(key)?,
-                    None => track.rotation = Some(RotationTrack::new(vec![key])?),
+                    None => {
+                        let mut keys: Vec<RotationKey> = hold
+                            .iter()
+                            .map(|&f| RotationKey {
+                                frame: f,
+                                value: old.rotation,
+                            })
+                            .collect();
+                        keys.push(key);
+                        keys.sort_by(|a, b| a.frame.total_cmp(&b.frame));
+                        track.rotation = Some(RotationTrack::new(keys)?);
+                    }
                 }
                 keyed += 1;
             }

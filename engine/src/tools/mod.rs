@@ -4,7 +4,8 @@
 //!
 //! - posing with a line of action: [`bodyline`] (§2.2), [`loa`] (§2.3,
 //!   §2.6), [`posing`] (§2.3–2.5);
-//! - several characters and ghosts: [`select`] (§3, §6), [`ghost`], posed
+//! - several characters and ghosts: [`select`] (§3, §6), [`ghost`] (posed
+//!   by [`ghost_pose`]), posed
 //!   together by [`scene_pose`] (§3.2.2–3.2.3);
 //! - action surfaces: [`surface`], [`angle_length`] (§4), applied to a
 //!   clip's bodyline by [`surface_pose`];
@@ -16,6 +17,7 @@ pub mod bodyline;
 pub mod chain;
 pub mod fabrik;
 pub mod ghost;
+pub mod ghost_pose;
 pub mod loa;
 pub mod posing;
 pub mod scene_pose;
