@@ -19,6 +19,7 @@ mod pictures;
 mod pose_cmd;
 mod progress;
 mod select_cmd;
+mod strokes;
 mod surface_cmd;
 mod svg;
 mod trajectory_cmd;

@@ -7,6 +7,7 @@ use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
 use crate::pictures::{project, Paint, Picture};
 use crate::select_cmd::load_scene;
+use crate::strokes::{parse_points, stroke_file};
 use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
 use croquis_engine::demo;
@@ -151,31 +152,6 @@ fn default_stroke(rig: &Rig, pose: &Pose, camera: &Camera) -> Result<Vec<Vec2>, 
     Ok(c.flatten(32))
 }
 
-/// Parses `x,y x,y ...` pixels.
-pub(crate) fn parse_points(text: &str) -> Result<Vec<Vec2>, CliError> {
-    text.split_whitespace()
-        .map(|pair| {
-            let (x, y) = pair
-                .split_once(',')
-                .ok_or_else(|| CliError::Usage(format!("stroke point `{pair}` is not `x,y`")))?;
-            let num = |v: &str| {
-                v.trim().parse::<f32>().map_err(|_| {
-                    CliError::Usage(format!("stroke point `{pair}`: `{v}` is not a number"))
-                })
-            };
-            Ok(Vec2::new(num(x)?, num(y)?))
-        })
-        .collect()
-}
-
-/// The line of action from `--stroke-file`.
-pub(crate) fn stroke_file(path: &Path) -> Result<Vec<Vec2>, CliError> {
-    let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::Io(name.clone(), e))?;
-    let points: Vec<[f32; 2]> = serde_json::from_str(&text).map_err(|e| CliError::Json(name, e))?;
-    Ok(points.into_iter().map(Vec2::from).collect())
-}
-
 /// What is posed: the scene, its animation, the camera, and where the
 /// keyed clip goes (format) when it is written.
 struct Subject {
@@ -308,19 +284,8 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
         }
     };
     let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
-    let camera_path = input::camera_path(&args.svg);
-    let mut outputs = vec![args.svg.clone(), camera_path.clone()];
-    if args.png {
-        outputs.push(args.svg.with_extension("png"));
-    }
-    if let Some((_, path)) = &clip_path {
-        outputs.extend([path.clone(), path.with_extension("bin")]);
-    }
-    check_new(&outputs)?;
-    write_new(
-        &camera_path,
-        &serde_json::to_string_pretty(&camera).unwrap_or_default(),
-    )?;
+    let clip_files: Vec<&Path> = clip_path.iter().map(|(_, p)| p.as_path()).collect();
+    claim_outputs(args, &clip_files, &camera)?;
     picture(
         &format!("pose: line of action at frame {}", args.frame),
         rig,
@@ -359,6 +324,29 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
                 .join(", "),
         },
     ))
+}
+
+/// Checks that none of the files a pose writes exists (the picture, its
+/// PNG with `--png`, its camera, each clip and a glTF clip's `.bin`), so
+/// nothing is written when one would be refused, then writes the camera;
+/// returns the camera's path.
+fn claim_outputs(args: &PoseArgs, clips: &[&Path], camera: &Camera) -> Result<PathBuf, CliError> {
+    let camera_path = input::camera_path(&args.svg);
+    let mut all = vec![args.svg.clone(), camera_path.clone()];
+    if args.png {
+        all.push(args.svg.with_extension("png"));
+    }
+    all.extend(
+        clips
+            .iter()
+            .flat_map(|f| [f.to_path_buf(), f.with_extension("bin")]),
+    );
+    check_new(&all)?;
+    write_new(
+        &camera_path,
+        &serde_json::to_string_pretty(camera).unwrap_or_default(),
+    )?;
+    Ok(camera_path)
 }
 
 /// Writes `clip` (an edit of animation `source_clip` of `scene`) to `path`
@@ -504,17 +492,8 @@ fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String
             Ok((p.character, format, file))
         })
         .collect::<Result<_, CliError>>()?;
-    let camera_path = input::camera_path(&args.svg);
-    let mut all = vec![args.svg.clone(), camera_path.clone()];
-    all.extend(
-        outputs
-            .iter()
-            .flat_map(|(_, _, f)| [f.clone(), f.with_extension("bin")]),
-    );
-    if args.png {
-        all.push(args.svg.with_extension("png"));
-    }
-    check_new(&all)?;
+    let clip_files: Vec<&Path> = outputs.iter().map(|(_, _, f)| f.as_path()).collect();
+    let camera_path = claim_outputs(args, &clip_files, &scene.camera)?;
 
     let mut lines = Vec::new();
     for (p, (character, format, file)) in posed.iter().zip(&outputs) {
@@ -532,10 +511,6 @@ fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String
             file.display()
         ));
     }
-    write_new(
-        &camera_path,
-        &serde_json::to_string_pretty(&scene.camera).unwrap_or_default(),
-    )?;
     scene_picture(&scene, &posed, args.mode).write(&args.svg, args.png)?;
     lines.push(format!(
         "wrote {} and {}",
@@ -599,19 +574,8 @@ fn ghost_run(
     let done = pose_ghost(engine, view, args.ghost, points, options, args.propagate)
         .map_err(|e| CliError::Usage(format!("pose: {e}")))?;
     let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
-    let camera_path = input::camera_path(&args.svg);
-    let mut outputs = vec![args.svg.clone(), camera_path.clone()];
-    if args.png {
-        outputs.push(args.svg.with_extension("png"));
-    }
-    if let Some((_, path)) = &clip_path {
-        outputs.extend([path.clone(), path.with_extension("bin")]);
-    }
-    check_new(&outputs)?;
-    write_new(
-        &camera_path,
-        &serde_json::to_string_pretty(view.camera).unwrap_or_default(),
-    )?;
+    let clip_files: Vec<&Path> = clip_path.iter().map(|(_, p)| p.as_path()).collect();
+    claim_outputs(args, &clip_files, view.camera)?;
     let rig = view.rig;
     let mut p = Picture::new(
         &format!(

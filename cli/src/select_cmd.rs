@@ -8,7 +8,7 @@
 use crate::bodyline_arg::{self, PickJson};
 use crate::input::{self, InputArgs};
 use crate::pictures::{Paint, Picture};
-use crate::pose_cmd::{parse_points, stroke_file};
+use crate::strokes::{parse_points, stroke_file};
 use crate::{check_new, write_new, CliError};
 use clap::{Args, ValueEnum};
 use croquis_engine::import::ImportedScene;
