@@ -21,13 +21,13 @@ use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::bodyline::EndSet;
 use croquis_engine::tools::ghost::{instances, ScreenSpaceOffset};
 use croquis_engine::tools::ghost_pose::{pose_ghost, GhostView};
+use croquis_engine::tools::hold::Holds;
 use croquis_engine::tools::loa::CubicBez2;
+use croquis_engine::tools::pose_steps::{PoseSteps, Step};
 use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
 use croquis_engine::tools::scene_pose::{pose_scene, CharacterPose, ScenePoseMode};
 use croquis_engine::tools::select::Scene;
-use croquis_engine::tools::sketch_pose::{
-    pose_bodyline, pose_by_stroke, SketchOptions, SketchPose,
-};
+use croquis_engine::tools::sketch_pose::SketchOptions;
 use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
@@ -52,11 +52,27 @@ pub(crate) struct PoseArgs {
     bodyline: Option<String>,
     /// The line of action as `x,y x,y ...` pixels in the camera's view
     /// (default for the demo: a C-curve from the left foot, leaning right).
+    /// Give it again for a second line posed after the first (§8: what the
+    /// first posed stays posed, see --no-keep).
     #[arg(long, allow_hyphen_values = true)]
-    stroke: Option<String>,
-    /// The line of action from a JSON file: `[[x, y], ...]` pixels.
+    stroke: Vec<String>,
+    /// The line of action from a JSON file: `[[x, y], ...]` pixels; again
+    /// for each further line.
     #[arg(long, conflicts_with = "stroke")]
-    stroke_file: Option<PathBuf>,
+    stroke_file: Vec<PathBuf>,
+    /// Controllers to keep where they are, e.g. `HandR,Head` (§8); none may
+    /// be on a bodyline being posed.
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["scene", "ghosts"])]
+    pin: Vec<String>,
+    /// Limbs whose IK constraint is on (§2.4.2), `fabrik_effectors` names
+    /// or `all`: each keeps its hand or foot where it was (a planted foot),
+    /// a posed limb bending in the line's plane.
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["scene", "ghosts"])]
+    ik: Vec<String>,
+    /// With several lines: pose each one freely instead of keeping what the
+    /// earlier lines posed.
+    #[arg(long)]
+    no_keep: bool,
     /// Camera JSON the stroke was drawn through (default: the demo's, or
     /// for FILE the one `croquis inspect FILE --json` prints).
     #[arg(long)]
@@ -204,18 +220,17 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
     } = subject(args)?;
     let (rig, clip) = (&scene.rig, &scene.clips[clip_index]);
     let pose = clip.sample(rig, args.frame);
-    let points = match (&args.stroke, &args.stroke_file, &args.file) {
-        (Some(text), _, _) => parse_points(text)?,
-        (None, Some(path), _) => stroke_file(path)?,
-        (None, None, None) => default_stroke(rig, &pose, &camera)?,
-        (None, None, Some(_)) => {
+    let mut lines = given_strokes(&args.stroke, &args.stroke_file)?;
+    if lines.is_empty() {
+        if args.file.is_some() {
             return Err(CliError::Usage(
                 "pose FILE: draw the line of action with --stroke \"x,y x,y ...\" or --stroke-file S.json \
                  (pixels in the camera `croquis inspect FILE --json` prints)"
                     .into(),
-            ))
+            ));
         }
-    };
+        lines.push(default_stroke(rig, &pose, &camera)?);
+    }
     let usage = |e: &dyn std::fmt::Display| CliError::Usage(format!("pose: {e}"));
     let ends = if args.all {
         EndSet::All
@@ -262,68 +277,135 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
                 per_frame: Vec2::new(args.ghost_offset[0], args.ghost_offset[1]),
             },
         };
+        let [points] = lines.as_slice() else {
+            return Err(CliError::Usage(
+                "pose --ghosts poses one line of action; give one --stroke".into(),
+            ));
+        };
         return ghost_run(
-            engine, args, &scene, clip_index, &view, &points, &options, format,
+            engine, args, &scene, clip_index, &view, points, &options, format,
         );
     }
-    let (bodyline, loa, posed) = match &args.bodyline {
-        Some(spec) => {
-            let bodyline = bodyline_arg::parse(rig, spec)?;
-            let (loa, posed) = pose_bodyline(rig, &pose, &camera, &bodyline, &points, &options)
-                .map_err(|e| usage(&e))?;
-            (bodyline, loa, posed)
-        }
-        None => {
-            let SketchPose {
-                selection,
-                loa,
-                posed,
-            } = pose_by_stroke(engine, rig, &pose, &camera, &points, &options)
-                .map_err(|e| usage(&e))?;
-            (selection.bodyline, loa, posed)
-        }
+    let holds = holds(rig, args)?;
+    let first_bodyline = match &args.bodyline {
+        Some(spec) => Some(bodyline_arg::parse(rig, spec)?),
+        None => None,
     };
+    let mut steps = PoseSteps::new(pose.clone());
+    steps.keep_posed = !args.no_keep;
+    let mut done = Vec::with_capacity(lines.len());
+    for (k, points) in lines.iter().enumerate() {
+        let bodyline = if k == 0 {
+            first_bodyline.as_ref()
+        } else {
+            None
+        };
+        let step = steps
+            .step(engine, rig, &camera, points, bodyline, &options, &holds)
+            .map_err(|e| usage(&format!("line {}: {e}", k + 1)))?;
+        done.push(step);
+    }
     let clip_path = format.map(|f| (f, args.svg.with_extension(f.extension())));
     let clip_files: Vec<&Path> = clip_path.iter().map(|(_, p)| p.as_path()).collect();
     claim_outputs(args, &clip_files, &camera)?;
-    picture(
+    steps_picture(
         &format!("pose: line of action at frame {}", args.frame),
         rig,
         &pose,
-        &posed.pose,
+        steps.pose(),
         &camera,
-        &loa,
-        bodyline.controllers(),
+        &done,
     )
     .write(&args.svg, args.png)?;
-    let mut keyed = String::new();
+    let mut report: Vec<String> = done.iter().map(|s| step_summary(rig, s)).collect();
     if let Some((format, path)) = clip_path {
         let mut walk = clip.clone();
         let channels = walk
-            .key_pose(rig, args.frame, &posed.pose)
+            .key_pose(rig, args.frame, steps.pose())
             .map_err(|e| usage(&e))?;
         write_clip(&scene, &walk, clip_index, format, &path)?;
-        keyed = format!(
-            "; keyed {channels} channels at frame {}: wrote {}",
+        report.push(format!(
+            "keyed {channels} channels at frame {}: wrote {}",
             args.frame,
             path.display()
+        ));
+    }
+    Ok(report.join("\n"))
+}
+
+/// The lines of action given, in order.
+fn given_strokes(texts: &[String], files: &[PathBuf]) -> Result<Vec<Vec<Vec2>>, CliError> {
+    let from_text = texts.iter().map(|t| parse_points(t));
+    let from_files = files.iter().map(|f| stroke_file(f));
+    from_text.chain(from_files).collect()
+}
+
+/// `--pin` and `--ik` read against the rig.
+fn holds(rig: &Rig, args: &PoseArgs) -> Result<Holds, CliError> {
+    let pins = args
+        .pin
+        .iter()
+        .map(|name| rig.require(name).map_err(CliError::from))
+        .collect::<Result<Vec<_>, _>>()?;
+    let ik_limbs = match args.ik.as_slice() {
+        [all] if all == "all" => Holds::all_ik(rig),
+        limbs => limbs.to_vec(),
+    };
+    Ok(Holds {
+        pins,
+        ik_limbs,
+        soft_pins: Vec::new(),
+    })
+}
+
+/// One printed line per posed line of action.
+fn step_summary(rig: &Rig, step: &Step) -> String {
+    let posed: Vec<String> = step
+        .posed
+        .iter()
+        .map(|b| b.names(rig).join(" -> "))
+        .collect();
+    let mut line = format!(
+        "posed bodyline {} ({} sub-bodylines) with a {}-point line of action",
+        step.bodyline.names(rig).join(" -> "),
+        step.bodyline.sub_bodylines().len(),
+        step.loa.len(),
+    );
+    if step.posed.len() != 1 || step.posed[0] != step.bodyline {
+        line += &format!(
+            " (posed only {}: the rest was posed by an earlier line)",
+            posed.join(" and ")
         );
     }
-    Ok(format!(
-        "posed bodyline {} ({} sub-bodylines) with a {}-point line of action; IK handles: {}{keyed}",
-        bodyline.names(rig).join(" -> "),
-        bodyline.sub_bodylines().len(),
-        loa.len(),
-        match posed.ik.is_empty() {
-            true => "none (the rig JSON declares no fabrik_effectors)".to_string(),
-            false => posed
-                .ik
-                .iter()
-                .map(|h| h.ik_controller.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        },
-    ))
+    for h in step.held.iter().filter(|h| h.moved()) {
+        let why = match &h.limb {
+            Some(limb) => format!("{limb} IK"),
+            None => "pin".to_string(),
+        };
+        let name = rig.name(h.controller);
+        line += &match (h.kept, h.reached) {
+            (true, true) => format!("; held {name} ({why}) within {:.1e}", h.distance),
+            (true, false) => format!(
+                "; {name} ({why}) out of its chain's reach: left {:.3} away",
+                h.distance
+            ),
+            (false, _) => format!(
+                "; could not hold {name} ({why}): {:.3} away, its parent is posed",
+                h.distance
+            ),
+        };
+    }
+    line += "; IK handles: ";
+    line += &match step.ik.is_empty() {
+        true => "none (the rig JSON declares no fabrik_effectors)".to_string(),
+        false => step
+            .ik
+            .iter()
+            .map(|h| h.ik_controller.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    };
+    line
 }
 
 /// Checks that none of the files a pose writes exists (the picture, its
@@ -372,6 +454,49 @@ pub(crate) fn write_clip(
     }
 }
 
+/// [`picture`] for every line posed, with the held controllers marked.
+fn steps_picture(
+    title: &str,
+    rig: &Rig,
+    before: &Pose,
+    after: &Pose,
+    camera: &Camera,
+    steps: &[Step],
+) -> Picture {
+    let Some((first, rest)) = steps.split_first() else {
+        return picture(title, rig, before, after, camera, &[], &[]);
+    };
+    let chain = |s: &Step| -> Vec<usize> {
+        s.posed
+            .iter()
+            .flat_map(|b| b.controllers().iter().copied())
+            .collect()
+    };
+    let mut p = picture(title, rig, before, after, camera, &first.loa, &chain(first));
+    let now = project(rig, after, camera);
+    for s in rest {
+        for b in &s.posed {
+            let line: Vec<Vec2> = b.controllers().iter().map(|&c| now[c]).collect();
+            p.line(&line, Paint::Bodyline, false);
+        }
+        p.line(&s.loa, Paint::Stroke, true);
+    }
+    let held: Vec<Vec2> = steps
+        .iter()
+        .flat_map(|s| {
+            s.held
+                .iter()
+                .filter(|h| h.kept && h.reached)
+                .map(|h| now[h.controller])
+        })
+        .collect();
+    if !held.is_empty() {
+        p.legend(Paint::Key, "held (pin, IK constraint)");
+        p.dots(&held, Paint::Key);
+    }
+    p
+}
+
 /// Before (grey), after (colour, bodyline in red) and the line of action.
 pub(crate) fn picture(
     title: &str,
@@ -407,8 +532,11 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
             file: None,
             input: InputArgs::default(),
             bodyline: None,
-            stroke: None,
-            stroke_file: None,
+            stroke: Vec::new(),
+            stroke_file: Vec::new(),
+            pin: Vec::new(),
+            ik: Vec::new(),
+            no_keep: false,
             camera: None,
             fit: true,
             stretch: false,
@@ -436,15 +564,20 @@ pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> 
 fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String, CliError> {
     let (scene, json, sources) = load_scene(path)?;
     let frame = json.current_frame;
-    let points = match (&args.stroke, &args.stroke_file, json.strokes.first()) {
-        (Some(text), _, _) => parse_points(text)?,
-        (None, Some(file), _) => stroke_file(file)?,
-        (None, None, Some(s)) => s.iter().map(|&p| Vec2::from(p)).collect(),
-        (None, None, None) => {
+    let given = given_strokes(&args.stroke, &args.stroke_file)?;
+    let points = match (given.as_slice(), json.strokes.first()) {
+        ([one], _) => one.clone(),
+        ([], Some(s)) => s.iter().map(|&p| Vec2::from(p)).collect(),
+        ([], None) => {
             return Err(CliError::Usage(format!(
                 "pose --scene: draw the line with --stroke or --stroke-file (or give {} `strokes`)",
                 path.display()
             )))
+        }
+        _ => {
+            return Err(CliError::Usage(
+                "pose --scene poses one line of action; give one --stroke".into(),
+            ))
         }
     };
     let poses: Vec<Pose> = sources

@@ -1114,3 +1114,121 @@ fn one_line_poses_a_scene_in_sync_and_shared() {
         assert!(dir.join(format!("shared_d{k}.json")).exists());
     }
 }
+
+/// `pose --ik`, `--pin` and several lines (§2.4.2, §8): the planted foot
+/// and the pinned hand stay, a second line keeps what the first posed,
+/// and pins on the posed bodyline or unknown limbs are refused.
+#[test]
+fn pose_lines_keep_pins_and_planted_feet() {
+    use croquis_engine::demo;
+    let dir = scratch("pose-holds");
+    let (rig, clip) = demo::character();
+    let camera = demo::camera();
+    let world = clip.sample(&rig, 6.0).world_positions(&rig);
+    let px = |name: &str| {
+        glam::Vec2::from(
+            camera
+                .world_to_screen(world[rig.require(name).unwrap()])
+                .pixel,
+        )
+    };
+    let bowed = |a: glam::Vec2, b: glam::Vec2, bow: f32| -> Vec<[f32; 2]> {
+        (0..=20)
+            .map(|i| {
+                let t = i as f32 / 20.0;
+                (a.lerp(b, t) + (b - a).perp() * bow * 4.0 * t * (1.0 - t)).to_array()
+            })
+            .collect()
+    };
+    let spine = dir.join("spine.json");
+    std::fs::write(
+        &spine,
+        serde_json::to_string(&bowed(px("FootL"), px("Head"), 0.15)).unwrap(),
+    )
+    .unwrap();
+    let arm = dir.join("arm.json");
+    std::fs::write(
+        &arm,
+        serde_json::to_string(&bowed(px("HandL"), px("Head"), -0.2)).unwrap(),
+    )
+    .unwrap();
+    let run = |args: &[&str], svg: &str| {
+        croquis()
+            .args([
+                "--backend",
+                "cpu",
+                "pose",
+                "--frame",
+                "6",
+                "--in-place",
+                "--format",
+                "json",
+            ])
+            .args(args)
+            .arg("--svg")
+            .arg(dir.join(svg))
+            .output()
+            .unwrap()
+    };
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_owned();
+    let out = run(
+        &[
+            "--stroke-file",
+            &s(&spine),
+            "--stroke-file",
+            &s(&arm),
+            "--ik",
+            "LegR",
+            "--pin",
+            "HandR",
+        ],
+        "lines.svg",
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("held FootR (LegR IK)") && stdout.contains("held HandR (pin)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("posed only"),
+        "the second line keeps the spine: {stdout}"
+    );
+    let svg = std::fs::read_to_string(dir.join("lines.svg")).unwrap();
+    assert!(
+        svg.contains("held (pin, IK constraint)"),
+        "the picture marks what was held"
+    );
+    let posed = croquis_engine::import::load(&dir.join("lines.json"), &Default::default()).unwrap();
+    let after = posed.clips[0]
+        .sample(&posed.rig, 6.0)
+        .world_positions(&posed.rig);
+    for name in ["FootR", "HandR"] {
+        let (c, d) = (rig.require(name).unwrap(), posed.rig.require(name).unwrap());
+        let moved = after[d].distance(world[c]);
+        assert!(moved < 1e-4, "{name} moved {moved}");
+    }
+    let hand = posed.rig.require("HandL").unwrap();
+    assert!(
+        after[hand].distance(world[rig.require("HandL").unwrap()]) > 0.02,
+        "the arm was posed"
+    );
+
+    let refused = run(&["--stroke-file", &s(&spine), "--pin", "KneeL"], "knee.svg");
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("`KneeL` is pinned but on the bodyline"),
+        "{err}"
+    );
+    let refused = run(&["--stroke-file", &s(&spine), "--ik", "Tail"], "tail.svg");
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("limb `Tail`"));
+    assert!(
+        !dir.join("knee.svg").exists() && !dir.join("tail.svg").exists(),
+        "nothing written"
+    );
+}

@@ -10,6 +10,7 @@ use croquis_engine::export::{AnimationSlot, ExportOptions, Format};
 use croquis_engine::import;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::session::{SceneFormat, Session, SessionError, TrajectoryEdit};
+use croquis_engine::tools::hold::Holds;
 use croquis_engine::tools::trajectory::{
     edit as translation_edit, EditOutput, FollowOptions, TrajectoryError,
 };
@@ -481,6 +482,48 @@ fn a_line_of_action_pose_is_one_edit_of_the_stack() {
     assert!(*session.clip(ch).unwrap() != *base);
     assert!(session.undo(ch).unwrap());
     assert!(*session.clip(ch).unwrap() == *base);
+
+    // Two lines at one frame: the second keeps what the first posed (§8).
+    let options = SketchOptions::default();
+    let (_, first) = session
+        .pose_line(ch, 250.0, &camera, &points, &options, &Holds::default())
+        .unwrap();
+    let posed_first: Vec<usize> = first
+        .posed
+        .iter()
+        .flat_map(|b| b.controllers().to_vec())
+        .collect();
+    let sample =
+        |s: &Session<CpuRunner>| s.clip(ch).unwrap().sample(rig, 250.0).world_positions(rig);
+    let after_first = sample(&session);
+    let px = |n: &str| {
+        let w = after_first[rig.index_of(n).unwrap()];
+        glam::Vec2::from(project_point(&cam, w).pixel)
+    };
+    let (a, b) = (px("LeftWrist"), px("RightWrist"));
+    let across: Vec<glam::Vec2> = (0..=16)
+        .map(|k| {
+            let t = k as f32 / 16.0;
+            a.lerp(b, t) + glam::Vec2::new(0.0, -60.0 * (std::f32::consts::PI * t).sin())
+        })
+        .collect();
+    let (_, second) = session
+        .pose_line(ch, 250.0, &camera, &across, &options, &Holds::default())
+        .unwrap();
+    let posed_second: Vec<usize> = second
+        .posed
+        .iter()
+        .flat_map(|b| b.controllers().to_vec())
+        .collect();
+    assert!(!posed_second.is_empty() && posed_second.iter().all(|c| !posed_first.contains(c)));
+    let after_second = sample(&session);
+    let height = after_first.iter().map(|p| p.y).fold(f32::MIN, f32::max)
+        - after_first.iter().map(|p| p.y).fold(f32::MAX, f32::min);
+    for &c in &posed_first {
+        let moved = after_second[c].distance(after_first[c]);
+        assert!(moved <= 1e-5 * height, "{} moved {moved}", rig.name(c));
+    }
+    session.end_lines();
 }
 
 /// What docs/session.md promises about threads: a session moves to an

@@ -48,6 +48,9 @@ pub enum SessionError {
     /// A selection failed (bad stroke, nothing visible, degenerate camera).
     #[error(transparent)]
     Select(#[from] SelectError),
+    /// A line of action could not pose (stroke, selection, posing, holds).
+    #[error(transparent)]
+    Pose(#[from] crate::tools::pose_steps::StepError),
     /// The edit could not be set up from its description.
     #[error("edit setup: {0}")]
     Setup(String),

@@ -18,7 +18,9 @@
 //!   [`Session::redo`] walk the edit stack, [`Session::export`] writes the
 //!   character through [`crate::export`];
 //! - [`Session::pose_by_stroke`] keys a line-of-action pose (report §2)
-//!   as one edit of the stack; [`Session::select`] tells which character
+//!   as one edit of the stack; [`Session::pose_line`] does the same with
+//!   pins and IK constraints, and further lines at the same frame keep
+//!   what the earlier ones posed (§8) until [`Session::end_lines`]; [`Session::select`] tells which character
 //!   (or ghost) and bodyline a stroke means (§3, §6).
 //!
 //! Steady state allocates nothing: a preview of an edit already set up and
@@ -49,8 +51,10 @@ use crate::model::rig::Rig;
 use crate::model::stroke::Stroke;
 use crate::tools::bodyline::EndSet;
 use crate::tools::ghost::{instances, ScreenSpaceOffset};
+use crate::tools::hold::Holds;
+use crate::tools::pose_steps::{PoseSteps, Step};
 use crate::tools::select::{pick, Pick, Scene, SceneCharacter};
-use crate::tools::sketch_pose::{pose_by_stroke, SketchOptions};
+use crate::tools::sketch_pose::SketchOptions;
 use crate::tools::trajectory::{EditRequest, FollowOptions};
 use crate::{Engine, EngineOptions};
 use croquis_reference::kernel::Runner;
@@ -134,6 +138,8 @@ pub struct Session<R: Runner = Engine> {
     /// Storage `pose_at` reuses.
     scratch: Pose,
     setups: u64,
+    /// The multi-line pose in progress: (character, frame, its steps).
+    lines: Option<(usize, f32, PoseSteps)>,
 }
 
 impl Session<Engine> {
@@ -151,6 +157,7 @@ impl<R: Runner> Session<R> {
             runner,
             characters: Vec::new(),
             preview: None,
+            lines: None,
             scratch: Pose { local: Vec::new() },
             setups: 0,
         }
@@ -225,6 +232,7 @@ impl<R: Runner> Session<R> {
     ) -> Result<(), SessionError> {
         self.character(character)?;
         self.add(scene, clip)?;
+        self.lines = None;
         if let Some(new) = self.characters.pop() {
             if let Some(slot) = self.characters.get_mut(character) {
                 *slot = new;
@@ -391,15 +399,43 @@ impl<R: Runner> Session<R> {
         points: &[Vec2],
         options: &SketchOptions,
     ) -> Result<usize, SessionError> {
+        Ok(self
+            .pose_line(character, frame, camera, points, options, &Holds::default())?
+            .0)
+    }
+
+    /// Keys the pose a line of action draws at `frame` of a character
+    /// (bodyline chosen by the stroke's ends), with `holds` kept in place,
+    /// as one edit; returns the channels keyed and what the line did. A
+    /// further line on the same character and frame continues the pose:
+    /// what earlier lines posed stays posed ([`PoseSteps`]); any other
+    /// edit, undo, redo or [`Session::end_lines`] starts afresh.
+    pub fn pose_line(
+        &mut self,
+        character: usize,
+        frame: f32,
+        camera: &Camera,
+        points: &[Vec2],
+        options: &SketchOptions,
+        holds: &Holds,
+    ) -> Result<(usize, Step), SessionError> {
         check_frame(frame)?;
         let c = self.character(character)?;
         let (rig, mut clip) = (c.rig.clone(), Clip::clone(&c.clip));
-        let pose = clip.sample(&rig, frame);
-        let posed = pose_by_stroke(&mut self.runner, &rig, &pose, camera, points, options)
-            .map_err(|e| SessionError::Setup(e.to_string()))?;
-        let keyed = clip.key_pose(&rig, frame, &posed.posed.pose)?;
+        let mut steps = match self.lines.take() {
+            Some((ch, f, steps)) if ch == character && f == frame => steps,
+            _ => PoseSteps::new(clip.sample(&rig, frame)),
+        };
+        let step = steps.step(&mut self.runner, &rig, camera, points, None, options, holds)?;
+        let keyed = clip.key_pose(&rig, frame, steps.pose())?;
         self.push_edit(character, clip);
-        Ok(keyed)
+        self.lines = Some((character, frame, steps));
+        Ok((keyed, step))
+    }
+
+    /// Ends the multi-line pose: the next line starts from the clip.
+    pub fn end_lines(&mut self) {
+        self.lines = None;
     }
 
     /// Which loaded character, and which bodyline, a stroke drawn at
@@ -439,6 +475,7 @@ impl<R: Runner> Session<R> {
 
     fn push_edit(&mut self, character: usize, clip: Clip) {
         self.preview = None;
+        self.lines = None;
         if let Some(c) = self.characters.get_mut(character) {
             let old = std::mem::replace(&mut c.clip, Arc::new(clip));
             c.undo.push(old);
@@ -473,6 +510,7 @@ impl<R: Runner> Session<R> {
             return Ok(false);
         };
         to.push(std::mem::replace(&mut c.clip, clip));
+        self.lines = None;
         if self
             .preview
             .as_ref()

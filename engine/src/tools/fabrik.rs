@@ -165,10 +165,28 @@ impl FabrikProblem {
         first_frame: i32,
         options: &FabrikOptions,
     ) -> Result<Self, FabrikError> {
+        let frames = targets.first().map_or(1, |t| t.targets.len());
+        let poses = (0..frames)
+            .map(|f| clip.sample_layered(rig, layers, (first_frame + f as i32) as f32))
+            .collect();
+        Self::from_poses(rig, poses, tree, targets, first_frame, options)
+    }
+
+    /// The batch for given input poses, one per frame (a pose tool's
+    /// single pose, or frames sampled by [`FabrikProblem::new`]); every
+    /// end's target list must cover `poses.len()` frames.
+    pub fn from_poses(
+        rig: &Rig,
+        poses: Vec<Pose>,
+        tree: ChainTree,
+        targets: &[EffectorTargets],
+        first_frame: i32,
+        options: &FabrikOptions,
+    ) -> Result<Self, FabrikError> {
         if !(options.tolerance.is_finite() && options.tolerance >= 0.0) {
             return Err(FabrikError::Tolerance(options.tolerance));
         }
-        let frames = targets.first().map_or(1, |t| t.targets.len());
+        let frames = poses.len();
         let mut by_joint: Vec<Option<&[Vec3]>> = vec![None; tree.len()];
         for t in targets {
             let name = rig.names().get(t.controller).cloned().unwrap_or_default();
@@ -189,10 +207,8 @@ impl FabrikProblem {
             by_joint[joint] = Some(&t.targets);
         }
         let links = tree.links(options.bend_plane);
-        let mut poses = Vec::with_capacity(frames);
         let mut items = Vec::with_capacity(frames * tree.len());
-        for f in 0..frames {
-            let pose = clip.sample_layered(rig, layers, (first_frame + f as i32) as f32);
+        for (f, pose) in poses.iter().enumerate() {
             let world = pose.world_positions(rig);
             for (j, &c) in tree.controllers().iter().enumerate() {
                 let p = world[c];
@@ -204,7 +220,6 @@ impl FabrikProblem {
                     target: target.to_array(),
                 });
             }
-            poses.push(pose);
         }
         Ok(Self {
             params: options.params(tree.len()),

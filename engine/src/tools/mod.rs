@@ -3,7 +3,8 @@
 //! every backend (the [`Engine`](crate::Engine) or a CPU runner).
 //!
 //! - posing with a line of action: [`bodyline`] (§2.2), [`loa`] (§2.3,
-//!   §2.6), [`posing`] (§2.3–2.5);
+//!   §2.6), [`posing`] (§2.3–2.5), line after line by [`pose_steps`]
+//!   with [`hold`] keeping pins and IK constraints (§2.4.2, §8);
 //! - several characters and ghosts: [`select`] (§3, §6), [`ghost`] (posed
 //!   by [`ghost_pose`]), posed
 //!   together by [`scene_pose`] (§3.2.2–3.2.3);
@@ -18,7 +19,9 @@ pub mod chain;
 pub mod fabrik;
 pub mod ghost;
 pub mod ghost_pose;
+pub mod hold;
 pub mod loa;
+pub mod pose_steps;
 pub mod posing;
 pub mod scene_pose;
 pub mod select;

@@ -24,6 +24,9 @@ use croquis_reference::kernels::project::project_point;
 use croquis_reference::layout::CameraGpu;
 use glam::{Quat, Vec2, Vec3, Vec4Swizzles};
 
+/// Shortest line of action per bone of the bodyline, in pixels.
+pub const MIN_PIXELS_PER_BONE: f32 = 2.0;
+
 /// How the root moves after the bodyline is posed (annex A.1 "Translate root").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum RootTranslation {
@@ -98,6 +101,18 @@ pub enum PoseError {
     /// A bodyline needs at least two controllers.
     #[error("a bodyline of {0} controller(s) cannot be posed")]
     TooShort(usize),
+    /// The line of action is shorter than [`MIN_PIXELS_PER_BONE`] per bone
+    /// of the bodyline: below that the bones' directions are pixel noise.
+    #[error(
+        "the line of action is {length:.1} px long; a bodyline of {bones} bones needs at least {} px",
+        MIN_PIXELS_PER_BONE * *bones as f32
+    )]
+    LineTooShort {
+        /// Its length in pixels.
+        length: f32,
+        /// Bones of the bodyline.
+        bones: usize,
+    },
     /// The pose does not cover the rig.
     #[error("the pose has {found} controllers, the rig {expected}")]
     PoseSize {
@@ -145,6 +160,13 @@ pub fn pose_with_loa(
     }
     camera.check()?;
     let loa = Stroke::from_points(loa)?;
+    let bones = chain.len() - 1;
+    if loa.length() < MIN_PIXELS_PER_BONE * bones as f32 {
+        return Err(PoseError::LineTooShort {
+            length: loa.length(),
+            bones,
+        });
+    }
     let cam = camera.to_gpu();
     let world = pose.world_positions(rig);
     let normal = match options.lock_axis {
@@ -267,7 +289,7 @@ pub fn loa_from_pose(
 }
 
 /// Normalised arc length of each bodyline controller along its projection.
-fn screen_parameters(
+pub(crate) fn screen_parameters(
     rig: &Rig,
     cam: &CameraGpu,
     world: &[Vec3],
@@ -362,7 +384,7 @@ fn polyline_midpoint(points: &[Vec3]) -> Vec3 {
 }
 
 /// IK handles for the limbs whose FK end or any controller is in the bodyline.
-fn ik_handles(rig: &Rig, pose: &Pose, chain: &[usize], normal: Vec3) -> Vec<IkHandle> {
+pub(crate) fn ik_handles(rig: &Rig, pose: &Pose, chain: &[usize], normal: Vec3) -> Vec<IkHandle> {
     let world = pose.world_positions(rig);
     let mut out = Vec::new();
     for (limb, eff) in rig.fabrik_effectors() {
@@ -655,7 +677,15 @@ mod tests {
             ),
             "NaN LOA"
         );
-        let line = [Vec2::ZERO, Vec2::ONE];
+        let tiny = [Vec2::ZERO, Vec2::ONE];
+        assert!(
+            matches!(
+                pose_with_loa(&rig, &pose, &camera, &bodyline, &tiny, &o),
+                Err(PoseError::LineTooShort { .. })
+            ),
+            "a line shorter than the bodyline needs"
+        );
+        let line = [Vec2::ZERO, Vec2::splat(100.0)];
         let locked = LoaPoseOptions {
             lock_axis: Some(Vec3::ZERO),
             ..o

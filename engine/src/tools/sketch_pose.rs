@@ -101,7 +101,11 @@ pub fn pose_bodyline(
 }
 
 /// The stroke as drawn, or its cubic fit (§2.3.1).
-fn line_of_action(stroke: &Stroke, points: &[Vec2], fit: bool) -> Result<Vec<Vec2>, LoaError> {
+pub(crate) fn line_of_action(
+    stroke: &Stroke,
+    points: &[Vec2],
+    fit: bool,
+) -> Result<Vec<Vec2>, LoaError> {
     Ok(if fit {
         CubicBez2::fit_stroke(stroke, DEFAULT_ALPHA)?.flatten(64)
     } else {
