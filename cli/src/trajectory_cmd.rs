@@ -36,8 +36,12 @@ pub(crate) enum SpaceArg {
     Global,
     /// Relative to `--relative-to`, held fixed.
     Local,
-    /// Spread across the screen by `--dynamic-offset` per frame.
+    /// Spread across the screen by `--dynamic-offset` per frame (the
+    /// motion-trail variant, any model).
     Dynamic,
+    /// Unrolled along the character's heading by `--stretch` world units
+    /// per frame (SketchiMo's variant: in-place motions spread out).
+    DynamicRoot,
     /// As the (animated) camera sees each frame.
     Camera,
 }
@@ -104,6 +108,9 @@ pub(crate) struct TrajectoryArgs {
     /// Screen offset per frame of the dynamic space, `DX,DY` pixels.
     #[arg(long, value_parser = parse_pair, allow_hyphen_values = true, default_value = "8,0")]
     dynamic_offset: [f32; 2],
+    /// World units per frame of the dynamic-root space.
+    #[arg(long, default_value_t = 0.02, allow_hyphen_values = true)]
+    stretch: f32,
     /// Keep drawing rhythm (time the motion by the stroke's timestamps).
     #[arg(long)]
     rhythm: bool,
@@ -234,6 +241,9 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         SpaceArg::Camera => Space::Camera,
         SpaceArg::Dynamic => Space::Dynamic {
             offset_px: args.dynamic_offset,
+        },
+        SpaceArg::DynamicRoot => Space::DynamicRoot {
+            per_frame: args.stretch,
         },
         SpaceArg::Local => Space::Local {
             relative_to: args

@@ -1032,6 +1032,67 @@ fn local_and_dynamic_spaces() {
         worst < 0.01,
         "dynamic-space edit follows the stroke within {worst} px"
     );
+
+    // Root-stretched (SketchiMo): the still pose unrolls along the
+    // character's heading (the demo root faces +Z), 2 cm per frame.
+    let unrolled = Space::DynamicRoot { per_frame: 0.02 };
+    let tr = croquis_engine::tools::trajectory::space::controller_trail(
+        &rig,
+        &still,
+        &[],
+        "HandL",
+        0,
+        20,
+        10,
+        &cam,
+        &unrolled,
+    )
+    .unwrap();
+    let hand = still.sample(&rig, 10.0).world_positions(&rig)[rig.index_of("HandL").unwrap()];
+    for (k, p) in tr.pixels().iter().enumerate() {
+        let want = cam
+            .at(0)
+            .world_to_screen(hand + Vec3::Z * 0.02 * (k as f32 - 10.0))
+            .pixel;
+        assert!(
+            p.distance(Vec2::from(want)) < 1e-2,
+            "frame {k}: {p} vs {want:?}"
+        );
+    }
+    let px = tr.pixels();
+    assert!(
+        px[0].distance(px[20]) > 20.0,
+        "an in-place pose spreads out"
+    );
+    let stroke: Vec<StrokeSample> = px
+        .iter()
+        .enumerate()
+        .map(|(k, p)| sample(*p + Vec2::new(0.0, -25.0), k as f32))
+        .collect();
+    let mut req = request("HandL", 0, 20, stroke, cam.clone());
+    req.current_frame = 10;
+    req.space = unrolled;
+    req.options.rdp_tolerance = 0.0;
+    req.options.keep_drawing_rhythm = true;
+    let r = apply_edit(&mut CpuRunner::Rayon, &rig, &still, &[], &req).unwrap();
+    let worst = r.controllers[0]
+        .new_trail
+        .pixels()
+        .iter()
+        .zip(&px)
+        .map(|(n, o)| n.distance(*o + Vec2::new(0.0, -25.0)))
+        .fold(0.0f32, f32::max);
+    assert!(
+        worst < 0.01,
+        "root-stretched edit follows the stroke within {worst} px"
+    );
+    req.space = Space::DynamicRoot {
+        per_frame: f32::NAN,
+    };
+    assert!(matches!(
+        apply_edit(&mut CpuRunner::Rayon, &rig, &still, &[], &req),
+        Err(TrajectoryError::InvalidOffset { .. })
+    ));
 }
 
 #[test]

@@ -17,6 +17,14 @@
 //!   screen offset `δ` pixels: the trail is spread across the screen by `δ`
 //!   per frame (exactly at the pivot's depth, in proportion elsewhere), so
 //!   on-the-spot motions become readable; camera at `r`.
+//! - **Root-stretched dynamic** (SketchiMo's, which the report tried
+//!   first, §5.1.3): `M_f = translate((f − r) · s · h)`, where `h` is the
+//!   character's heading (the root's local +Z laid flat on the ground,
+//!   world +Y up, averaged over the interval) and `s` world units per
+//!   frame: time unrolls along the way the character faces, so a walk in
+//!   place spreads out as if it travelled, whatever the camera. It needs
+//!   the model's root (the report's reason for the screen variant above);
+//!   a root facing straight up or down spreads along the camera's right.
 //! - **Camera**: `M_f = I`, camera = the animated camera at `f`: the trail as
 //!   the render camera sees it frame by frame, so it stays fixed on screen
 //!   while the camera moves.
@@ -28,7 +36,7 @@ use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use croquis_reference::kernels::project::project_point;
 use croquis_reference::kernels::unproject::{mul_point, pixel_ray, ray_plane};
-use croquis_reference::layout::{ScreenPoint, UnprojectFrame};
+use croquis_reference::layout::{CameraGpu, ScreenPoint, UnprojectFrame};
 use glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
 use serde::{Deserialize, Serialize};
 
@@ -48,6 +56,12 @@ pub enum Space {
     Dynamic {
         /// Screen offset per frame in pixels (x right, y down).
         offset_px: [f32; 2],
+    },
+    /// World space unrolled along the character's heading by `per_frame`
+    /// world units per frame (SketchiMo's dynamic space).
+    DynamicRoot {
+        /// World units per frame along the heading.
+        per_frame: f32,
     },
     /// World space, each frame seen by the animated camera at that frame.
     Camera,
@@ -129,18 +143,53 @@ pub fn space_frames(
             let q = world_ref[pivot].w_axis.xyz();
             let w = screen_offset_vector(&fixed(view), q, delta)
                 .ok_or(TrajectoryError::DegenerateOffset)?;
-            Ok(frames
-                .map(|(f, _)| {
-                    let shift = w * (f - reference) as f32;
-                    UnprojectFrame {
-                        camera: view,
-                        to_space: Mat4::from_translation(shift),
-                        from_space: Mat4::from_translation(-shift),
-                    }
-                })
-                .collect())
+            Ok(shifted(view, first, reference, world.len(), w))
+        }
+        Space::DynamicRoot { per_frame } => {
+            if !per_frame.is_finite() {
+                return Err(TrajectoryError::InvalidOffset {
+                    x: *per_frame,
+                    y: 0.0,
+                });
+            }
+            let w = heading(rig, world, &view) * *per_frame;
+            Ok(shifted(view, first, reference, world.len(), w))
         }
     }
+}
+
+/// The translation rows of a space that shifts frame `f` by `(f − r) · w`.
+fn shifted(
+    view: CameraGpu,
+    first: i32,
+    reference: i32,
+    frames: usize,
+    w: Vec3,
+) -> Vec<UnprojectFrame> {
+    (first..)
+        .take(frames)
+        .map(|f| {
+            let shift = w * (f - reference) as f32;
+            UnprojectFrame {
+                camera: view,
+                to_space: Mat4::from_translation(shift),
+                from_space: Mat4::from_translation(-shift),
+            }
+        })
+        .collect()
+}
+
+/// The character's mean heading over the frames: its root's local +Z laid
+/// on the ground (world +Y up), or the camera's right where that vanishes.
+fn heading(rig: &Rig, world: &[Vec<Mat4>], view: &CameraGpu) -> Vec3 {
+    let root = rig.roots().first().copied().unwrap_or(0);
+    let sum: Vec3 = world
+        .iter()
+        .filter_map(|w| w.get(root))
+        .filter_map(|m| (m.z_axis.xyz() * Vec3::new(1.0, 0.0, 1.0)).try_normalize())
+        .sum();
+    sum.try_normalize()
+        .unwrap_or_else(|| view.forward.xyz().cross(Vec3::Y).normalize_or(Vec3::X))
 }
 
 /// The world vector in the image plane through `q` that moves `q` by
