@@ -21,7 +21,7 @@ use glam::Vec2;
 use std::path::Path;
 
 /// Every file the demo writes, checked before the first is written.
-const OUTPUTS: [&str; 18] = [
+const OUTPUTS: [&str; 24] = [
     "pose.svg",
     "pose.png",
     "rig.json",
@@ -37,6 +37,12 @@ const OUTPUTS: [&str; 18] = [
     "loa_pose.svg",
     "loa_pose.png",
     "loa_pose_camera.json",
+    "pose_lines.svg",
+    "pose_lines.png",
+    "pose_lines_camera.json",
+    "ghost_loop.svg",
+    "ghost_loop.png",
+    "ghost_loop_camera.json",
     "select.svg",
     "select.png",
     "select_camera.json",
@@ -113,6 +119,14 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
     out!(
         "demo: {}; wrote loa_pose.svg",
         crate::pose_cmd::demo(engine, out)?
+    );
+    out!(
+        "demo: {}; wrote pose_lines.svg",
+        crate::pose_cmd::demo_lines(engine, out)?
+    );
+    out!(
+        "demo: {}",
+        crate::ghosts_cmd::demo(&out.join("ghost_loop.svg"))?
     );
     print_steps("demo", engine);
     crate::select_cmd::run(

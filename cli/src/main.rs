@@ -12,6 +12,7 @@ macro_rules! out {
 mod batch_cmd;
 mod bodyline_arg;
 mod demo_cmd;
+mod ghosts_cmd;
 mod input;
 mod inspect_cmd;
 mod kernel_cmd;
@@ -150,6 +151,10 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// How a character's ghosts (keyframes) are laid out, in scroll or
+    /// loop mode, pictured (docs/select.md).
+    #[command(allow_negative_numbers = true)]
+    Ghosts(ghosts_cmd::GhostsArgs),
     /// Which character, ghost and bodyline a stroke selects (docs/select.md).
     #[command(allow_negative_numbers = true)]
     Select(select_cmd::SelectArgs),
@@ -402,6 +407,10 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Trajectory(args) => {
             let mut engine = open_engine(backend)?;
             Ok(trajectory_cmd::run(&mut engine, &args)? & validation_clean(&engine))
+        }
+        Command::Ghosts(args) => {
+            out!("{}", ghosts_cmd::run(&args)?);
+            Ok(true)
         }
         Command::Select(args) => {
             let mut engine = open_engine(backend)?;

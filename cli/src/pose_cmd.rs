@@ -4,6 +4,7 @@
 //! action, and a picture shows the pose before and after.
 
 use crate::bodyline_arg;
+use crate::ghosts_cmd::GhostLayout;
 use crate::input::{self, InputArgs};
 use crate::pictures::{project, Paint, Picture};
 use crate::select_cmd::load_scene;
@@ -19,7 +20,7 @@ use croquis_engine::model::clip::Clip;
 use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::bodyline::EndSet;
-use croquis_engine::tools::ghost::{instances, ScreenSpaceOffset};
+use croquis_engine::tools::ghost::instances_in;
 use croquis_engine::tools::ghost_pose::{pose_ghost, GhostView};
 use croquis_engine::tools::hold::Holds;
 use croquis_engine::tools::loa::CubicBez2;
@@ -98,9 +99,8 @@ pub(crate) struct PoseArgs {
     /// Also key the posed bodyline at every later ghost (§6 propagation).
     #[arg(long, requires = "ghosts")]
     propagate: bool,
-    /// Screen offset per frame the ghosts are drawn with, `DX,DY` pixels.
-    #[arg(long, value_delimiter = ',', num_args = 2, allow_negative_numbers = true, default_values_t = [4.0, 0.0])]
-    ghost_offset: Vec<f32>,
+    #[command(flatten)]
+    layout: GhostLayout,
     /// A scene JSON of several characters (docs/select.md) posed together
     /// by one stroke, at the scene's current frame (see --mode).
     #[arg(long, conflicts_with_all = ["file", "bodyline"])]
@@ -273,9 +273,8 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             camera: &camera,
             current: args.frame,
             ghost_frames: &args.ghosts,
-            offset: ScreenSpaceOffset {
-                per_frame: Vec2::new(args.ghost_offset[0], args.ghost_offset[1]),
-            },
+            offset: args.layout.offset(),
+            mode: args.layout.mode(),
         };
         let [points] = lines.as_slice() else {
             return Err(CliError::Usage(
@@ -526,36 +525,72 @@ pub(crate) fn picture(
 
 /// `croquis demo`'s posing step.
 pub(crate) fn demo(engine: &mut Engine, out: &Path) -> Result<String, CliError> {
-    run(
-        engine,
-        &PoseArgs {
-            file: None,
-            input: InputArgs::default(),
-            bodyline: None,
-            stroke: Vec::new(),
-            stroke_file: Vec::new(),
-            pin: Vec::new(),
-            ik: Vec::new(),
-            no_keep: false,
-            camera: None,
-            fit: true,
-            stretch: false,
-            in_place: false,
-            ghosts: Vec::new(),
-            ghost: None,
-            propagate: false,
-            ghost_offset: vec![4.0, 0.0],
-            scene: None,
-            mode: SceneMode::Sync,
-            snap: false,
-            twist: None,
-            all: false,
-            frame: 6.0,
-            svg: out.join("loa_pose.svg"),
-            png: true,
-            format: None,
-        },
-    )
+    run(engine, &demo_args(out.join("loa_pose.svg")))
+}
+
+/// `croquis demo`'s two-line pose (§2.4.2, §8): the spine first, then the
+/// left arm from the hand to the head; the right foot's IK constraint on
+/// and the root in place, so the right foot stays planted, the spine stays
+/// as the first line left it and the arm follows the second line.
+pub(crate) fn demo_lines(engine: &mut Engine, out: &Path) -> Result<String, CliError> {
+    let (rig, clip) = demo::character();
+    let pose = clip.sample(&rig, 6.0);
+    let camera = demo::camera();
+    let cam = camera.to_gpu();
+    let w = pose.world_positions(&rig);
+    let px = |name: &str| -> Result<Vec2, CliError> {
+        Ok(Vec2::from(project_point(&cam, w[rig.require(name)?]).pixel))
+    };
+    let bowed = |a: Vec2, b: Vec2, bow: f32| -> String {
+        (0..=20)
+            .map(|i| {
+                let t = i as f32 / 20.0;
+                let p = a.lerp(b, t) + (b - a).perp() * bow * 4.0 * t * (1.0 - t);
+                format!("{:.2},{:.2}", p.x, p.y)
+            })
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let mut args = demo_args(out.join("pose_lines.svg"));
+    args.fit = false;
+    args.in_place = true;
+    args.ik = vec!["LegR".into()];
+    args.stroke = vec![
+        bowed(px("FootL")?, px("Head")?, 0.15),
+        bowed(px("HandL")?, px("Head")?, -0.2),
+    ];
+    run(engine, &args)
+}
+
+/// The demo's pose arguments, writing the picture to `svg`.
+fn demo_args(svg: PathBuf) -> PoseArgs {
+    PoseArgs {
+        file: None,
+        input: InputArgs::default(),
+        bodyline: None,
+        stroke: Vec::new(),
+        stroke_file: Vec::new(),
+        pin: Vec::new(),
+        ik: Vec::new(),
+        no_keep: false,
+        camera: None,
+        fit: true,
+        stretch: false,
+        in_place: false,
+        ghosts: Vec::new(),
+        ghost: None,
+        propagate: false,
+        layout: GhostLayout::default(),
+        scene: None,
+        mode: SceneMode::Sync,
+        snap: false,
+        twist: None,
+        all: false,
+        frame: 6.0,
+        svg,
+        png: true,
+        format: None,
+    }
 }
 
 /// `pose --scene`: one stroke poses the scene's characters (§3.2.2–3.2.3);
@@ -721,7 +756,14 @@ fn ghost_run(
         .legend(Paint::After, "the posed ghost, after")
         .legend(Paint::Bodyline, "posed bodyline")
         .legend(Paint::Stroke, "line of action");
-    let all = instances(rig, view.clip, view.current, view.ghost_frames, view.offset);
+    let all = instances_in(
+        view.mode,
+        rig,
+        view.clip,
+        view.current,
+        view.ghost_frames,
+        view.offset,
+    );
     let nan = Vec2::splat(f32::NAN);
     for g in &all {
         let pts: Vec<Vec2> = g

@@ -6,6 +6,7 @@
 //! character three times, with two ghosts each).
 
 use crate::bodyline_arg::{self, PickJson};
+use crate::ghosts_cmd::GhostLayout;
 use crate::input::{self, InputArgs};
 use crate::pictures::{Paint, Picture};
 use crate::strokes::{parse_points, stroke_file};
@@ -15,7 +16,7 @@ use croquis_engine::import::ImportedScene;
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::stroke::Stroke;
 use croquis_engine::tools::bodyline::{EndSet, SelectError};
-use croquis_engine::tools::ghost::{instances, ScreenSpaceOffset};
+use croquis_engine::tools::ghost::{instances, instances_in, ScreenSpaceOffset};
 use croquis_engine::tools::select::{self, Pick, Scene, SceneCharacter};
 use croquis_engine::Engine;
 use glam::{Mat4, Vec2, Vec3};
@@ -57,6 +58,8 @@ pub(crate) struct SelectArgs {
     /// Ghost (keyframe) frames of FILE shown beside it, e.g. `20,40`.
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     ghosts: Vec<f32>,
+    #[command(flatten)]
+    layout: GhostLayout,
     /// Camera JSON the strokes are drawn in (FILE only; default: the file's
     /// framing camera).
     #[arg(long)]
@@ -97,6 +100,7 @@ impl SelectArgs {
             input: InputArgs::default(),
             frame: None,
             ghosts: Vec::new(),
+            layout: GhostLayout::default(),
             camera: None,
             scene: None,
             stroke: Vec::new(),
@@ -257,12 +261,13 @@ fn file_scene(file: &Path, args: &SelectArgs) -> Result<Scene, CliError> {
         return Err(CliError::Usage(format!("--ghosts: {g} is not a frame")));
     }
     let camera = input::camera(args.camera.as_deref(), &scene, args.input.clip)?;
-    let instances = instances(
+    let instances = instances_in(
+        args.layout.mode(),
         &scene.rig,
         clip,
         current,
         &args.ghosts,
-        ScreenSpaceOffset::default(),
+        args.layout.offset(),
     );
     let name = file
         .file_stem()

@@ -45,6 +45,8 @@ fn demo_writes_its_files_and_never_overwrites_them() {
         "trajectory.svg",
         "arm_follow.svg",
         "loa_pose.svg",
+        "pose_lines.svg",
+        "ghost_loop.svg",
     ] {
         let text = std::fs::read_to_string(dir.join(pic)).unwrap();
         assert!(
@@ -1231,4 +1233,70 @@ fn pose_lines_keep_pins_and_planted_feet() {
         !dir.join("knee.svg").exists() && !dir.join("tail.svg").exists(),
         "nothing written"
     );
+}
+
+/// `croquis ghosts`: loop mode holds the keyframes and walks the character
+/// across them (§8), with a flipbook page per frame; bad input refused.
+#[test]
+fn ghosts_loop_mode_is_pictured_with_a_flipbook() {
+    let dir = scratch("ghosts");
+    let out = croquis()
+        .args([
+            "ghosts",
+            "--ghost-mode",
+            "loop",
+            "--ghosts",
+            "12,24,36",
+            "--at",
+            "14,40",
+            "--svg",
+        ])
+        .arg(dir.join("loop.svg"))
+        .arg("--flipbook")
+        .arg(dir.join("pages"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("14 -> frame 14 at [8.0, 0.0] px"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("40 -> frame 16 at [16.0, 0.0] px"),
+        "wrapped: {stdout}"
+    );
+    assert_eq!(
+        std::fs::read_dir(dir.join("pages")).unwrap().count(),
+        24,
+        "frames 12..35"
+    );
+    let svg = std::fs::read_to_string(dir.join("loop.svg")).unwrap();
+    assert!(svg.contains("loop mode: keyframes held"));
+    let again = croquis()
+        .args(["ghosts", "--svg"])
+        .arg(dir.join("loop.svg"))
+        .output()
+        .unwrap();
+    assert!(!again.status.success(), "never overwritten");
+    let nan = croquis()
+        .args(["ghosts", "--ghosts", "1,NaN", "--svg"])
+        .arg(dir.join("nan.svg"))
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&nan.stderr).contains("not a frame"));
+    let bvh = dir.join("x.bvh");
+    std::fs::write(&bvh, "HIERARCHY").unwrap();
+    let bare = croquis()
+        .arg("ghosts")
+        .arg(&bvh)
+        .arg("--svg")
+        .arg(dir.join("b.svg"))
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&bare.stderr).contains("--ghosts 20,40,60"));
 }

@@ -1017,7 +1017,7 @@ fn local_and_dynamic_spaces() {
         .collect();
     let mut req = request("HandL", 0, 20, stroke, cam.clone());
     req.current_frame = 10;
-    req.space = dynamic;
+    req.space = dynamic.clone();
     req.options.rdp_tolerance = 0.0;
     req.options.keep_drawing_rhythm = true;
     let r = apply_edit(&mut CpuRunner::Rayon, &rig, &still, &[], &req).unwrap();
@@ -1032,6 +1032,40 @@ fn local_and_dynamic_spaces() {
         worst < 0.01,
         "dynamic-space edit follows the stroke within {worst} px"
     );
+
+    // On a moving clip the dynamic trail passes through the ghosts drawn
+    // with the same screen-space offset (§6): a trajectory drawn on them.
+    let ghosts = croquis_engine::tools::ghost::instances(
+        &rig,
+        &clip,
+        10.0,
+        &[0.0, 4.0, 16.0, 20.0],
+        croquis_engine::tools::ghost::ScreenSpaceOffset {
+            per_frame: Vec2::new(6.0, -2.0),
+        },
+    );
+    let moving = croquis_engine::tools::trajectory::space::controller_trail(
+        &rig,
+        &clip,
+        &[],
+        "HandL",
+        0,
+        20,
+        10,
+        &cam,
+        &dynamic,
+    )
+    .unwrap()
+    .pixels();
+    for g in &ghosts {
+        let drawn = g.screen(cam.at(0))[rig.index_of("HandL").unwrap()].unwrap();
+        let on_trail = moving[g.frame as usize];
+        assert!(
+            drawn.distance(on_trail) < 1e-2,
+            "ghost {}: {drawn} vs {on_trail}",
+            g.frame
+        );
+    }
 
     // Root-stretched (SketchiMo): the still pose unrolls along the
     // character's heading (the demo root faces +Z), 2 cm per frame.

@@ -9,6 +9,13 @@
 //! frame in place. The same offset must be applied in every process that
 //! looks at ghosts (§6: "il ne faut donc pas oublier d'appliquer cet offset
 //! dans tous les processus"), so it is a field of each scoring candidate.
+//!
+//! Two ways to lay them out ([`GhostMode`]): Rumba's, where offsets count
+//! from the current frame, so the keyframes scroll past the character as
+//! it plays; and the one the report's conclusion asks for (§8), where the
+//! keyframes stay put (offsets count from the first ghost) and the
+//! character loops between the first and the last ghost, walking across
+//! them.
 
 use crate::model::camera::Camera;
 use crate::model::clip::Clip;
@@ -37,6 +44,56 @@ impl ScreenSpaceOffset {
     /// The offset of a ghost at `frame` while `current` is shown.
     pub fn at(&self, current: f32, frame: f32) -> Vec2 {
         self.per_frame * (frame - current)
+    }
+}
+
+/// How ghosts are laid out on screen (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GhostMode {
+    /// Offsets from the current frame: the keyframes scroll (Rumba's).
+    #[default]
+    Scroll,
+    /// Keyframes held still, the character looping between the first and
+    /// the last ghost (§8).
+    Loop,
+}
+
+/// The frame a looping character shows at display time `t`: `t` wrapped
+/// into `[first, last)` of `frames`; the first frame when they span
+/// nothing (or `t` is not finite).
+pub fn loop_frame(frames: &[f32], t: f32) -> f32 {
+    let first = frames.iter().copied().fold(f32::INFINITY, f32::min);
+    let last = frames.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let span = last - first;
+    if !(first.is_finite() && span.is_finite() && span > 0.0 && t.is_finite()) {
+        return if first.is_finite() { first } else { t };
+    }
+    first + (t - first).rem_euclid(span)
+}
+
+/// [`instances`] laid out by `mode`: in [`GhostMode::Loop`], `current` is
+/// the display time, the character shows [`loop_frame`] and every offset
+/// counts from the first ghost, so the ghosts do not move as it plays.
+pub fn instances_in(
+    mode: GhostMode,
+    rig: &Rig,
+    clip: &Clip,
+    current: f32,
+    frames: &[f32],
+    offset: ScreenSpaceOffset,
+) -> Vec<Ghost> {
+    match mode {
+        GhostMode::Scroll => instances(rig, clip, current, frames, offset),
+        GhostMode::Loop => {
+            let shown = loop_frame(frames, current);
+            let anchor = frames.iter().copied().fold(shown, f32::min);
+            let mut all = instances(rig, clip, shown, frames, offset);
+            for g in &mut all {
+                g.offset = offset.at(anchor, g.frame);
+            }
+            all
+        }
     }
 }
 
@@ -135,6 +192,38 @@ mod tests {
         assert!(
             (b - a - Vec2::new(7.0, 0.0)).length() < 1e-4,
             "offset applied"
+        );
+    }
+
+    #[test]
+    fn looping_holds_the_keyframes_and_walks_the_character_across_them() {
+        let (rig, clip) = demo::character();
+        let o = ScreenSpaceOffset::default();
+        let keys = [12.0, 24.0, 36.0];
+        assert_eq!(loop_frame(&keys, 12.0), 12.0);
+        assert_eq!(loop_frame(&keys, 30.0), 30.0);
+        assert_eq!(loop_frame(&keys, 37.0), 13.0, "wraps after the last key");
+        assert_eq!(loop_frame(&keys, 5.0), 29.0, "and before the first");
+        assert_eq!(loop_frame(&[7.0], 40.0), 7.0, "one key: held");
+        assert_eq!(loop_frame(&keys, f32::NAN), 12.0);
+        let at = |t: f32| instances_in(GhostMode::Loop, &rig, &clip, t, &keys, o);
+        let (a, b) = (at(14.0), at(30.0));
+        let ghost_offsets = |g: &[Ghost]| -> Vec<(f32, Vec2)> {
+            g[1..].iter().map(|x| (x.frame, x.offset)).collect()
+        };
+        assert_eq!(
+            ghost_offsets(&a),
+            ghost_offsets(&b),
+            "the keyframes hold still"
+        );
+        assert_eq!(a[0].offset, o.at(12.0, 14.0), "the character walks across");
+        assert_eq!(b[0].offset, o.at(12.0, 30.0));
+        let scroll = instances_in(GhostMode::Scroll, &rig, &clip, 14.0, &keys, o);
+        assert_eq!(scroll, instances(&rig, &clip, 14.0, &keys, o));
+        assert_ne!(
+            ghost_offsets(&scroll),
+            ghost_offsets(&a),
+            "scroll mode moves them"
         );
     }
 }

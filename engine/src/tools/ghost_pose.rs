@@ -15,7 +15,7 @@ use crate::model::error::ModelError;
 use crate::model::rig::Rig;
 use crate::model::stroke::Stroke;
 use crate::tools::bodyline::Bodyline;
-use crate::tools::ghost::{instances, keyframes, ScreenSpaceOffset};
+use crate::tools::ghost::{instances_in, keyframes, GhostMode, ScreenSpaceOffset};
 use crate::tools::posing::LoaPose;
 use crate::tools::select::{pick, Scene, SceneCharacter};
 use crate::tools::sketch_pose::{pose_bodyline, SketchOptions, SketchPoseError};
@@ -75,6 +75,8 @@ pub struct GhostView<'a> {
     pub ghost_frames: &'a [f32],
     /// Their screen-space offset.
     pub offset: ScreenSpaceOffset,
+    /// How they are laid out (in loop mode `current` is the display time).
+    pub mode: GhostMode,
 }
 
 /// Poses ghost `ghost` (1-based; `None`: the instance the stroke picks)
@@ -87,7 +89,8 @@ pub fn pose_ghost<R: Runner>(
     options: &SketchOptions,
     propagate: bool,
 ) -> Result<GhostPose, GhostPoseError> {
-    let all = instances(
+    let all = instances_in(
+        view.mode,
         view.rig,
         view.clip,
         view.current,
@@ -183,8 +186,9 @@ mod tests {
             current: 0.0,
             ghost_frames: &ghosts,
             offset: ScreenSpaceOffset::default(),
+            mode: GhostMode::Scroll,
         };
-        let third = &instances(&rig, &clip, 0.0, &ghosts, view.offset)[3];
+        let third = &crate::tools::ghost::instances(&rig, &clip, 0.0, &ghosts, view.offset)[3];
         let drawn = third.screen(&camera);
         let (a, b) = (
             drawn[rig.require("FootL").unwrap()].unwrap(),
@@ -236,5 +240,23 @@ mod tests {
             pose_ghost(&mut CpuRunner::Seq, &view, Some(5), &line, &options, false),
             Err(GhostPoseError::NoSuchGhost { index: 5, count: 4 })
         ));
+
+        // Loop mode: the same ghost is drawn at its offset from the first
+        // ghost; the line drawn there picks and poses it.
+        let looping = GhostView {
+            mode: GhostMode::Loop,
+            current: 13.0,
+            ..view
+        };
+        let all = instances_in(GhostMode::Loop, &rig, &clip, 13.0, &ghosts, view.offset);
+        let shift = all[3].offset - third.offset;
+        let moved: Vec<Vec2> = line.iter().map(|p| *p + shift).collect();
+        let done =
+            pose_ghost(&mut CpuRunner::Seq, &looping, None, &moved, &options, false).unwrap();
+        assert_eq!(
+            (done.ghost, done.frame),
+            (3, 24.0),
+            "loop mode picks the third ghost"
+        );
     }
 }

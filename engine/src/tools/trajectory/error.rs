@@ -117,10 +117,6 @@ pub enum TrajectoryError {
         /// Offset y in pixels per frame.
         y: f32,
     },
-    /// The dynamic-space offset cannot be turned into a world vector (the
-    /// pivot is behind the camera or the camera is degenerate).
-    #[error("dynamic-space offset cannot be placed: the pivot is not in front of the camera")]
-    DegenerateOffset,
     /// A record-mode stroke (§5.2) sample carries no frame number.
     #[error("record mode: stroke sample {index} has no frame")]
     RecordFrameMissing {

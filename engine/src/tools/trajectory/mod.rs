@@ -506,7 +506,6 @@ impl EditSetup {
             reference,
             &world,
             &world_ref,
-            controllers[0],
         )?;
 
         let old_trails: Vec<Trail> = controllers

@@ -11,12 +11,13 @@
 //! - **Local** to a controller `R` held fixed: `M_f = W_R(r) · W_R(f)⁻¹`,
 //!   which undoes `R`'s motion, so a hand's trail is seen relative to its
 //!   shoulder; camera at `r`.
-//! - **Dynamic**: `M_f = translate((f − r) · w)`, where `w` is the world
-//!   vector, parallel to the image plane at the pivot (the first edited
-//!   controller at `r`), that moves a point at the pivot's depth by the
-//!   screen offset `δ` pixels: the trail is spread across the screen by `δ`
-//!   per frame (exactly at the pivot's depth, in proportion elsewhere), so
-//!   on-the-spot motions become readable; camera at `r`.
+//! - **Dynamic**: `M_f = I`, camera = the camera at `r` with its image
+//!   shifted by `(f − r) · δ` pixels (a clip-space translation folded into
+//!   its matrices): the trail is spread across the screen by exactly `δ`
+//!   per frame, so on-the-spot motions become readable, and frame `f`'s
+//!   point lies exactly where a ghost at `f` drawn with the screen-space
+//!   offset `δ` has it (§6): a trajectory drawn through the ghosts is
+//!   read in the space they are drawn in.
 //! - **Root-stretched dynamic** (SketchiMo's, which the report tried
 //!   first, §5.1.3): `M_f = translate((f − r) · s · h)`, where `h` is the
 //!   character's heading (the root's local +Z laid flat on the ground,
@@ -35,7 +36,7 @@ use crate::model::clip::{Clip, Layer};
 use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use croquis_reference::kernels::project::project_point;
-use croquis_reference::kernels::unproject::{mul_point, pixel_ray, ray_plane};
+use croquis_reference::kernels::unproject::mul_point;
 use croquis_reference::layout::{CameraGpu, ScreenPoint, UnprojectFrame};
 use glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
 use serde::{Deserialize, Serialize};
@@ -92,9 +93,7 @@ impl Trail {
 /// drawing-space map of each frame (the unprojection kernel's table).
 ///
 /// `world` holds every controller's world matrix at each frame of the
-/// interval, `world_ref` at the reference frame `reference`; `pivot` is the
-/// controller whose depth places the dynamic offset.
-#[allow(clippy::too_many_arguments)]
+/// interval, `world_ref` at the reference frame `reference`.
 pub fn space_frames(
     rig: &Rig,
     space: &Space,
@@ -103,7 +102,6 @@ pub fn space_frames(
     reference: i32,
     world: &[Vec<Mat4>],
     world_ref: &[Mat4],
-    pivot: usize,
 ) -> Result<Vec<UnprojectFrame>, TrajectoryError> {
     let view = camera.at(reference).to_gpu();
     let fixed = |cam| UnprojectFrame {
@@ -140,10 +138,9 @@ pub fn space_frames(
                     y: delta.y,
                 });
             }
-            let q = world_ref[pivot].w_axis.xyz();
-            let w = screen_offset_vector(&fixed(view), q, delta)
-                .ok_or(TrajectoryError::DegenerateOffset)?;
-            Ok(shifted(view, first, reference, world.len(), w))
+            Ok(frames
+                .map(|(f, _)| fixed(shifted_image(&view, delta * (f - reference) as f32)))
+                .collect())
         }
         Space::DynamicRoot { per_frame } => {
             if !per_frame.is_finite() {
@@ -192,16 +189,32 @@ fn heading(rig: &Rig, world: &[Vec<Mat4>], view: &CameraGpu) -> Vec3 {
         .unwrap_or_else(|| view.forward.xyz().cross(Vec3::Y).normalize_or(Vec3::X))
 }
 
-/// The world vector in the image plane through `q` that moves `q` by
-/// `delta` pixels, or `None` when `q` is not in front of the camera.
-fn screen_offset_vector(frame: &UnprojectFrame, q: Vec3, delta: Vec2) -> Option<Vec3> {
-    let s = project_point(&frame.camera, q);
-    if s.flags != 0 {
-        return None;
+/// `cam` with its image moved by `delta` pixels: `T · view_proj`, where
+/// `T` adds the NDC shift times `w` to clip x and y, so every projected
+/// point moves by exactly `delta` and every pixel's ray is the unmoved
+/// camera's ray at `pixel − delta`.
+fn shifted_image(cam: &CameraGpu, delta: Vec2) -> CameraGpu {
+    let shift = Vec2::new(
+        2.0 * delta.x / cam.viewport.x,
+        -2.0 * delta.y / cam.viewport.y,
+    );
+    let t = Mat4::from_cols(
+        glam::Vec4::X,
+        glam::Vec4::Y,
+        glam::Vec4::Z,
+        glam::Vec4::new(shift.x, shift.y, 0.0, 1.0),
+    );
+    let back = Mat4::from_cols(
+        glam::Vec4::X,
+        glam::Vec4::Y,
+        glam::Vec4::Z,
+        glam::Vec4::new(-shift.x, -shift.y, 0.0, 1.0),
+    );
+    CameraGpu {
+        view_proj: t * cam.view_proj,
+        inv_view_proj: cam.inv_view_proj * back,
+        ..*cam
     }
-    let (o, d) = pixel_ray(&frame.camera, Vec2::from(s.pixel) + delta);
-    let (hit, t) = ray_plane(o, d, q, frame.camera.forward.xyz())?;
-    (t >= 0.0 && hit.is_finite()).then_some(hit - q)
 }
 
 /// Projects world positions (one per row, in frame order) through their
@@ -279,7 +292,7 @@ pub fn controller_trail(
     };
     let world: Vec<Vec<Mat4>> = (first..=last).map(world_at).collect();
     let world_ref = world_at(reference);
-    let rows = space_frames(rig, space, camera, first, reference, &world, &world_ref, c)?;
+    let rows = space_frames(rig, space, camera, first, reference, &world, &world_ref)?;
     let positions: Vec<Vec3> = world.iter().map(|w| w[c].w_axis.xyz()).collect();
     Ok(trail(&rows, first, &positions))
 }
