@@ -25,7 +25,7 @@ use croquis_engine::tools::ghost_pose::{pose_ghost, GhostView};
 use croquis_engine::tools::hold::Holds;
 use croquis_engine::tools::loa::CubicBez2;
 use croquis_engine::tools::pose_steps::{PoseSteps, Step};
-use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
+use croquis_engine::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
 use croquis_engine::tools::scene_pose::{pose_scene, CharacterPose, ScenePoseMode};
 use croquis_engine::tools::select::Scene;
 use croquis_engine::tools::sketch_pose::SketchOptions;
@@ -87,6 +87,11 @@ pub(crate) struct PoseArgs {
     /// Keep the root in place.
     #[arg(long)]
     in_place: bool,
+    /// Lay the bodyline on the line itself: controllers spaced along it by
+    /// their bones' lengths, from its start (default: at the same fraction
+    /// of its length, the report's mapping, which matches the shape).
+    #[arg(long)]
+    on_line: bool,
     /// Ghost (keyframe) frames drawn beside --frame, e.g. `8,16,24` (§6):
     /// the stroke poses the ghost it is drawn on (or --ghost), keyed at that
     /// ghost's frame only.
@@ -264,6 +269,7 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
             },
             lock_axis: None,
             twist,
+            mapping: mapping(args),
         },
     };
     if !args.ghosts.is_empty() {
@@ -330,6 +336,15 @@ pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliErr
         ));
     }
     Ok(report.join("\n"))
+}
+
+/// `--on-line` as the pose tool's mapping.
+fn mapping(args: &PoseArgs) -> Mapping {
+    if args.on_line {
+        Mapping::OnLine
+    } else {
+        Mapping::ArcLength
+    }
 }
 
 /// The lines of action given, in order.
@@ -577,6 +592,7 @@ fn demo_args(svg: PathBuf) -> PoseArgs {
         fit: true,
         stretch: false,
         in_place: false,
+        on_line: false,
         ghosts: Vec::new(),
         ghost: None,
         propagate: false,
@@ -630,6 +646,7 @@ fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String
     let options = LoaPoseOptions {
         squash_stretch: args.stretch,
         root,
+        mapping: mapping(args),
         ..LoaPoseOptions::default()
     };
     let ends = if args.all {

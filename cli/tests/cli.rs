@@ -1220,6 +1220,56 @@ fn pose_lines_keep_pins_and_planted_feet() {
         "the arm was posed"
     );
 
+    // --on-line: the arm lies on a line 30% longer than it, within 1 px.
+    let (a, b) = (px("ShoulderL"), px("HandL"));
+    let arm_line: Vec<glam::Vec2> = bowed(a, a + (b - a) * 1.3, 0.12)
+        .into_iter()
+        .map(glam::Vec2::from)
+        .collect();
+    let arm_only = dir.join("arm_only.json");
+    let arrays: Vec<[f32; 2]> = arm_line.iter().map(|p| p.to_array()).collect();
+    std::fs::write(&arm_only, serde_json::to_string(&arrays).unwrap()).unwrap();
+    let out = croquis()
+        .args([
+            "--backend",
+            "cpu",
+            "pose",
+            "--frame",
+            "6",
+            "--format",
+            "json",
+            "--on-line",
+        ])
+        .args([
+            "--bodyline",
+            "ShoulderL..HandL",
+            "--stroke-file",
+            &s(&arm_only),
+            "--svg",
+        ])
+        .arg(dir.join("on_line.svg"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let posed =
+        croquis_engine::import::load(&dir.join("on_line.json"), &Default::default()).unwrap();
+    let after = posed.clips[0]
+        .sample(&posed.rig, 6.0)
+        .world_positions(&posed.rig);
+    for name in ["ShoulderL", "ElbowL", "HandL"] {
+        let p = glam::Vec2::from(
+            camera
+                .world_to_screen(after[posed.rig.require(name).unwrap()])
+                .pixel,
+        );
+        let off = to_polyline(p, &arm_line);
+        assert!(off < 1.0, "{name} {off} px off the line");
+    }
+
     let refused = run(&["--stroke-file", &s(&spine), "--pin", "KneeL"], "knee.svg");
     assert!(!refused.status.success());
     let err = String::from_utf8_lossy(&refused.stderr);

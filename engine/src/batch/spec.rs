@@ -7,7 +7,7 @@ use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use crate::tools::bodyline::EndSet;
 use crate::tools::chain::{ChainOptions, ChainStop};
-use crate::tools::posing::{LoaPoseOptions, RootTranslation};
+use crate::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
 use crate::tools::sketch_pose::SketchOptions;
 use crate::tools::trajectory::space::offset_stroke;
 use crate::tools::trajectory::{EditOptions, EditRequest, FollowOptions, Space};
@@ -156,6 +156,7 @@ impl PoseSpec {
                 },
                 lock_axis: None,
                 twist: None,
+                mapping: Mapping::ArcLength,
             },
         }
     }

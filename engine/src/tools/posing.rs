@@ -24,6 +24,10 @@ use croquis_reference::kernels::project::project_point;
 use croquis_reference::layout::CameraGpu;
 use glam::{Quat, Vec2, Vec3, Vec4Swizzles};
 
+/// Points the line of action is sampled at on the plane of action for
+/// [`Mapping::OnLine`] (at least; 4 per drawn sample up to 8×).
+const LINE_SAMPLES: usize = 256;
+
 /// Shortest line of action per bone of the bodyline, in pixels.
 pub const MIN_PIXELS_PER_BONE: f32 = 2.0;
 
@@ -37,6 +41,21 @@ pub enum RootTranslation {
     Starts,
     /// The bodyline's midpoint lands on the LOA's midpoint (maximal bodylines).
     Midpoints,
+}
+
+/// Which point of the line of action each bodyline controller aims at.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Mapping {
+    /// The point at the same normalised arc length (§2.3.1): the shape
+    /// follows the line, positions only when the line is as long as the
+    /// bodyline (the report's rigid controllers).
+    #[default]
+    ArcLength,
+    /// Points spaced along the line by the bones' own lengths in the plane
+    /// of action, from the line's start: bones keep their lengths and the
+    /// controllers land on the line itself (past its end, along its last
+    /// direction), so the bodyline lies on what was drawn.
+    OnLine,
 }
 
 /// Options of the pose tool (annex A.1).
@@ -53,6 +72,8 @@ pub struct LoaPoseOptions {
     /// Two-cans twist (§2.5): angles (radians) at the bodyline's start and
     /// end, interpolated along it, about each controller's local +Y.
     pub twist: Option<[f32; 2]>,
+    /// Which point of the line each controller aims at.
+    pub mapping: Mapping,
 }
 
 impl Default for LoaPoseOptions {
@@ -62,6 +83,7 @@ impl Default for LoaPoseOptions {
             root: RootTranslation::Starts,
             lock_axis: None,
             twist: None,
+            mapping: Mapping::ArcLength,
         }
     }
 }
@@ -183,15 +205,45 @@ pub fn pose_with_loa(
     let root = rig.roots().first().copied().unwrap_or(0);
     let plane = Plane::through(world[root], normal);
     let params = screen_parameters(rig, &cam, &world, chain)?;
-    let targets = params
-        .iter()
-        .map(|&s| {
-            let ray = screen_ray(&cam, loa.point_at(s));
-            ray.intersect(&plane)
-                .map(|(p, _)| p)
-                .ok_or(PoseError::EdgeOn)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let on_plane = |s: f32| {
+        let ray = screen_ray(&cam, loa.point_at(s));
+        ray.intersect(&plane)
+            .map(|(p, _)| p)
+            .ok_or(PoseError::EdgeOn)
+    };
+    let targets = match options.mapping {
+        Mapping::ArcLength => params
+            .iter()
+            .map(|&s| on_plane(s))
+            .collect::<Result<Vec<_>, _>>()?,
+        Mapping::OnLine => {
+            let samples = (4 * loa.len()).clamp(LINE_SAMPLES, 8 * LINE_SAMPLES);
+            // Turning about the normal keeps each controller's depth, so
+            // each aims at the line as seen at its own depth, laid on the
+            // plane: on screen it then lands on the line, perspective and
+            // all.
+            let seen_at = |c: usize| {
+                let through = Plane::through(world[c], normal);
+                (0..samples)
+                    .map(|k| {
+                        let ray = screen_ray(&cam, loa.point_at(k as f32 / (samples - 1) as f32));
+                        ray.intersect(&through)
+                            .map(|(p, _)| project(&plane, p))
+                            .ok_or(PoseError::EdgeOn)
+                    })
+                    .collect::<Result<Vec<_>, _>>()
+            };
+            let lines = chain
+                .iter()
+                .map(|&c| seen_at(c))
+                .collect::<Result<Vec<_>, _>>()?;
+            let bones: Vec<f32> = chain
+                .windows(2)
+                .map(|w| project(&plane, world[w[1]]).distance(project(&plane, world[w[0]])))
+                .collect();
+            spaced_along(&lines, &bones)
+        }
+    };
     let target_of = |c: usize| chain.iter().position(|&x| x == c).map(|k| targets[k]);
     let mut posed = Pose {
         local: (0..rig.len()).map(|i| pose.local_of(rig, i)).collect(),
@@ -313,6 +365,56 @@ pub(crate) fn screen_parameters(
         return Err(PoseError::Degenerate);
     }
     Ok(cumulative.into_iter().map(|c| c / total).collect())
+}
+
+/// One point per polyline of `lines` (the same line sampled alike, as
+/// each controller sees it): the first at the start of `lines[0]`, each
+/// next on `lines[k]` `lengths[k - 1]` from the one before (the first
+/// intersection further along), past the end along the last direction.
+fn spaced_along(lines: &[Vec<Vec3>], lengths: &[f32]) -> Vec<Vec3> {
+    let mut out = Vec::with_capacity(lengths.len() + 1);
+    let mut at = lines
+        .first()
+        .and_then(|l| l.first())
+        .copied()
+        .unwrap_or(Vec3::ZERO);
+    out.push(at);
+    // The walk's place on the line: segment `seg`, fraction `t` along it.
+    let (mut seg, mut t) = (0usize, 0.0f32);
+    for (k, &len) in lengths.iter().enumerate() {
+        let line: &[Vec3] = lines.get(k + 1).map_or(&[], |l| l.as_slice());
+        let mut next = None;
+        while seg + 1 < line.len() {
+            let (a, b) = (line[seg], line[seg + 1]);
+            let d = b - a;
+            // |a + u d − at| = len for u in [t, 1]: the larger root.
+            let f = a - at;
+            let (qa, qb, qc) = (d.dot(d), 2.0 * f.dot(d), f.dot(f) - len * len);
+            let disc = qb * qb - 4.0 * qa * qc;
+            if qa > 0.0 && disc >= 0.0 {
+                let u = (-qb + disc.sqrt()) / (2.0 * qa);
+                if (t..=1.0).contains(&u) {
+                    t = u;
+                    next = Some(a + d * u);
+                    break;
+                }
+            }
+            seg += 1;
+            t = 0.0;
+        }
+        let p = next.unwrap_or_else(|| {
+            let n = line.len();
+            let dir = match n {
+                0 | 1 => Vec3::X,
+                _ => (line[n - 1] - line[n - 2]).normalize_or(Vec3::X),
+            };
+            seg = n;
+            at + dir * len
+        });
+        out.push(p);
+        at = p;
+    }
+    out
 }
 
 fn project(plane: &Plane, p: Vec3) -> Vec3 {

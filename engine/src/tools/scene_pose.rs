@@ -125,6 +125,7 @@ mod tests {
     use crate::demo;
     use crate::tools::ghost::ScreenSpaceOffset;
     use crate::tools::loa::CubicBez2;
+    use crate::tools::posing::Mapping;
     use croquis_reference::kernel::CpuRunner;
     use croquis_reference::kernels::project::project_point;
 
@@ -226,6 +227,72 @@ mod tests {
                 "as far off the line as the leader"
             );
         }
+    }
+
+    /// With [`Mapping::OnLine`] a one-part bodyline (shoulder to hand)
+    /// lies on its line: in sync each character's arm on the moved line
+    /// within 1 px (perspective; measured 0.22 px), even with a line 30%
+    /// longer than the arm, which the report's arc-length mapping spreads
+    /// the arm along (off by more). A bodyline through the hips cannot:
+    /// the rig's hip offset is rigid.
+    #[test]
+    fn on_line_mapping_puts_one_part_bodylines_on_the_line() {
+        // Far enough apart that one character's arm is not nearer another's.
+        let scene = demo::scene(3, 2.5, 0.0, &[], ScreenSpaceOffset::default());
+        let (_, clip) = demo::character();
+        let poses: Vec<Pose> = scene
+            .characters
+            .iter()
+            .map(|c| clip.sample(&c.rig, 0.0))
+            .collect();
+        let options = LoaPoseOptions {
+            mapping: Mapping::OnLine,
+            ..Default::default()
+        };
+        let arc = LoaPoseOptions::default();
+        let arm_line = |c: usize, stretch: f32| {
+            let (a, b) = (px(&scene, c, "ShoulderL"), px(&scene, c, "HandL"));
+            let b = a + (b - a) * stretch;
+            let bow = (b - a).perp() * 0.12;
+            CubicBez2::new(a, a.lerp(b, 0.33) + bow, a.lerp(b, 0.66) + bow, b).flatten(48)
+        };
+        let run = |line: &[Vec2], mode, options: &LoaPoseOptions| {
+            pose_scene(
+                &mut CpuRunner::Seq,
+                &scene,
+                &poses,
+                line,
+                mode,
+                EndSet::All,
+                options,
+            )
+            .unwrap()
+        };
+        for stretch in [1.0, 1.3] {
+            let sync = run(&arm_line(1, stretch), ScenePoseMode::Sync, &options);
+            assert_eq!(sync.len(), 3);
+            for p in &sync {
+                let off = off_line(&scene, p);
+                eprintln!(
+                    "sync, line ×{stretch}: character {} {off} px off",
+                    p.character
+                );
+                assert!(
+                    off < 1.0,
+                    "sync, line ×{stretch}: character {} {off} px off",
+                    p.character
+                );
+            }
+        }
+        let long = run(&arm_line(1, 1.3), ScenePoseMode::Sync, &arc);
+        eprintln!(
+            "arc length, line ×1.3: {} px off",
+            off_line(&scene, &long[1])
+        );
+        assert!(
+            off_line(&scene, &long[1]) > 2.0,
+            "arc length spreads the arm along a longer line"
+        );
     }
 
     /// One stroke across the three characters: each poses its own piece.
