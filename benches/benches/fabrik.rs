@@ -2,15 +2,17 @@
 //! chains, J = 4 and 16, exactly 10 iterations (tolerance 0, reachable
 //! targets). Throughput is in chain-iterations (B × 10) per second for the
 //! scalar per-item loop, rayon, the SIMD driver (one thread and rayon),
-//! Vulkan end to end and Vulkan kernel time.
+//! Vulkan end to end and Vulkan kernel time, and fast mode (SIMD rayon and
+//! Vulkan kernel time). `scripts/bench_fabrik_vs_probe.sh` sets these
+//! against `../shared/tools/limits-probe` in one sitting.
 
 use criterion::{Criterion, Throughput};
-use croquis_benches::{bench_backends, engine};
+use croquis_benches::{bench_backends, engine, vulkan_kernel};
 use croquis_engine::{BackendChoice, Engine, EngineOptions};
 use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_ROOT, LINK_EFFECTOR,
 };
 use croquis_tests::Pcg32;
 use glam::Vec3;
@@ -73,7 +75,7 @@ fn fabrik(c: &mut Criterion) {
                 joints: j as u32,
                 max_iterations: ITERATIONS,
                 tolerance: 0.0,
-                pad: 0,
+                flags: 0,
             };
             let id = format!("{label}/J{j}");
             let elements = (chains as u64) * u64::from(ITERATIONS);
@@ -99,6 +101,27 @@ fn fabrik(c: &mut Criterion) {
                         .expect("run")
                 })
             });
+            // Fast mode (FABRIK_FAST): the same batch, rsqrt + Newton.
+            let fast = FabrikParams {
+                flags: FABRIK_FAST,
+                ..params
+            };
+            group.bench_function(format!("cpu-simd-rayon-fast/{id}"), |b| {
+                b.iter(|| {
+                    CpuRunner::Fast
+                        .run::<Fabrik>(&fast, &links, &items, &mut out)
+                        .expect("run")
+                })
+            });
+            vulkan_kernel(
+                &mut group,
+                &mut session,
+                "vulkan-kernel-fast",
+                &id,
+                &fast,
+                &items,
+                &mut out,
+            );
             // The route every tool takes: the engine's Runner on the CPU.
             group.bench_function(format!("engine-cpu/{id}"), |b| {
                 b.iter(|| {

@@ -227,10 +227,14 @@ fn follow_240(c: &mut Criterion, data: &Path) {
         },
         ..FollowOptions::default()
     });
+    let mut arm_fast = arm.clone();
+    if let Some(f) = arm_fast.follow.as_mut() {
+        f.fabrik.fast = true;
+    }
     let mut group = c.benchmark_group("session/follow-240");
     group.sample_size(20);
     group.throughput(criterion::Throughput::Elements(frames));
-    for (what, e) in [("arm", &arm), ("both-arms", &arms)] {
+    for (what, e) in [("arm", &arm), ("both-arms", &arms), ("arm-fast", &arm_fast)] {
         for (backend, mut session) in sessions() {
             let ch = session.add(scene.clone(), 0).unwrap();
             group.bench_function(BenchmarkId::new(format!("preview-{backend}"), what), |b| {

@@ -42,22 +42,37 @@ pub fn bench_backends<K: Kernel>(
             b.iter(|| session.run_on(ran, params, items, &mut out).expect("run"))
         });
     }
-    if session.has_gpu() {
-        group.bench_function(BenchmarkId::new("vulkan-kernel", id), |b| {
-            b.iter_custom(|iters| {
-                let mut total = Duration::ZERO;
-                for _ in 0..iters {
-                    let start = Instant::now();
-                    let r = session
-                        .run_on(Ran::Vulkan, params, items, &mut out)
-                        .expect("run");
-                    total += r
-                        .gpu
-                        .and_then(|g| g.kernel_ns)
-                        .map_or(start.elapsed(), Duration::from_nanos);
-                }
-                total
-            })
-        });
+    vulkan_kernel(group, session, "vulkan-kernel", id, params, items, &mut out);
+}
+
+/// Benches the device's kernel time alone (timestamps, via `iter_custom`)
+/// as `<group>/<name>/<id>`, when the session has a device.
+pub fn vulkan_kernel<K: Kernel>(
+    group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    session: &mut KernelSession<K>,
+    name: &str,
+    id: &str,
+    params: &K::Params,
+    items: &[K::Item],
+    out: &mut [K::Out],
+) {
+    if !session.has_gpu() {
+        return;
     }
+    group.bench_function(BenchmarkId::new(name, id), |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let start = Instant::now();
+                let r = session
+                    .run_on(Ran::Vulkan, params, items, out)
+                    .expect("run");
+                total += r
+                    .gpu
+                    .and_then(|g| g.kernel_ns)
+                    .map_or(start.elapsed(), Duration::from_nanos);
+            }
+            total
+        })
+    });
 }

@@ -151,6 +151,11 @@ pub(crate) struct TrajectoryArgs {
     /// overrides --chain-stop).
     #[arg(long)]
     chain_base: Option<String>,
+    /// FABRIK's fast mode for the followed chains: a refined reciprocal
+    /// square root instead of a square root and a division, within 1e-4
+    /// of the chain's reach of the exact solve (the default).
+    #[arg(long)]
+    fast_ik: bool,
     /// Camera JSON (`{"view", "projection", "viewport"}`, as written next to
     /// every output); default: a camera framing the clip over the interval.
     #[arg(long)]
@@ -288,6 +293,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
             ChainStopArg::Root => ChainStopSpec::Root,
         },
         chain_base,
+        fast_ik: args.fast_ik,
     };
     let files =
         read_files(&EditSpec::Trajectory(spec.clone()), Path::new("")).map_err(CliError::Usage)?;

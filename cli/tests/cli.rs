@@ -285,10 +285,8 @@ fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
     ] {
         let input = data.join("bvh").join(file);
         let last = first + 59;
-        let mut outputs = Vec::new();
-        for backend in backends {
-            let dir = scratch(&format!("traj-{backend}-{first}"));
-            let out = croquis()
+        let edit = |backend: &str, extra: &[&str], dir: &std::path::Path| {
+            croquis()
                 .args(["--backend", backend, "trajectory"])
                 .arg(&input)
                 .args([
@@ -300,10 +298,16 @@ fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
                     "0",
                 ])
                 .args(["--first", &first.to_string(), "--last", &last.to_string()])
+                .args(extra)
                 .arg("--out")
-                .arg(&dir)
+                .arg(dir)
                 .output()
-                .unwrap();
+                .unwrap()
+        };
+        let mut outputs = Vec::new();
+        for backend in backends {
+            let dir = scratch(&format!("traj-{backend}-{first}"));
+            let out = edit(backend, &[], &dir);
             let stdout = String::from_utf8_lossy(&out.stdout);
             assert!(
                 out.status.success(),
@@ -376,6 +380,32 @@ fn trajectory_on_a_cmu_wrist_carries_the_arm_on_every_backend() {
         assert!(
             worst_px <= 0.5,
             "{file}: wrist on the stroke: {worst_px} px"
+        );
+        // --fast-ik: the same edit in FABRIK's fast mode, within its bound.
+        let dir = scratch(&format!("traj-fast-{first}"));
+        let out = edit("cpu", &["--fast-ik"], &dir);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stem = file.trim_end_matches(".bvh");
+        let fast_text =
+            std::fs::read_to_string(dir.join(format!("{stem}_trajectory.bvh"))).unwrap();
+        let fast = bvh::parse(&fast_text, "fast").unwrap();
+        let mut worst_fast = 0.0f32;
+        for f in first..=last {
+            let a = new.sample(&after.rig, f as f32).world_positions(&after.rig);
+            let b = fast.clips[0]
+                .sample(&fast.rig, f as f32)
+                .world_positions(&fast.rig);
+            let px = |w: glam::Vec3| Vec2::from(camera.world_to_screen(w).pixel);
+            worst_fast = worst_fast.max(px(a[wrist]).distance(px(b[wrist])));
+        }
+        eprintln!("{file}: --fast-ik wrist ≤ {worst_fast:.4} px from the exact edit");
+        assert!(
+            worst_fast <= 0.05,
+            "{file}: fast mode {worst_fast} px from exact"
         );
     }
 }

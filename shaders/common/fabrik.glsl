@@ -17,8 +17,11 @@ struct FabrikParams {
     uint joints;
     uint max_iterations;
     float tolerance;
-    uint pad;
+    uint flags;
 };
+
+// FabrikParams.flags: fast mode (inversesqrt instead of sqrt + division).
+const uint FABRIK_FAST = 1u;
 
 struct FabrikLink {
     uint parent;
@@ -53,6 +56,9 @@ vec3 f_t[FABRIK_MAX_JOINTS];
 vec3 f_acc[FABRIK_MAX_JOINTS];
 float f_len[FABRIK_MAX_JOINTS];
 
+// Fast mode for the item being solved (set from FabrikParams.flags).
+bool f_fast;
+
 float fabrik_length(vec3 v) {
     precise float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
     return sqrt(l2);
@@ -61,6 +67,15 @@ float fabrik_length(vec3 v) {
 // The point at distance d from q towards p (+Y when they coincide).
 vec3 fabrik_toward(vec3 q, vec3 p, float d) {
     precise vec3 v = p - q;
+    if (f_fast) {
+        precise float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
+        if (l2 <= MIN_SEGMENT * MIN_SEGMENT) {
+            return vec3(q.x + 0.0, q.y + d, q.z + 0.0);
+        }
+        precise float sf = d * inversesqrt(l2);
+        precise vec3 rf = q + v * sf;
+        return rf;
+    }
     float len = fabrik_length(v);
     if (len <= MIN_SEGMENT) {
         return vec3(q.x + 0.0, q.y + d, q.z + 0.0);
@@ -155,6 +170,7 @@ bool fabrik_topology(uint j) {
 
 // Solves the item in f_p / f_t; returns the iterations it ran.
 uint fabrik_solve(uint j, FabrikParams params) {
+    f_fast = (params.flags & FABRIK_FAST) != 0u;
     precise float reach = 0.0;
     for (uint i = 1u; i < j; i++) {
         uint p = f_parent[i];
@@ -238,6 +254,13 @@ uint fabrik_solve(uint j, FabrikParams params) {
 // The point at distance d from q towards p (+Y when they coincide).
 vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
     precise vec3 v = p - q;
+    if (f_fast) {
+        precise float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
+        bool tiny = l2 <= MIN_SEGMENT * MIN_SEGMENT;
+        precise float sf = d * inversesqrt(tiny ? 1.0 : l2);
+        precise vec3 rf = q + (tiny ? vec3(0.0, d, 0.0) : v * sf);
+        return rf;
+    }
     float len = fabrik_length(v);
     bool bad = len <= MIN_SEGMENT;
     precise float s = d / (bad ? 1.0 : len);
@@ -249,6 +272,7 @@ vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
 // targets te; writes the iterations each ran.
 void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][JOINTS], vec3 te[FABRIK_WORKS],
                          FabrikParams params, out uint iters[FABRIK_WORKS]) {
+    f_fast = (params.flags & FABRIK_FAST) != 0u;
     float cl[FABRIK_WORKS][JOINTS];
     float tol2[FABRIK_WORKS];
     bool running[FABRIK_WORKS];

@@ -12,7 +12,8 @@ use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Validation};
 use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_ROOT, LINK_EFFECTOR,
+    LINK_POLE,
 };
 use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Quat, Vec3};
@@ -134,7 +135,7 @@ fn properties_on_a_hundred_thousand_random_chains() {
         joints: 0,
         max_iterations: 1000,
         tolerance: 1e-4,
-        pad: 0,
+        flags: 0,
     };
     let (mut chains, mut worst_len, mut worst_abs_len, mut worst_miss) =
         (0usize, 0.0f32, 0.0f32, 0.0f32);
@@ -242,7 +243,7 @@ fn seq_rayon_simd_and_vulkan_agree_after_the_same_iterations() {
         joints: 0,
         max_iterations: 10,
         tolerance: 0.0,
-        pad: 0,
+        flags: 0,
     };
     let mut worst = [0.0f32; 3];
     let mut chains = 0;
@@ -287,13 +288,79 @@ fn seq_rayon_simd_and_vulkan_agree_after_the_same_iterations() {
     assert_no_validation_messages(&engine);
 }
 
+/// Fast mode (`FABRIK_FAST`) on the 100 006-chain set, 10 fixed
+/// iterations: every backend within 1e-4 × reach of the exact solve; the
+/// CPU drivers agree bit for bit with each other (the same `rsqrtps` per
+/// lane, no fused multiply-add); bone lengths within 1e-4.
+#[test]
+fn fast_mode_stays_within_its_bound_of_exact_on_every_backend() {
+    let Some(engine) = gpu_engine() else { return };
+    let exact = FabrikParams {
+        joints: 0,
+        max_iterations: 10,
+        tolerance: 0.0,
+        flags: 0,
+    };
+    let mut worst = [0.0f32; 3];
+    let mut worst_len = 0.0f32;
+    for b in all_batches(exact) {
+        let j = b.params.joints as usize;
+        let reach: Vec<f32> = b.lengths.iter().map(|l| l.iter().sum()).collect();
+        let n = b.items.len();
+        let fast = FabrikParams {
+            flags: FABRIK_FAST,
+            ..b.params
+        };
+        let mut reference = vec![FabrikOut::default(); n];
+        CpuRunner::Seq
+            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut reference)
+            .unwrap();
+        let mut seq = vec![FabrikOut::default(); n];
+        CpuRunner::Seq
+            .run::<Fabrik>(&fast, &b.links, &b.items, &mut seq)
+            .unwrap();
+        let mut simd = vec![FabrikOut::default(); n];
+        CpuRunner::Fast
+            .run::<Fabrik>(&fast, &b.links, &b.items, &mut simd)
+            .unwrap();
+        assert!(seq == simd, "J={j}: fast SIMD differs from fast seq");
+        let mut session = engine.session::<Fabrik>(&b.links).unwrap();
+        let mut gpu = vec![FabrikOut::default(); n];
+        session
+            .run_on(Ran::Vulkan, &fast, &b.items, &mut gpu)
+            .unwrap();
+        for (k, other) in [&seq, &simd, &gpu].into_iter().enumerate() {
+            let (w, _) = worst_vs(&reference, other, &reach, j);
+            assert!(w <= 1e-4, "J={j} fast backend {k}: {w} × reach from exact");
+            worst[k] = worst[k].max(w);
+        }
+        for (c, (rows, inp)) in seq.chunks_exact(j).zip(b.items.chunks_exact(j)).enumerate() {
+            for i in 1..j {
+                let got = (pos(&rows[i]) - pos(&rows[i - 1])).length();
+                let want = (Vec3::from(inp[i].position) - Vec3::from(inp[i - 1].position)).length();
+                let d = (got - want).abs() / reach[c].max(1e-6);
+                worst_len = worst_len.max(d);
+            }
+        }
+    }
+    assert!(
+        worst_len <= 1e-4,
+        "fast bone lengths off by {worst_len} × reach"
+    );
+    eprintln!(
+        "fabrik fast mode, 10 iterations: max |Δ| / reach vs exact: seq {:e}, simd {:e}, vulkan {:e}; bone lengths ≤ {worst_len:e} × reach",
+        worst[0], worst[1], worst[2]
+    );
+    assert_no_validation_messages(&engine);
+}
+
 #[test]
 fn coincident_targets_and_degenerate_chains_stay_finite() {
     let params = FabrikParams {
         joints: 4,
         max_iterations: 64,
         tolerance: 1e-5,
-        pad: 0,
+        flags: 0,
     };
     let links = simple_links(4);
     let mut items = Vec::new();
@@ -347,7 +414,7 @@ fn pole_joints_keep_their_bend_plane() {
         // Near the fold (target by the root) FABRIK converges slowly.
         max_iterations: 1000,
         tolerance: 1e-5,
-        pad: 0,
+        flags: 0,
     };
     let mut rng = Pcg32::new(5);
     for _ in 0..1000 {
@@ -706,7 +773,7 @@ fn a_single_frame_of_64_chains_stays_on_the_cpu() {
         joints: 0,
         max_iterations: 10,
         tolerance: 1e-4,
-        pad: 0,
+        flags: 0,
     };
     let small = random_batch(4, 64, 9, params);
     let mut session = engine.session::<Fabrik>(&small.links).unwrap();
@@ -736,7 +803,7 @@ fn the_engine_cpu_route_runs_the_simd_driver() {
         joints: 4,
         max_iterations: 10,
         tolerance: 0.0,
-        pad: 0,
+        flags: 0,
     };
     let b = random_batch(4, 10_000, 77, params);
     let mut engine = Engine::new(&EngineOptions {

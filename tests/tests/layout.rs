@@ -121,6 +121,7 @@ fn every_shared_constant_has_the_same_value_in_glsl_and_rust() {
         ("LINK_POLE", l::LINK_POLE.into()),
         ("FABRIK_MAX_JOINTS", l::FABRIK_MAX_JOINTS.into()),
         ("FABRIK_BAD_BATCH", l::FABRIK_BAD_BATCH.into()),
+        ("FABRIK_FAST", l::FABRIK_FAST.into()),
         ("MIN_SEGMENT", l::MIN_SEGMENT.into()),
         ("SCREEN_BEHIND", l::SCREEN_BEHIND.into()),
         ("SCREEN_BAD_CAMERA", l::SCREEN_BAD_CAMERA.into()),

@@ -149,7 +149,7 @@ fn inconsistent_batches_get_the_same_typed_error_on_every_backend() {
         joints: 4,
         max_iterations: 4,
         tolerance: 0.0,
-        pad: 0,
+        flags: 0,
     };
     rejected_everywhere::<Fabrik>(
         &mut gpu,

@@ -28,8 +28,8 @@
 
 use crate::kernel::{table_count, validate, BatchError, Kernel};
 use crate::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_MAX_JOINTS,
-    FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE, MIN_SEGMENT,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST,
+    FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE, MIN_SEGMENT,
 };
 use rayon::prelude::*;
 use std::ops::{Add, Div, Mul, Sub};
@@ -209,6 +209,9 @@ trait Lane:
     type Mask: Copy;
     fn splat(v: f32) -> Self;
     fn sqrt(self) -> Self;
+    /// The hardware estimate of `1 / sqrt(self)` (fast mode), lane by
+    /// lane the same instruction for every lane type.
+    fn rsqrt_estimate(self) -> Self;
     /// `self <= o` (false for NaN).
     fn le(self, o: Self) -> Self::Mask;
     /// `self > o` (false for NaN).
@@ -229,6 +232,10 @@ impl Lane for f32 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        rsqrt_estimate4([self; 4])[0]
     }
     #[inline(always)]
     fn le(self, o: Self) -> bool {
@@ -313,6 +320,15 @@ impl<const W: usize> Lane for Lanes<W> {
         r
     }
     #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        let mut r = self;
+        for (o, i) in r.0.chunks_exact_mut(4).zip(self.0.chunks_exact(4)) {
+            let e = rsqrt_estimate4([i[0], i[1], i[2], i[3]]);
+            o.copy_from_slice(&e);
+        }
+        r
+    }
+    #[inline(always)]
     fn le(self, o: Self) -> Self::Mask {
         let mut m = [0; W];
         for l in 0..W {
@@ -386,6 +402,14 @@ impl<L: Lane, const K: usize> Lane for Multi<L, K> {
         let mut r = self;
         for k in 0..K {
             r.0[k] = self.0[k].sqrt();
+        }
+        r
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        let mut r = self;
+        for k in 0..K {
+            r.0[k] = self.0[k].rsqrt_estimate();
         }
         r
     }
@@ -491,18 +515,53 @@ impl<L: Lane, const N: usize> Work<L, N> {
     }
 }
 
+/// Four lanes' `1 / sqrt` estimates: `rsqrtps` on x86-64 (SSE, always
+/// there; about 12 bits), the exact value elsewhere.
+#[inline(always)]
+fn rsqrt_estimate4(x: [f32; 4]) -> [f32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128, _mm_rsqrt_ps};
+        // SAFETY: `[f32; 4]` and `__m128` are both 16 plain bytes, every
+        // bit pattern valid for each; SSE is part of the x86-64 baseline.
+        unsafe {
+            let v: __m128 = std::mem::transmute::<[f32; 4], __m128>(x);
+            std::mem::transmute::<__m128, [f32; 4]>(_mm_rsqrt_ps(v))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.map(|v| 1.0 / v.sqrt())
+    }
+}
+
+/// `1 / sqrt(x)`: the estimate refined by one Newton step (fast mode).
+#[inline(always)]
+fn rsqrt<L: Lane>(x: L) -> L {
+    let y = x.rsqrt_estimate();
+    y * (L::splat(1.5) - L::splat(0.5) * x * y * y)
+}
+
 #[inline(always)]
 fn length<L: Lane>(x: L, y: L, z: L) -> L {
     (x * x + y * y + z * z).sqrt()
 }
 
-/// The point at distance `d` from `q` towards `p` (+Y when they coincide).
+/// The point at distance `d` from `q` towards `p` (+Y when they coincide);
+/// `FAST`: scaled by a refined reciprocal square root instead of a square
+/// root and a division.
 #[inline(always)]
-fn toward<L: Lane>(q: (L, L, L), p: (L, L, L), d: L) -> (L, L, L) {
+fn toward<L: Lane, const FAST: bool>(q: (L, L, L), p: (L, L, L), d: L) -> (L, L, L) {
     let (dx, dy, dz) = (p.0 - q.0, p.1 - q.1, p.2 - q.2);
-    let len = length(dx, dy, dz);
-    let bad = len.le(L::splat(MIN_SEGMENT));
-    let s = d / L::select(bad, L::splat(1.0), len);
+    let (bad, s) = if FAST {
+        let l2 = dx * dx + dy * dy + dz * dz;
+        let bad = l2.le(L::splat(MIN_SEGMENT * MIN_SEGMENT));
+        (bad, d * rsqrt(L::select(bad, L::splat(1.0), l2)))
+    } else {
+        let len = length(dx, dy, dz);
+        let bad = len.le(L::splat(MIN_SEGMENT));
+        (bad, d / L::select(bad, L::splat(1.0), len))
+    };
     let zero = L::splat(0.0);
     (
         q.0 + L::select(bad, zero, dx * s),
@@ -565,10 +624,11 @@ fn solve<L: Lane, S: Shape, const N: usize>(t: &S, params: &FabrikParams, w: &mu
         if !L::any(active) {
             break;
         }
-        if L::all(active) {
-            pass::<L, S, N, true>(t, w, active);
-        } else {
-            pass::<L, S, N, false>(t, w, active);
+        match (L::all(active), params.flags & FABRIK_FAST != 0) {
+            (true, false) => pass::<L, S, N, true, false>(t, w, active),
+            (false, false) => pass::<L, S, N, false, false>(t, w, active),
+            (true, true) => pass::<L, S, N, true, true>(t, w, active),
+            (false, true) => pass::<L, S, N, false, true>(t, w, active),
         }
         iters = iters + L::select(active, one, zero);
         active = L::and(active, L::not(converged(t, w, tol2)));
@@ -592,7 +652,7 @@ fn keep<L: Lane, const ALL: bool>(active: L::Mask, new: L, old: L) -> L {
 /// children's proposals) then the backward pass (roots stay, every other
 /// joint follows its parent at its bone length).
 #[inline(always)]
-fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool>(
+fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
     t: &S,
     w: &mut Work<L, N>,
     active: L::Mask,
@@ -629,7 +689,7 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool>(
             w.pz[i] = keep::<L, ALL>(active, qz, w.pz[i]);
         }
         if t.contributes(i) && t.parent(p) != NONE {
-            let c = toward(
+            let c = toward::<L, FAST>(
                 (w.px[i], w.py[i], w.pz[i]),
                 (w.px[p], w.py[p], w.pz[p]),
                 w.len[i],
@@ -648,7 +708,7 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool>(
         if p == NONE {
             continue;
         }
-        let c = toward(
+        let c = toward::<L, FAST>(
             (w.px[p], w.py[p], w.pz[p]),
             (w.px[i], w.py[i], w.pz[i]),
             w.len[i],
@@ -715,9 +775,9 @@ impl Kernel for Fabrik {
     type Item = FabrikJoint;
     type Out = FabrikOut;
 
-    /// One link per joint, no more joints than a work item holds, and a
+    /// One link per joint, no more joints than a work item holds, a
     /// finite non-negative tolerance (a negative one would read as
-    /// converged before the first pass).
+    /// converged before the first pass) and no unknown flag.
     fn check_table(params: &FabrikParams, table: &[FabrikLink]) -> Result<(), BatchError> {
         if !(params.tolerance.is_finite() && params.tolerance >= 0.0) {
             return Err(BatchError::ParamValue {
@@ -733,6 +793,14 @@ impl Kernel for Fabrik {
                 field: "joints",
                 value: params.joints.into(),
                 max: FABRIK_MAX_JOINTS.into(),
+            });
+        }
+        if params.flags > FABRIK_FAST {
+            return Err(BatchError::ParamRange {
+                kernel: Self::NAME,
+                field: "flags",
+                value: params.flags.into(),
+                max: FABRIK_FAST.into(),
             });
         }
         table_count::<Self>("joints", params.joints, table.len())
@@ -1101,7 +1169,7 @@ mod tests {
             joints: joints as u32,
             max_iterations: 64,
             tolerance: 1e-5,
-            pad: 0,
+            flags: 0,
         }
     }
 

@@ -24,6 +24,12 @@ pub const LINK_POLE: u32 = 2;
 pub const FABRIK_MAX_JOINTS: u32 = 32;
 /// Segments shorter than this have no direction of their own: +Y is used.
 pub const MIN_SEGMENT: f32 = 1e-12;
+/// `FabrikParams::flags`: fast mode. Each normalisation takes a
+/// reciprocal square root estimate refined by one Newton step instead of a
+/// square root and a division: results within 1e-4 of the chain's reach of
+/// exact mode (measured ~1e-6), not bit-identical to it, and the CPU and
+/// the device estimate differently. Exact stays the default.
+pub const FABRIK_FAST: u32 = 1;
 /// `FabrikOut::iterations` when the batch is malformed (joint count over
 /// [`FABRIK_MAX_JOINTS`], table shorter than `joints`, joint 0 not a root,
 /// or a parent not before its child); positions are then copied through.
@@ -41,14 +47,15 @@ pub struct FabrikParams {
     /// Stop when every effector is within `tolerance × reach` of its target
     /// (reach: the item's summed bone lengths), so it is unit-free.
     pub tolerance: f32,
-    /// Padding to 16 bytes.
-    pub pad: u32,
+    /// [`FABRIK_FAST`] or 0 (exact, the default).
+    #[serde(default)]
+    pub flags: u32,
 }
 field_layout!(FabrikParams {
     joints,
     max_iterations,
     tolerance,
-    pad
+    flags
 });
 
 /// One joint of the batch's chain shape (table row). Mirrors

@@ -7,6 +7,7 @@ use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use crate::tools::bodyline::EndSet;
 use crate::tools::chain::{ChainOptions, ChainStop};
+use crate::tools::fabrik::FabrikOptions;
 use crate::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
 use crate::tools::sketch_pose::SketchOptions;
 use crate::tools::trajectory::space::offset_stroke;
@@ -86,6 +87,11 @@ pub struct TrajectorySpec {
     /// Or this base controller.
     #[serde(default)]
     pub chain_base: Option<String>,
+    /// Solve followed chains in FABRIK's fast mode (within 1e-4 of the
+    /// chain's reach of exact; default exact). Left out of the written
+    /// spec when off, so existing manifests keep their digests.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fast_ik: bool,
 }
 
 /// A line-of-action pose: the stroke's ends choose the bodyline, the
@@ -224,7 +230,10 @@ impl TrajectorySpec {
                 Ok(FollowOptions {
                     chain: ChainOptions { stop },
                     rdp_percent: self.options.rdp_tolerance,
-                    ..Default::default()
+                    fabrik: FabrikOptions {
+                        fast: self.fast_ik,
+                        ..FabrikOptions::default()
+                    },
                 })
             })
             .transpose()?;

@@ -24,7 +24,7 @@ use crate::tools::chain::{ChainError, ChainTree};
 use croquis_reference::kernel::{RunError, Runner};
 use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST,
 };
 use glam::{Mat3, Mat4, Quat, Vec3};
 
@@ -44,6 +44,9 @@ pub struct FabrikOptions {
     /// Keep each elbow/knee in the plane it had in the input pose unless
     /// the target forces otherwise (its input position is the pole point).
     pub bend_plane: bool,
+    /// Fast mode ([`FABRIK_FAST`]): within 1e-4 of the chain's reach of
+    /// the exact solve, not bit-identical to it.
+    pub fast: bool,
 }
 
 impl Default for FabrikOptions {
@@ -52,6 +55,7 @@ impl Default for FabrikOptions {
             tolerance: DEFAULT_TOLERANCE,
             max_iterations: DEFAULT_MAX_ITERATIONS,
             bend_plane: true,
+            fast: false,
         }
     }
 }
@@ -63,7 +67,7 @@ impl FabrikOptions {
             joints: joints as u32,
             max_iterations: self.max_iterations,
             tolerance: self.tolerance,
-            pad: 0,
+            flags: if self.fast { FABRIK_FAST } else { 0 },
         }
     }
 }

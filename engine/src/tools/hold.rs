@@ -188,6 +188,7 @@ pub fn hold<R: Runner>(
         tolerance: HOLD_TOLERANCE,
         max_iterations: HOLD_MAX_ITERATIONS,
         bend_plane: true,
+        fast: false,
     };
     let mut pose = posed;
     let mut held = Vec::with_capacity(jobs.len());
