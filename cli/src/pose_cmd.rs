@@ -26,7 +26,9 @@ use croquis_engine::tools::hold::Holds;
 use croquis_engine::tools::loa::CubicBez2;
 use croquis_engine::tools::pose_steps::{PoseSteps, Step};
 use croquis_engine::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
-use croquis_engine::tools::scene_pose::{pose_scene, CharacterPose, ScenePoseMode};
+use croquis_engine::tools::scene_pose::{
+    pose_scene, pose_scene_strokes, CharacterPose, ScenePoseMode,
+};
 use croquis_engine::tools::select::Scene;
 use croquis_engine::tools::sketch_pose::SketchOptions;
 use croquis_engine::Engine;
@@ -112,7 +114,8 @@ pub(crate) struct PoseArgs {
     scene: Option<PathBuf>,
     /// With --scene: `sync`, every character's same bodyline follows the
     /// whole line moved to that character (a dance); `shared`, the line is
-    /// cut and each character follows its own piece.
+    /// cut and each character follows its own piece (several --stroke:
+    /// each stroke is a piece).
     #[arg(long, value_enum, requires = "scene", default_value_t = SceneMode::Sync)]
     mode: SceneMode,
     /// With --mode sync: use the line where it was drawn for every
@@ -616,6 +619,14 @@ fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String
     let (scene, json, sources) = load_scene(path)?;
     let frame = json.current_frame;
     let given = given_strokes(&args.stroke, &args.stroke_file)?;
+    let strokes: Vec<Vec<Vec2>> = match given.as_slice() {
+        [] => json
+            .strokes
+            .iter()
+            .map(|s| s.iter().map(|&p| Vec2::from(p)).collect())
+            .collect(),
+        _ => given.clone(),
+    };
     let points = match (given.as_slice(), json.strokes.first()) {
         ([one], _) => one.clone(),
         ([], Some(s)) => s.iter().map(|&p| Vec2::from(p)).collect(),
@@ -625,9 +636,12 @@ fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String
                 path.display()
             )))
         }
+        _ if args.mode == SceneMode::Shared => strokes[0].clone(),
         _ => {
             return Err(CliError::Usage(
-                "pose --scene poses one line of action; give one --stroke".into(),
+                "pose --scene --mode sync poses one line of action; give one --stroke \
+                 (several strokes are pieces of a shared pose)"
+                    .into(),
             ))
         }
     };
@@ -654,8 +668,13 @@ fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String
     } else {
         EndSet::Maximal
     };
-    let posed = pose_scene(engine, &scene, &poses, &points, mode, ends, &options)
-        .map_err(|e| CliError::Usage(format!("pose --scene: {e}")))?;
+    let posed = match (mode, strokes.len()) {
+        (ScenePoseMode::Shared, n) if n > 1 => {
+            pose_scene_strokes(engine, &scene, &poses, &strokes, ends, &options)
+        }
+        _ => pose_scene(engine, &scene, &poses, &points, mode, ends, &options),
+    }
+    .map_err(|e| CliError::Usage(format!("pose --scene: {e}")))?;
 
     let stem = args
         .svg

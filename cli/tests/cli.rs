@@ -1034,6 +1034,35 @@ fn kernel_batches_take_and_give_raw_pod_rows() {
     assert!(String::from_utf8_lossy(&err).contains("exactly one of `items` and `items_file`"));
 }
 
+/// A scene JSON of demo characters `d0, d1, …` placed at `places` along X,
+/// written into `dir`; returns its path.
+fn demo_scene_file(dir: &std::path::Path, places: &[f32]) -> PathBuf {
+    let scene = serde_json::json!({"characters": places.iter().enumerate().map(|(k, x)| serde_json::json!(
+        {"name": format!("d{k}"), "source": "demo", "translation": [x, 0, 0]})).collect::<Vec<_>>()});
+    let path = dir.join("scene.json");
+    std::fs::write(&path, scene.to_string()).unwrap();
+    path
+}
+
+/// Where the demo camera draws controller `name` of `rig` (animated by
+/// `clip`, at frame 0) placed at `x` along X.
+fn placed_pixel(
+    rig: &croquis_engine::model::rig::Rig,
+    clip: &croquis_engine::model::clip::Clip,
+    x: f32,
+    name: &str,
+) -> glam::Vec2 {
+    let mut placed = rig.clone();
+    placed.set_root_parent(glam::Mat4::from_translation(glam::Vec3::new(x, 0.0, 0.0)));
+    let w = clip.sample(&placed, 0.0).world_positions(&placed);
+    let camera = croquis_engine::demo::camera();
+    glam::Vec2::from(
+        camera
+            .world_to_screen(w[placed.require(name).unwrap()])
+            .pixel,
+    )
+}
+
 /// `pose --scene`: one line poses three demo characters, in sync (each on
 /// the line moved to its own foot) and shared (each on its piece); every
 /// posed character's clip is written and reads back posed at the scene's
@@ -1043,24 +1072,9 @@ fn one_line_poses_a_scene_in_sync_and_shared() {
     use croquis_engine::demo;
     let dir = scratch("scene-pose");
     let places = [-1.2f32, 0.0, 1.2];
-    let scene = serde_json::json!({"characters": places.iter().enumerate().map(|(k, x)| serde_json::json!(
-        {"name": format!("d{k}"), "source": "demo", "translation": [x, 0, 0]})).collect::<Vec<_>>()});
-    let scene_path = dir.join("scene.json");
-    std::fs::write(&scene_path, scene.to_string()).unwrap();
+    let scene_path = demo_scene_file(&dir, &places);
     let (rig, clip) = demo::character();
-    let camera = demo::camera();
-    let px = |k: usize, name: &str| {
-        let mut placed = rig.clone();
-        placed.set_root_parent(glam::Mat4::from_translation(glam::Vec3::new(
-            places[k], 0.0, 0.0,
-        )));
-        let w = clip.sample(&placed, 0.0).world_positions(&placed);
-        glam::Vec2::from(
-            camera
-                .world_to_screen(w[placed.require(name).unwrap()])
-                .pixel,
-        )
-    };
+    let px = |k: usize, name: &str| placed_pixel(&rig, &clip, places[k], name);
     let (a, b) = (px(1, "FootL"), px(1, "Head"));
     let bow = (b - a).perp() * 0.12;
     let sync: Vec<[f32; 2]> = (0..=20)
@@ -1379,4 +1393,71 @@ fn ghosts_loop_mode_is_pictured_with_a_flipbook() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&bare.stderr).contains("--ghosts 20,40,60"));
+}
+
+/// `pose --scene --mode shared` with one stroke per character (§3.2.1's
+/// multi-stroke pieces) and `--on-line`: each character's arm lies on its
+/// own stroke within 1 px, and each posed clip is written.
+#[test]
+fn shared_pose_takes_one_stroke_per_character() {
+    use croquis_engine::demo;
+    let dir = scratch("scene-strokes");
+    let places = [-2.5f32, 0.0, 2.5];
+    let scene_path = demo_scene_file(&dir, &places);
+    let (rig, clip) = demo::character();
+    let camera = demo::camera();
+    let mut args: Vec<String> = Vec::new();
+    let mut lines = Vec::new();
+    for (k, x) in places.iter().enumerate() {
+        let px = |n: &str| placed_pixel(&rig, &clip, *x, n);
+        let (a, b) = (px("ShoulderL"), px("HandL"));
+        let line: Vec<glam::Vec2> = (0..=16)
+            .map(|i| {
+                let t = i as f32 / 16.0;
+                a.lerp(b, t) + (b - a).perp() * 0.12 * 4.0 * t * (1.0 - t)
+            })
+            .collect();
+        let path = dir.join(format!("s{k}.json"));
+        let arrays: Vec<[f32; 2]> = line.iter().map(|p| p.to_array()).collect();
+        std::fs::write(&path, serde_json::to_string(&arrays).unwrap()).unwrap();
+        args.extend([
+            "--stroke-file".to_string(),
+            path.to_str().unwrap().to_string(),
+        ]);
+        lines.push(line);
+    }
+    let out = croquis()
+        .args(["--backend", "cpu", "pose", "--scene"])
+        .arg(&scene_path)
+        .args(["--mode", "shared", "--all", "--on-line"])
+        .args(&args)
+        .arg("--svg")
+        .arg(dir.join("shared.svg"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (k, x) in places.iter().enumerate() {
+        let posed = croquis_engine::import::load(
+            &dir.join(format!("shared_d{k}.json")),
+            &Default::default(),
+        )
+        .unwrap();
+        let mut placed = posed.rig.clone();
+        placed.set_root_parent(glam::Mat4::from_translation(glam::Vec3::new(*x, 0.0, 0.0)));
+        let w = posed.clips[0].sample(&placed, 0.0).world_positions(&placed);
+        for name in ["ShoulderL", "ElbowL", "HandL"] {
+            let p = glam::Vec2::from(
+                camera
+                    .world_to_screen(w[placed.require(name).unwrap()])
+                    .pixel,
+            );
+            let off = to_polyline(p, &lines[k]);
+            assert!(off < 1.0, "d{k} {name}: {off} px off its stroke");
+        }
+    }
 }

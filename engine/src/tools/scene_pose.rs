@@ -20,7 +20,7 @@ use crate::model::pose::Pose;
 use crate::model::stroke::Stroke;
 use crate::tools::bodyline::{Bodyline, EndSet};
 use crate::tools::posing::{pose_with_loa, LoaPose, LoaPoseOptions, RootTranslation};
-use crate::tools::select::{pick, select_one_stroke, Scene};
+use crate::tools::select::{pick, select_one_stroke, select_strokes, Scene};
 use crate::tools::sketch_pose::SketchPoseError;
 use croquis_reference::kernel::Runner;
 use glam::Vec2;
@@ -105,6 +105,44 @@ pub fn pose_scene<R: Runner>(
             Ok(posed)
         }
     }
+}
+
+/// Shared posing with the pieces drawn apart (§3.2.1's multi-stroke
+/// mode): each stroke is one piece, goes to its nearest character and
+/// selects a bodyline there, and that character is posed with it.
+pub fn pose_scene_strokes<R: Runner>(
+    runner: &mut R,
+    scene: &Scene,
+    poses: &[Pose],
+    strokes: &[Vec<Vec2>],
+    ends: EndSet,
+    options: &LoaPoseOptions,
+) -> Result<Vec<CharacterPose>, SketchPoseError> {
+    let strokes = strokes
+        .iter()
+        .map(|s| Stroke::from_points(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    select_strokes(runner, scene, &strokes, ends)?
+        .into_iter()
+        .filter(|p| p.ghost == 0)
+        .map(|p| {
+            let rig = &scene.characters[p.character].rig;
+            let posed = pose_with_loa(
+                rig,
+                &poses[p.character],
+                &scene.camera,
+                &p.selection.bodyline,
+                &p.points,
+                options,
+            )?;
+            Ok(CharacterPose {
+                character: p.character,
+                bodyline: p.selection.bodyline,
+                loa: p.points,
+                posed,
+            })
+        })
+        .collect()
 }
 
 /// Where controller `c` of character `character` is drawn at the current
@@ -233,8 +271,9 @@ mod tests {
     /// lies on its line: in sync each character's arm on the moved line
     /// within 1 px (perspective; measured 0.22 px), even with a line 30%
     /// longer than the arm, which the report's arc-length mapping spreads
-    /// the arm along (off by more). A bodyline through the hips cannot:
-    /// the rig's hip offset is rigid.
+    /// the arm along (off by more); shared with one stroke per arm, each
+    /// arm on its own. A bodyline through the hips cannot: the rig's hip
+    /// offset is rigid.
     #[test]
     fn on_line_mapping_puts_one_part_bodylines_on_the_line() {
         // Far enough apart that one character's arm is not nearer another's.
@@ -283,6 +322,30 @@ mod tests {
                     p.character
                 );
             }
+        }
+        // Shared, each arm's line drawn apart: each arm on its own stroke.
+        let strokes: Vec<Vec<Vec2>> = (0..3).map(|c| arm_line(c, 1.2)).collect();
+        let shared = pose_scene_strokes(
+            &mut CpuRunner::Seq,
+            &scene,
+            &poses,
+            &strokes,
+            EndSet::All,
+            &options,
+        )
+        .unwrap();
+        assert_eq!(shared.len(), 3, "one stroke per character");
+        for p in &shared {
+            let off = off_line(&scene, p);
+            eprintln!(
+                "shared strokes: character {} {off} px off its stroke",
+                p.character
+            );
+            assert!(
+                off < 1.0,
+                "shared: character {} {off} px off its stroke",
+                p.character
+            );
         }
         let long = run(&arm_line(1, 1.3), ScenePoseMode::Sync, &arc);
         eprintln!(
