@@ -21,7 +21,7 @@ use glam::Vec2;
 use std::path::Path;
 
 /// Every file the demo writes, checked before the first is written.
-const OUTPUTS: [&str; 24] = [
+const OUTPUTS: [&str; 34] = [
     "pose.svg",
     "pose.png",
     "rig.json",
@@ -43,6 +43,16 @@ const OUTPUTS: [&str; 24] = [
     "ghost_loop.svg",
     "ghost_loop.png",
     "ghost_loop_camera.json",
+    "ghost_pose.svg",
+    "ghost_pose.png",
+    "ghost_pose_camera.json",
+    "scene_pose_scene.json",
+    "scene_pose.svg",
+    "scene_pose.png",
+    "scene_pose_camera.json",
+    "scene_pose_d0.json",
+    "scene_pose_d1.json",
+    "scene_pose_d2.json",
     "select.svg",
     "select.png",
     "select_camera.json",
@@ -128,6 +138,8 @@ pub(crate) fn run(engine: &mut Engine, out: &Path) -> Result<bool, CliError> {
         "demo: {}",
         crate::ghosts_cmd::demo(&out.join("ghost_loop.svg"))?
     );
+    out!("demo: {}", crate::pose_cmd::demo_ghost(engine, out)?);
+    out!("demo: {}", crate::pose_cmd::demo_scene(engine, out)?);
     print_steps("demo", engine);
     crate::select_cmd::run(
         engine,

@@ -559,16 +559,6 @@ pub(crate) fn demo_lines(engine: &mut Engine, out: &Path) -> Result<String, CliE
     let px = |name: &str| -> Result<Vec2, CliError> {
         Ok(Vec2::from(project_point(&cam, w[rig.require(name)?]).pixel))
     };
-    let bowed = |a: Vec2, b: Vec2, bow: f32| -> String {
-        (0..=20)
-            .map(|i| {
-                let t = i as f32 / 20.0;
-                let p = a.lerp(b, t) + (b - a).perp() * bow * 4.0 * t * (1.0 - t);
-                format!("{:.2},{:.2}", p.x, p.y)
-            })
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
     let mut args = demo_args(out.join("pose_lines.svg"));
     args.fit = false;
     args.in_place = true;
@@ -578,6 +568,68 @@ pub(crate) fn demo_lines(engine: &mut Engine, out: &Path) -> Result<String, CliE
         bowed(px("HandL")?, px("Head")?, -0.2),
     ];
     run(engine, &args)
+}
+
+/// `croquis demo`'s ghost pose (§6): ghosts every 12 frames beside frame
+/// 0, a foot-to-head line drawn on the second ghost poses it at frame 24.
+pub(crate) fn demo_ghost(engine: &mut Engine, out: &Path) -> Result<String, CliError> {
+    let (rig, clip) = demo::character();
+    let camera = demo::camera();
+    let mut args = demo_args(out.join("ghost_pose.svg"));
+    args.frame = 0.0;
+    args.ghosts = vec![12.0, 24.0, 36.0];
+    let shown = instances_in(
+        args.layout.mode(),
+        &rig,
+        &clip,
+        0.0,
+        &args.ghosts,
+        args.layout.offset(),
+    );
+    let drawn = shown[2].screen(&camera);
+    let at = |name: &str| -> Result<Vec2, CliError> {
+        drawn[rig.require(name)?]
+            .ok_or_else(|| CliError::Usage(format!("{name} is behind the camera")))
+    };
+    args.stroke = vec![bowed(at("FootL")?, at("Head")?, 0.15)];
+    run(engine, &args)
+}
+
+/// `croquis demo`'s sync scene pose (§3.2.2): three demo characters, one
+/// line drawn on the middle one's left arm poses every left arm, each on
+/// the line itself (`--on-line`).
+pub(crate) fn demo_scene(engine: &mut Engine, out: &Path) -> Result<String, CliError> {
+    let places = [-1.2f32, 0.0, 1.2];
+    let scene = serde_json::json!({"characters": places.iter().enumerate().map(|(k, x)| serde_json::json!(
+        {"name": format!("d{k}"), "source": "demo", "translation": [x, 0, 0]})).collect::<Vec<_>>()});
+    let path = out.join("scene_pose_scene.json");
+    write_new(&path, &scene.to_string())?;
+    // The middle character stands at the origin, as `demo::character`.
+    let (rig, clip) = demo::character();
+    let cam = demo::camera().to_gpu();
+    let w = clip.sample(&rig, 0.0).world_positions(&rig);
+    let px = |name: &str| -> Result<Vec2, CliError> {
+        Ok(Vec2::from(project_point(&cam, w[rig.require(name)?]).pixel))
+    };
+    let mut args = demo_args(out.join("scene_pose.svg"));
+    args.scene = Some(path);
+    args.all = true;
+    args.on_line = true;
+    args.stroke = vec![bowed(px("ShoulderL")?, px("HandL")?, 0.15)];
+    run(engine, &args)
+}
+
+/// `x,y x,y …` of a line from `a` to `b` bowed sideways by `bow` of its
+/// length at the middle: the demo's drawn strokes.
+fn bowed(a: Vec2, b: Vec2, bow: f32) -> String {
+    (0..=20)
+        .map(|i| {
+            let t = i as f32 / 20.0;
+            let p = a.lerp(b, t) + (b - a).perp() * bow * 4.0 * t * (1.0 - t);
+            format!("{:.2},{:.2}", p.x, p.y)
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// The demo's pose arguments, writing the picture to `svg`.

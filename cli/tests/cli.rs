@@ -47,6 +47,8 @@ fn demo_writes_its_files_and_never_overwrites_them() {
         "loa_pose.svg",
         "pose_lines.svg",
         "ghost_loop.svg",
+        "ghost_pose.svg",
+        "scene_pose.svg",
     ] {
         let text = std::fs::read_to_string(dir.join(pic)).unwrap();
         assert!(

@@ -137,6 +137,12 @@ impl RotationTrack {
         }
         let hi = self.keys.partition_point(|k| k.frame <= frame);
         let (k0, k1) = (&self.keys[hi - 1], &self.keys[hi]);
+        // At a key, the key itself (normalised, as between keys): the
+        // slerp's rounding would move it by an ulp whenever the next key
+        // changes, so posing a neighbouring keyframe would touch this one.
+        if frame == k0.frame {
+            return k0.value.normalize();
+        }
         let s = (frame - k0.frame) / (k1.frame - k0.frame);
         k0.value.slerp(k1.value, s).normalize()
     }

@@ -208,16 +208,8 @@ mod tests {
             (3, 24.0),
             "the stroke picks the third ghost"
         );
-        // Within 1e-6: a rotation key replaced beside a keyframe moves the
-        // slerp there by an ulp (4e-9 measured), nothing more.
-        let same = |f: f32| {
-            let (a, b) = (clip.sample(&rig, f), done.clip.sample(&rig, f));
-            a.local.iter().zip(&b.local).all(|(p, q)| {
-                p.translation.abs_diff_eq(q.translation, 1e-6)
-                    && p.rotation.abs_diff_eq(q.rotation, 1e-6)
-                    && p.scale.abs_diff_eq(q.scale, 1e-6)
-            })
-        };
+        // Bit for bit: a track samples its own keys exactly.
+        let same = |f: f32| clip.sample(&rig, f) == done.clip.sample(&rig, f);
         assert!(!same(24.0), "posed at its keyframe");
         for f in keyframes(&clip).into_iter().filter(|&f| f != 24.0) {
             assert!(same(f), "keyframe {f} unchanged");
