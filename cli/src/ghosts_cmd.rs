@@ -126,18 +126,20 @@ pub(crate) fn run(args: &GhostsArgs) -> Result<String, CliError> {
             .collect(),
         given => given.to_vec(),
     };
+    // Counted before anything is allocated: huge frames would ask for
+    // billions of pages.
+    let count = (f64::from(last.floor()) - f64::from(first.ceil())).max(0.0);
+    if args.flipbook.is_some() && count > MAX_PAGES as f64 {
+        return Err(CliError::Usage(format!(
+            "--flipbook: {count} pages (the ghosts span {first}..{last}); at most {MAX_PAGES}"
+        )));
+    }
     let pages: Vec<f32> = match &args.flipbook {
-        Some(_) => (first.ceil() as i64..last.floor() as i64)
-            .map(|f| f as f32)
+        Some(_) => (0..count as usize)
+            .map(|k| first.ceil() + k as f32)
             .collect(),
         None => Vec::new(),
     };
-    if pages.len() > MAX_PAGES {
-        return Err(CliError::Usage(format!(
-            "--flipbook: {} pages (the ghosts span {first}..{last}); at most {MAX_PAGES}",
-            pages.len()
-        )));
-    }
     let page_path = |k: usize| {
         args.flipbook
             .as_ref()

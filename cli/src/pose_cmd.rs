@@ -368,6 +368,13 @@ fn holds(rig: &Rig, args: &PoseArgs) -> Result<Holds, CliError> {
         [all] if all == "all" => Holds::all_ik(rig),
         limbs => limbs.to_vec(),
     };
+    if !args.ik.is_empty() && ik_limbs.is_empty() {
+        return Err(CliError::Usage(
+            "--ik all: the rig declares no limb with an ik_controller; give --rig R.json \
+             with fabrik_effectors (`croquis rig export FILE` writes one to edit)"
+                .into(),
+        ));
+    }
     Ok(Holds {
         pins,
         ik_limbs,

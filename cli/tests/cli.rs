@@ -1385,6 +1385,17 @@ fn ghosts_loop_mode_is_pictured_with_a_flipbook() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&nan.stderr).contains("not a frame"));
+    let huge = croquis()
+        .args(["ghosts", "--ghosts", "0,1e30", "--svg"])
+        .arg(dir.join("huge.svg"))
+        .arg("--flipbook")
+        .arg(dir.join("huge"))
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&huge.stderr).contains("at most 1000"),
+        "bounded"
+    );
     let bvh = dir.join("x.bvh");
     std::fs::write(&bvh, "HIERARCHY").unwrap();
     let bare = croquis()
