@@ -28,6 +28,8 @@ bool fabrik_read_shape(uint j) {
         for (uint i = 0u; i < j; i++) {
             f_link_parent[i] = links[i].parent;
             f_link_flags[i] = links[i].flags;
+            f_link_frame[i] = links[i].frame;
+            f_link_limit[i] = vec4(links[i].limit[0], links[i].limit[1], links[i].limit[2], links[i].limit[3]);
         }
     }
     return ok && fabrik_topology(j);

@@ -5,6 +5,9 @@
 //! Vulkan end to end and Vulkan kernel time, and fast mode (SIMD rayon and
 //! Vulkan kernel time). `scripts/bench_fabrik_vs_probe.sh` sets these
 //! against `../shared/tools/limits-probe` in one sitting.
+//!
+//! `fabrik_limits` sets joint limits (docs/limits.md) against the same
+//! unconstrained batch at B = 100 000, J = 4 on every backend.
 
 use criterion::{Criterion, Throughput};
 use croquis_benches::{bench_backends, engine, vulkan_kernel};
@@ -21,9 +24,11 @@ const ITERATIONS: u32 = 10;
 
 fn batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
     let links = (0..j)
-        .map(|i| FabrikLink {
-            parent: if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
-            flags: if i == j - 1 { LINK_EFFECTOR } else { 0 },
+        .map(|i| {
+            FabrikLink::new(
+                if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+                if i == j - 1 { LINK_EFFECTOR } else { 0 },
+            )
         })
         .collect();
     let mut rng = Pcg32::new((chains * 31 + j) as u64);
@@ -135,4 +140,90 @@ fn fabrik(c: &mut Criterion) {
     group.finish();
 }
 
-criterion::criterion_group!(group, fabrik);
+/// [`batch`] with every joint but the end limited (a cone on the root,
+/// hinges after it), each frame row the bone's input direction and an
+/// axis across it: what a limited trajectory edit adds per item.
+fn limited_batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+    let (links, items) = batch(chains, j);
+    let limited = j - 1;
+    let mut table: Vec<FabrikLink> = links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let frame = (j + i) as u32;
+            match i {
+                0 => FabrikLink::cone(l.parent, frame, 80f64.to_radians()),
+                i if i < limited => FabrikLink::hinge(l.parent, frame, -0.2, 150f64.to_radians()),
+                _ => *l,
+            }
+        })
+        .collect();
+    table.extend((0..limited).map(|_| FabrikLink::new(FABRIK_ROOT, 0)));
+    let mut rows = Vec::with_capacity(chains * table.len());
+    for chain in items.chunks_exact(j) {
+        rows.extend_from_slice(chain);
+        for k in 0..limited {
+            let d = (Vec3::from(chain[k + 1].position) - Vec3::from(chain[k].position))
+                .normalize_or(Vec3::Y);
+            rows.push(FabrikJoint {
+                position: d.to_array(),
+                target: d.any_orthonormal_vector().to_array(),
+            });
+        }
+    }
+    (table, rows)
+}
+
+/// Joint limits against the unconstrained kernel at B = 100 000, J = 4,
+/// 10 iterations: `<backend>/free` and `<backend>/limits` side by side.
+fn fabrik_limits(c: &mut Criterion) {
+    let engine = engine();
+    let mut group = c.benchmark_group("fabrik_limits");
+    group.sample_size(10);
+    let (chains, j) = (100_000, 4);
+    let elements = (chains as u64) * u64::from(ITERATIONS);
+    for (label, (links, items)) in [
+        ("free", batch(chains, j)),
+        ("limits", limited_batch(chains, j)),
+    ] {
+        let params = FabrikParams {
+            joints: links.len() as u32,
+            max_iterations: ITERATIONS,
+            tolerance: 0.0,
+            flags: 0,
+        };
+        let id = format!("100000/J{j}/{label}");
+        group.throughput(Throughput::Elements(elements));
+        let mut out = vec![FabrikOut::default(); items.len()];
+        group.bench_function(format!("cpu-seq/{id}"), |b| {
+            b.iter(|| {
+                CpuRunner::Seq
+                    .run::<Fabrik>(&params, &links, &items, &mut out)
+                    .expect("run")
+            })
+        });
+        group.bench_function(format!("cpu-simd/{id}"), |b| {
+            b.iter(|| fabrik_simd(&params, &links, &items, &mut out).expect("run"))
+        });
+        group.bench_function(format!("cpu-simd-rayon/{id}"), |b| {
+            b.iter(|| {
+                CpuRunner::Fast
+                    .run::<Fabrik>(&params, &links, &items, &mut out)
+                    .expect("run")
+            })
+        });
+        let mut session = engine.session::<Fabrik>(&links).expect("session");
+        vulkan_kernel(
+            &mut group,
+            &mut session,
+            "vulkan-kernel",
+            &id,
+            &params,
+            &items,
+            &mut out,
+        );
+    }
+    group.finish();
+}
+
+criterion::criterion_group!(group, fabrik, fabrik_limits);

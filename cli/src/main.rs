@@ -227,6 +227,24 @@ croquis pose walk.bvh --rig walk_rig.json ..."
         #[arg(long)]
         out: PathBuf,
     },
+    /// Propose joint limits (knee and elbow hinges, hip and shoulder cones)
+    /// from a skeleton's names and rest pose, and write the rig JSON with
+    /// them, to edit and pass back as `--rig` (docs/rig.md).
+    #[command(
+        after_help = "Example:\n  croquis rig limits walk.bvh --out walk_rig.json\n  \
+(edit the \"limits\" of walk_rig.json)\n  \
+croquis trajectory walk.bvh --rig walk_rig.json ..."
+    )]
+    Limits {
+        /// A glTF, BVH or Croquis JSON file.
+        file: PathBuf,
+        /// A rig JSON to start from (its limits are replaced).
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Where to write the rig JSON (never overwritten).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// What a command can fail with.
@@ -401,6 +419,35 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
                 "wrote {} ({} controllers); edit it and pass it as --rig",
                 out.display(),
                 scene.rig.len()
+            );
+            Ok(true)
+        }
+        Command::Rig {
+            command: RigCommand::Limits { file, rig, out },
+        } => {
+            let input = input::InputArgs { clip: 0, rig };
+            let mut scene = input::open(&file, &input)?;
+            let limits = croquis_engine::model::limits::propose(&scene.rig);
+            if limits.is_empty() {
+                return Err(CliError::Usage(format!(
+                    "{}: no controller is named like a knee, elbow, hip or shoulder \
+                     (CMU, Mixamo or knee/elbow/thigh/upperarm names); write \
+                     \"limits\" by hand (docs/rig.md)",
+                    file.display()
+                )));
+            }
+            for (name, limit) in &limits {
+                out!(
+                    "{name}: {}",
+                    serde_json::to_string(limit).unwrap_or_default()
+                );
+            }
+            scene.rig.set_limits(limits)?;
+            write_new(&out, &scene.rig.to_json())?;
+            out!(
+                "wrote {} ({} limits); edit them and pass the file as --rig",
+                out.display(),
+                scene.rig.limits().len()
             );
             Ok(true)
         }

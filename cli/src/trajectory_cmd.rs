@@ -156,6 +156,10 @@ pub(crate) struct TrajectoryArgs {
     /// of the chain's reach of the exact solve (the default).
     #[arg(long)]
     fast_ik: bool,
+    /// Solve without the rig's joint limits (`limits` in the `--rig` JSON,
+    /// proposed by `croquis rig limits`); by default they are kept.
+    #[arg(long)]
+    no_limits: bool,
     /// Camera JSON (`{"view", "projection", "viewport"}`, as written next to
     /// every output); default: a camera framing the clip over the interval.
     #[arg(long)]
@@ -294,6 +298,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         },
         chain_base,
         fast_ik: args.fast_ik,
+        ignore_limits: args.no_limits,
     };
     let files =
         read_files(&EditSpec::Trajectory(spec.clone()), Path::new("")).map_err(CliError::Usage)?;

@@ -179,6 +179,16 @@ pub enum BatchError {
         /// What it takes.
         expected: &'static str,
     },
+    /// A table row breaks a rule of the kernel's table layout.
+    #[error("kernel {kernel}: table[{row}]: {problem}")]
+    TableRow {
+        /// Kernel name.
+        kernel: &'static str,
+        /// The row.
+        row: usize,
+        /// The rule it breaks.
+        problem: &'static str,
+    },
     /// A parameter is past what the kernel supports.
     #[error("kernel {kernel}: params.{field} is {value}, at most {max} is supported")]
     ParamRange {

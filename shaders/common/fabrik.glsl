@@ -8,6 +8,8 @@
 const uint FABRIK_ROOT = 0xffffffffu;
 const uint LINK_EFFECTOR = 1u;
 const uint LINK_POLE = 2u;
+const uint LINK_HINGE = 4u;
+const uint LINK_CONE = 8u;
 const uint FABRIK_MAX_JOINTS = 32u;
 const uint FABRIK_BAD_BATCH = 0xffffffffu;
 const uint FABRIK_NONE = 0xffffffffu;
@@ -26,6 +28,8 @@ const uint FABRIK_FAST = 1u;
 struct FabrikLink {
     uint parent;
     uint flags;
+    uint frame;
+    float limit[4];
 };
 
 struct FabrikJoint {
@@ -41,6 +45,8 @@ struct FabrikOut {
 // The table rows, copied in by the entry point before fabrik_topology.
 uint f_link_parent[FABRIK_MAX_JOINTS];
 uint f_link_flags[FABRIK_MAX_JOINTS];
+uint f_link_frame[FABRIK_MAX_JOINTS];
+vec4 f_link_limit[FABRIK_MAX_JOINTS];
 
 // The batch's chain shape (derived by fabrik_topology).
 uint f_parent[FABRIK_MAX_JOINTS];
@@ -49,12 +55,17 @@ uint f_pole_child[FABRIK_MAX_JOINTS];
 bool f_effector[FABRIK_MAX_JOINTS];
 bool f_contributes[FABRIK_MAX_JOINTS];
 bool f_simple;
+uint f_limit_kind[FABRIK_MAX_JOINTS];
 
 // One item's state.
 vec3 f_p[FABRIK_MAX_JOINTS];
 vec3 f_t[FABRIK_MAX_JOINTS];
 vec3 f_acc[FABRIK_MAX_JOINTS];
 float f_len[FABRIK_MAX_JOINTS];
+// Limited joints' frames: rest direction, axis, input bone into the joint.
+vec3 f_r[FABRIK_MAX_JOINTS];
+vec3 f_h[FABRIK_MAX_JOINTS];
+vec3 f_u[FABRIK_MAX_JOINTS];
 
 // Fast mode for the item being solved (set from FabrikParams.flags).
 bool f_fast;
@@ -83,6 +94,168 @@ vec3 fabrik_toward(vec3 q, vec3 p, float d) {
     precise float s = d / len;
     precise vec3 r = q + v * s;
     return r;
+}
+
+float fabrik_dot(vec3 a, vec3 b) {
+    precise float r = a.x * b.x + a.y * b.y + a.z * b.z;
+    return r;
+}
+
+vec3 fabrik_cross(vec3 a, vec3 b) {
+    precise vec3 r = vec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+    return r;
+}
+
+// v divided by its length len; fallback when too short for a direction.
+vec3 fabrik_unit(vec3 v, float len, vec3 fallback) {
+    bool bad = len <= MIN_SEGMENT;
+    precise float s = 1.0 / (bad ? 1.0 : len);
+    precise vec3 r = v * s;
+    return bad ? fallback : r;
+}
+
+// A limited joint's orthonormal frame from its frame row (rest r, axis h).
+void fabrik_frame_basis(uint k, vec3 r0, vec3 h0) {
+    vec3 r = fabrik_unit(r0, sqrt(fabrik_dot(r0, r0)), vec3(0.0, 1.0, 0.0));
+    float k0 = fabrik_dot(h0, r);
+    precise vec3 h = h0 - r * k0;
+    bool mostly_x = 0.25 <= r.x * r.x;
+    vec3 across = fabrik_cross(r, mostly_x ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0));
+    across = fabrik_unit(across, sqrt(fabrik_dot(across, across)), vec3(0.0, 0.0, 1.0));
+    f_r[k] = r;
+    f_h[k] = fabrik_unit(h, sqrt(fabrik_dot(h, h)), across);
+}
+
+// x turned by the minimal rotation taking unit u onto unit v.
+vec3 fabrik_turn(vec3 u, vec3 v, vec3 x) {
+    vec3 w = fabrik_cross(u, v);
+    float c = fabrik_dot(u, v);
+    precise float den = 1.0 + c;
+    bool ok = den > 1e-6;
+    precise float k = fabrik_dot(w, x) / (ok ? den : 1.0);
+    vec3 wx = fabrik_cross(w, x);
+    precise vec3 t = x * c + wx + w * k;
+    return ok ? t : x;
+}
+
+// Unit direction d brought onto a hinge's arc (lim: cos min, sin min,
+// cos max, sin max about axis h from rest r).
+vec3 fabrik_hinge(vec3 d, vec3 r, vec3 h, vec4 lim) {
+    vec3 b = fabrik_cross(h, r);
+    float x = fabrik_dot(d, r);
+    float y = fabrik_dot(d, b);
+    precise float n2 = x * x + y * y;
+    bool tiny = n2 <= MIN_SEGMENT;
+    x = tiny ? 1.0 : x;
+    y = tiny ? 0.0 : y;
+    precise float s1 = y * lim.x - x * lim.y;
+    precise float s2 = x * lim.w - y * lim.z;
+    precise float width = lim.w * lim.x - lim.z * lim.y;
+    bool in1 = 0.0 <= s1;
+    bool in2 = 0.0 <= s2;
+    bool inside = width < 0.0 ? (in1 || in2) : (in1 && in2);
+    precise float dmax = x * lim.z + y * lim.w;
+    precise float dmin = x * lim.x + y * lim.y;
+    bool use_min = dmax <= dmin;
+    precise float n = sqrt(x * x + y * y);
+    precise float ic = x / n;
+    precise float is = y / n;
+    float c = inside ? ic : (use_min ? lim.x : lim.z);
+    float s = inside ? is : (use_min ? lim.y : lim.w);
+    precise vec3 e = r * c + b * s;
+    return e;
+}
+
+// Unit direction d brought within the cone about r (lim.x, lim.y: cosine
+// and sine of its angle), towards h when d is straight against r.
+vec3 fabrik_cone(vec3 d, vec3 r, vec3 h, vec4 lim) {
+    float k = fabrik_dot(d, r);
+    bool inside = lim.x <= k;
+    precise vec3 q = d - r * k;
+    q = fabrik_unit(q, sqrt(fabrik_dot(q, q)), h);
+    precise vec3 e = r * lim.x + q * lim.y;
+    return inside ? d : e;
+}
+
+// The frame of limited joint k turned with the bone into k as it stands.
+void fabrik_limit_frame(uint k, out vec3 r, out vec3 h) {
+    r = f_r[k];
+    h = f_h[k];
+    uint p = f_parent[k];
+    if (p != FABRIK_NONE) {
+        precise vec3 into = f_p[k] - f_p[p];
+        vec3 v = fabrik_unit(into, f_len[k], f_u[k]);
+        r = fabrik_turn(f_u[k], v, r);
+        h = fabrik_turn(f_u[k], v, h);
+    }
+}
+
+vec3 fabrik_limit_dir(uint k, vec3 d, vec3 r, vec3 h) {
+    return f_limit_kind[k] == LINK_HINGE ? fabrik_hinge(d, r, h, f_link_limit[k])
+                                         : fabrik_cone(d, r, h, f_link_limit[k]);
+}
+
+// fabrik_limit_dir made unit again (a frame turned near a half turn is not
+// quite orthonormal; the bone keeps its length whatever the frame).
+vec3 fabrik_bone_dir(uint k, vec3 d, vec3 r, vec3 h) {
+    vec3 e = fabrik_limit_dir(k, d, r, h);
+    return fabrik_unit(e, sqrt(fabrik_dot(e, e)), r);
+}
+
+// Backward pass: the child c of limited joint k once the bone k -> c (of
+// length len) is inside the limit.
+vec3 fabrik_limit_child(uint k, vec3 c, float len) {
+    vec3 r;
+    vec3 h;
+    fabrik_limit_frame(k, r, h);
+    vec3 pk = f_p[k];
+    precise vec3 dc = c - pk;
+    vec3 d = fabrik_unit(dc, len, r);
+    vec3 e = fabrik_bone_dir(k, d, r, h);
+    precise vec3 placed = pk + e * len;
+    return len <= MIN_SEGMENT ? c : placed;
+}
+
+// Forward pass: limited joint k proposed at q by its placed child c, once
+// the bone q -> c is inside the limit.
+vec3 fabrik_limit_parent(uint k, vec3 c, vec3 q, float len) {
+    vec3 r;
+    vec3 h;
+    fabrik_limit_frame(k, r, h);
+    precise vec3 dc = c - q;
+    vec3 d = fabrik_unit(dc, len, r);
+    vec3 e = fabrik_bone_dir(k, d, r, h);
+    precise vec3 placed = c - e * len;
+    return len <= MIN_SEGMENT ? q : placed;
+}
+
+bool fabrik_pole_flag(uint i) {
+    return i < FABRIK_MAX_JOINTS && (f_link_flags[i] & LINK_POLE) != 0u;
+}
+
+// The twin of limit_problem in the reference: every limit well formed.
+bool fabrik_limits_ok(uint j, uint children[FABRIK_MAX_JOINTS], uint last_child[FABRIK_MAX_JOINTS]) {
+    for (uint i = 0u; i < j; i++) {
+        uint kind = f_link_flags[i] & (LINK_HINGE | LINK_CONE);
+        f_limit_kind[i] = kind;
+        if (kind == 0u) {
+            continue;
+        }
+        vec4 lim = f_link_limit[i];
+        precise float n1 = lim.x * lim.x + lim.y * lim.y;
+        precise float n2 = lim.z * lim.z + lim.w * lim.w;
+        bool unit = abs(n1 - 1.0) <= 1e-3 && (kind != LINK_HINGE || abs(n2 - 1.0) <= 1e-3);
+        uint f = f_link_frame[i];
+        bool frame_ok = f < j && f != i && f_link_parent[f] == FABRIK_ROOT
+            && f_link_flags[f] == 0u && children[f] == 0u;
+        uint lp = f_link_parent[i];
+        bool pole = fabrik_pole_flag(i) || (lp != FABRIK_ROOT && fabrik_pole_flag(lp))
+            || (last_child[i] != FABRIK_NONE && fabrik_pole_flag(last_child[i]));
+        if (kind == (LINK_HINGE | LINK_CONE) || !unit || !frame_ok || children[i] != 1u || pole) {
+            return false;
+        }
+    }
+    return true;
 }
 
 bool fabrik_converged(uint j, float tol2) {
@@ -165,7 +338,7 @@ bool fabrik_topology(uint j) {
             f_pole_child[i] = last_child[i];
         }
     }
-    return true;
+    return fabrik_limits_ok(j, children, last_child);
 }
 
 // Solves the item in f_p / f_t; returns the iterations it ran.
@@ -181,6 +354,18 @@ uint fabrik_solve(uint j, FabrikParams params) {
     }
     precise float tol = params.tolerance * reach;
     precise float tol2 = tol * tol;
+    for (uint k = 0u; k < j; k++) {
+        if (f_limit_kind[k] != 0u) {
+            uint f = f_link_frame[k];
+            fabrik_frame_basis(k, f_p[f], f_t[f]);
+            uint p = f_parent[k];
+            f_u[k] = vec3(0.0, 1.0, 0.0);
+            if (p != FABRIK_NONE) {
+                precise vec3 into = f_p[k] - f_p[p];
+                f_u[k] = fabrik_unit(into, f_len[k], vec3(0.0, 1.0, 0.0));
+            }
+        }
+    }
 
     if (f_simple) {
         uint e = j - 1u;
@@ -219,7 +404,11 @@ uint fabrik_solve(uint j, FabrikParams params) {
                 f_p[i] = q;
             }
             if (f_contributes[i] && f_parent[p] != FABRIK_NONE) {
-                precise vec3 s = f_acc[p] + fabrik_toward(f_p[i], f_p[p], f_len[i]);
+                vec3 c = fabrik_toward(f_p[i], f_p[p], f_len[i]);
+                if (f_limit_kind[p] != 0u) {
+                    c = fabrik_limit_parent(p, f_p[i], c, f_len[i]);
+                }
+                precise vec3 s = f_acc[p] + c;
                 f_acc[p] = s;
             }
         }
@@ -228,7 +417,11 @@ uint fabrik_solve(uint j, FabrikParams params) {
             if (p == FABRIK_NONE) {
                 continue;
             }
-            f_p[i] = fabrik_toward(f_p[p], f_p[i], f_len[i]);
+            vec3 c = fabrik_toward(f_p[p], f_p[i], f_len[i]);
+            if (f_limit_kind[p] != 0u) {
+                c = fabrik_limit_child(p, c, f_len[i]);
+            }
+            f_p[i] = c;
             if (f_pole_child[p] == i) {
                 fabrik_bend_plane(p);
             }

@@ -87,6 +87,22 @@ impl Pcg32 {
     pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
         lo + (hi - lo) * (self.next_u32() >> 8) as f32 / (1u32 << 24) as f32
     }
+
+    /// A direction uniform on the sphere (rejection from the unit ball).
+    pub fn unit_vector(&mut self) -> glam::Vec3 {
+        loop {
+            let v = glam::Vec3::new(
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+            );
+            if v.length() <= 1.0 {
+                if let Some(u) = v.try_normalize() {
+                    return u;
+                }
+            }
+        }
+    }
 }
 
 /// Compares two float sequences; on failure lists the first 10 mismatches

@@ -29,26 +29,13 @@ struct Batch {
     reachable: Vec<bool>,
 }
 
-fn unit(rng: &mut Pcg32) -> Vec3 {
-    loop {
-        let v = Vec3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        );
-        if let Some(u) = v.try_normalize() {
-            if v.length() <= 1.0 {
-                return u;
-            }
-        }
-    }
-}
-
 fn simple_links(j: usize) -> Vec<FabrikLink> {
     (0..j)
-        .map(|i| FabrikLink {
-            parent: if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
-            flags: if i == j - 1 { LINK_EFFECTOR } else { 0 },
+        .map(|i| {
+            FabrikLink::new(
+                if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+                if i == j - 1 { LINK_EFFECTOR } else { 0 },
+            )
         })
         .collect()
 }
@@ -70,7 +57,7 @@ fn random_batch(j: usize, n: usize, seed: u64, params: FabrikParams) -> Batch {
         );
         let mut lens = vec![0.0f32];
         let mut p = root;
-        let mut dir = unit(&mut rng);
+        let mut dir = rng.unit_vector();
         let mut pts = vec![root];
         for _ in 1..j {
             let l = if rng.range(0.0, 1.0) < 0.05 {
@@ -78,7 +65,7 @@ fn random_batch(j: usize, n: usize, seed: u64, params: FabrikParams) -> Batch {
             } else {
                 rng.range(0.1, 1.0)
             };
-            dir = (dir + 0.8 * unit(&mut rng)).normalize_or(Vec3::Y);
+            dir = (dir + 0.8 * rng.unit_vector()).normalize_or(Vec3::Y);
             p += dir * l;
             pts.push(p);
             lens.push(l);
@@ -94,7 +81,7 @@ fn random_batch(j: usize, n: usize, seed: u64, params: FabrikParams) -> Batch {
         } else {
             rng.range(1.05, 2.0) * reach.max(0.1)
         };
-        let target = root + unit(&mut rng) * dist;
+        let target = root + rng.unit_vector() * dist;
         for q in pts {
             items.push(FabrikJoint {
                 position: q.to_array(),
@@ -419,9 +406,9 @@ fn pole_joints_keep_their_bend_plane() {
     let mut rng = Pcg32::new(5);
     for _ in 0..1000 {
         let root = Vec3::ZERO;
-        let elbow = unit(&mut rng);
-        let hand = elbow + unit(&mut rng);
-        let target = unit(&mut rng) * rng.range(0.2, 1.8);
+        let elbow = rng.unit_vector();
+        let hand = elbow + rng.unit_vector();
+        let target = rng.unit_vector() * rng.range(0.2, 1.8);
         let items = vec![
             FabrikJoint {
                 position: root.to_array(),

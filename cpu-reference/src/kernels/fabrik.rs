@@ -21,6 +21,14 @@
 //!   line from its parent to its child onto the half-plane of its pole
 //!   point, which keeps both bone lengths.
 //!
+//! - joint limits ([`LINK_HINGE`], [`LINK_CONE`]): in both passes, the
+//!   bone out of a limited joint is brought back inside the limit (onto the
+//!   hinge's arc, or onto the cone) in the joint's frame, turned with the
+//!   bone into the joint as it stands; the forward pass so proposes only
+//!   bends the backward pass can keep, and since the backward pass places
+//!   every limited bone last, every iteration ends in a pose that keeps
+//!   every limit.
+//!
 //! A simple chain whose target is farther than its reach is laid straight
 //! towards the target at once (0 iterations). A segment of zero length, or
 //! a target on top of the parent joint, takes the +Y direction, so there is
@@ -29,7 +37,7 @@
 use crate::kernel::{table_count, validate, BatchError, Kernel};
 use crate::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST,
-    FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_EFFECTOR, LINK_POLE, MIN_SEGMENT,
+    FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR, LINK_HINGE, LINK_POLE, MIN_SEGMENT,
 };
 use rayon::prelude::*;
 use std::ops::{Add, Div, Mul, Sub};
@@ -60,6 +68,58 @@ struct Topology {
     pole_child: [usize; MAXJ],
     /// Joint 0 → 1 → … → J−1 with the only effector at the end.
     simple: bool,
+    /// [`LINK_HINGE`], [`LINK_CONE`] or 0 (no limit).
+    limit_kind: [u32; MAXJ],
+    /// A limited joint's cosines and sines.
+    limit: [[f32; 4]; MAXJ],
+    /// A limited joint's frame row.
+    frame: [usize; MAXJ],
+}
+
+/// The first limited joint of `links` that breaks a rule of
+/// [`FabrikLink`], with the rule: `None` when every limit is well formed.
+/// Shared by the seam's typed check and the kernel's own guard.
+pub fn limit_problem(links: &[FabrikLink]) -> Option<(usize, &'static str)> {
+    let pole = |i: usize| links.get(i).is_some_and(|l| l.flags & LINK_POLE != 0);
+    let children = |i: usize| links.iter().filter(|l| l.parent as usize == i).count();
+    for (i, link) in links.iter().enumerate() {
+        let kind = link.flags & (LINK_HINGE | LINK_CONE);
+        if kind == 0 {
+            continue;
+        }
+        let f = link.frame as usize;
+        let pairs = if kind == LINK_HINGE { 2 } else { 1 };
+        let unit = link.limit[..2 * pairs].chunks_exact(2).all(|cs| {
+            let n = cs[0] * cs[0] + cs[1] * cs[1];
+            n.is_finite() && (n - 1.0).abs() <= 1e-3
+        });
+        let problem = if kind == LINK_HINGE | LINK_CONE {
+            "a joint is either a hinge or a cone"
+        } else if !unit {
+            "limit cosines and sines must be finite unit pairs"
+        } else if f == i
+            || links
+                .get(f)
+                .is_none_or(|l| l.parent != FABRIK_ROOT || l.flags != 0)
+            || children(f) != 0
+        {
+            "the frame row must be another row, a root without flags or children"
+        } else if children(i) != 1 {
+            "a limited joint must have exactly one child (the bone it limits)"
+        } else if pole(i)
+            || pole(link.parent as usize)
+            || links
+                .iter()
+                .position(|l| l.parent as usize == i)
+                .is_some_and(pole)
+        {
+            "a limit and a bend-plane pole cannot share a bone"
+        } else {
+            continue;
+        };
+        return Some((i, problem));
+    }
+    None
 }
 
 impl Topology {
@@ -76,6 +136,9 @@ impl Topology {
             contributes: [false; MAXJ],
             pole_child: [NONE; MAXJ],
             simple: j >= 2,
+            limit_kind: [0; MAXJ],
+            limit: [[0.0; 4]; MAXJ],
+            frame: [NONE; MAXJ],
         };
         let mut children = [0u32; MAXJ];
         let mut last_child = [NONE; MAXJ];
@@ -104,6 +167,12 @@ impl Topology {
             if link.flags & LINK_POLE != 0 && t.parent[i] != NONE && children[i] == 1 {
                 t.pole_child[i] = last_child[i];
             }
+            t.limit_kind[i] = link.flags & (LINK_HINGE | LINK_CONE);
+            t.limit[i] = link.limit;
+            t.frame[i] = link.frame as usize;
+        }
+        if limit_problem(&links[..j]).is_some() {
+            return None;
         }
         Some(t)
     }
@@ -120,6 +189,28 @@ trait Shape: Copy {
     fn contributes(&self, i: usize) -> bool;
     fn pole_child(&self, i: usize) -> usize;
     fn simple(&self) -> bool;
+    /// Sets up the limited joints' frames before the first pass. The
+    /// limit hooks are methods, not branches in the solver, so that shapes
+    /// without limits never instantiate (or inline) the limit code.
+    fn init_limits<L: Lane, const N: usize>(&self, _w: &mut Work<L, N>) {}
+    /// Backward pass: the child `c` of joint `k` once its bone is inside
+    /// `k`'s limit ([`limit_child`]).
+    #[inline(always)]
+    fn limit_child<L: Lane, const N: usize>(&self, _w: &Work<L, N>, _k: usize, c: V3<L>) -> V3<L> {
+        c
+    }
+    /// Forward pass: joint `k` proposed at `q` by its child `c`, once the
+    /// bone is inside `k`'s limit ([`limit_parent`]).
+    #[inline(always)]
+    fn limit_parent<L: Lane, const N: usize>(
+        &self,
+        _w: &Work<L, N>,
+        _k: usize,
+        _c: V3<L>,
+        q: V3<L>,
+    ) -> V3<L> {
+        q
+    }
 }
 
 impl Shape for Topology {
@@ -151,11 +242,37 @@ impl Shape for Topology {
     fn simple(&self) -> bool {
         self.simple
     }
+    #[inline(always)]
+    fn init_limits<L: Lane, const N: usize>(&self, w: &mut Work<L, N>) {
+        init_limits(self, w);
+    }
+    #[inline(always)]
+    fn limit_child<L: Lane, const N: usize>(&self, w: &Work<L, N>, k: usize, c: V3<L>) -> V3<L> {
+        if self.limit_kind[k] == 0 {
+            return c;
+        }
+        // The bone is the one the backward pass just placed: k's only child.
+        limit_child(self, w, k, c)
+    }
+    #[inline(always)]
+    fn limit_parent<L: Lane, const N: usize>(
+        &self,
+        w: &Work<L, N>,
+        k: usize,
+        c: V3<L>,
+        q: V3<L>,
+    ) -> V3<L> {
+        if self.limit_kind[k] == 0 {
+            return q;
+        }
+        limit_parent(self, w, k, c, q)
+    }
 }
 
 impl Topology {
-    /// A simple chain without bend-plane joints: exactly what
-    /// [`SimpleChain`] answers for its joint count.
+    /// A simple chain without bend-plane joints (and so without frame
+    /// rows, which are extra roots): exactly what [`SimpleChain`] answers
+    /// for its joint count.
     fn is_plain_chain(&self) -> bool {
         self.simple && self.pole_child[..self.joints].iter().all(|&c| c == NONE)
     }
@@ -218,6 +335,7 @@ trait Lane:
     fn gt(self, o: Self) -> Self::Mask;
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     fn not(a: Self::Mask) -> Self::Mask;
     fn any(a: Self::Mask) -> bool;
     fn all(a: Self::Mask) -> bool;
@@ -256,6 +374,10 @@ impl Lane for f32 {
     #[inline(always)]
     fn and(a: bool, b: bool) -> bool {
         a && b
+    }
+    #[inline(always)]
+    fn or(a: bool, b: bool) -> bool {
+        a || b
     }
     #[inline(always)]
     fn not(a: bool) -> bool {
@@ -361,6 +483,14 @@ impl<const W: usize> Lane for Lanes<W> {
         m
     }
     #[inline(always)]
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for l in 0..W {
+            m[l] = a[l] | b[l];
+        }
+        m
+    }
+    #[inline(always)]
     fn not(a: Self::Mask) -> Self::Mask {
         let mut m = a;
         for l in 0..W {
@@ -446,6 +576,14 @@ impl<L: Lane, const K: usize> Lane for Multi<L, K> {
         m
     }
     #[inline(always)]
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for k in 0..K {
+            m[k] = L::or(a[k], b[k]);
+        }
+        m
+    }
+    #[inline(always)]
     fn not(a: Self::Mask) -> Self::Mask {
         let mut m = a;
         for k in 0..K {
@@ -494,6 +632,19 @@ struct Work<L, const N: usize> {
     ax: [L; N],
     ay: [L; N],
     az: [L; N],
+    /// A limited joint's frame: rest direction `r`, axis `h` (orthonormal)
+    /// and the input direction `u` of the bone into the joint.
+    limits: Limits<L, N>,
+}
+
+/// Per-joint frames of the limited joints (see [`Work`]); set and read
+/// only for joints with a limit.
+struct Limits<L, const N: usize> {
+    r: [(L, L, L); N],
+    h: [(L, L, L); N],
+    u: [(L, L, L); N],
+    /// Length of the bone out of the joint.
+    child_len: [L; N],
 }
 
 impl<L: Lane, const N: usize> Work<L, N> {
@@ -511,6 +662,12 @@ impl<L: Lane, const N: usize> Work<L, N> {
             ax: z,
             ay: z,
             az: z,
+            limits: Limits {
+                r: [(L::splat(0.0), L::splat(1.0), L::splat(0.0)); N],
+                h: [(L::splat(1.0), L::splat(0.0), L::splat(0.0)); N],
+                u: [(L::splat(0.0), L::splat(1.0), L::splat(0.0)); N],
+                child_len: z,
+            },
         }
     }
 }
@@ -570,6 +727,225 @@ fn toward<L: Lane, const FAST: bool>(q: (L, L, L), p: (L, L, L), d: L) -> (L, L,
     )
 }
 
+type V3<L> = (L, L, L);
+
+#[inline(always)]
+fn dot<L: Lane>(a: V3<L>, b: V3<L>) -> L {
+    a.0 * b.0 + a.1 * b.1 + a.2 * b.2
+}
+
+#[inline(always)]
+fn cross<L: Lane>(a: V3<L>, b: V3<L>) -> V3<L> {
+    (
+        a.1 * b.2 - a.2 * b.1,
+        a.2 * b.0 - a.0 * b.2,
+        a.0 * b.1 - a.1 * b.0,
+    )
+}
+
+#[inline(always)]
+fn scaled<L: Lane>(a: V3<L>, s: L) -> V3<L> {
+    (a.0 * s, a.1 * s, a.2 * s)
+}
+
+#[inline(always)]
+fn select3<L: Lane>(m: L::Mask, a: V3<L>, b: V3<L>) -> V3<L> {
+    (
+        L::select(m, a.0, b.0),
+        L::select(m, a.1, b.1),
+        L::select(m, a.2, b.2),
+    )
+}
+
+/// `v` divided by its length `len`; `fallback` when `len` is too short to
+/// give a direction.
+#[inline(always)]
+fn unit<L: Lane>(v: V3<L>, len: L, fallback: V3<L>) -> V3<L> {
+    let bad = len.le(L::splat(MIN_SEGMENT));
+    let s = L::splat(1.0) / L::select(bad, L::splat(1.0), len);
+    select3(bad, fallback, scaled(v, s))
+}
+
+/// The orthonormal frame of a limited joint from its frame row: the rest
+/// direction `r` (+Y when zero), and the axis `h` made square to it (a
+/// fixed direction across `r` when `h` is zero or along `r`).
+#[inline(always)]
+fn frame_basis<L: Lane>(r: V3<L>, h: V3<L>) -> (V3<L>, V3<L>) {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let r = unit(r, dot(r, r).sqrt(), (zero, one, zero));
+    let k = dot(h, r);
+    let h = (h.0 - r.0 * k, h.1 - r.1 * k, h.2 - r.2 * k);
+    let mostly_x = L::le(L::splat(0.25), r.0 * r.0);
+    let across = cross(r, select3(mostly_x, (zero, one, zero), (one, zero, zero)));
+    let across = unit(across, dot(across, across).sqrt(), (zero, zero, one));
+    (r, unit(h, dot(h, h).sqrt(), across))
+}
+
+/// `x` turned by the minimal rotation taking unit `u` onto unit `v`
+/// (Rodrigues with `w = u × v`, `c = u · v`); unchanged when `v` is
+/// nearly `−u`, where that rotation is undefined.
+#[inline(always)]
+fn turn<L: Lane>(u: V3<L>, v: V3<L>, x: V3<L>) -> V3<L> {
+    let w = cross(u, v);
+    let c = dot(u, v);
+    let den = L::splat(1.0) + c;
+    let ok = den.gt(L::splat(1e-6));
+    let k = dot(w, x) / L::select(ok, den, L::splat(1.0));
+    let wx = cross(w, x);
+    let t = (
+        x.0 * c + wx.0 + w.0 * k,
+        x.1 * c + wx.1 + w.1 * k,
+        x.2 * c + wx.2 + w.2 * k,
+    );
+    select3(ok, t, x)
+}
+
+/// Unit direction `d` brought onto a hinge's arc: its part in the plane
+/// across the axis `h`, or the arc's nearer end when outside it (`r`: the
+/// rest direction, angle 0; `lim`: `[cos min, sin min, cos max, sin max]`).
+#[inline(always)]
+fn hinge<L: Lane>(d: V3<L>, r: V3<L>, h: V3<L>, lim: [f32; 4]) -> V3<L> {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let b = cross(h, r);
+    let (x, y) = (dot(d, r), dot(d, b));
+    let tiny = (x * x + y * y).le(L::splat(MIN_SEGMENT));
+    let (x, y) = (L::select(tiny, one, x), L::select(tiny, zero, y));
+    let [cmin, smin, cmax, smax] = lim.map(L::splat);
+    // sin(angle − min) and sin(max − angle), times the planar length.
+    let s1 = y * cmin - x * smin;
+    let s2 = x * smax - y * cmax;
+    let wide = lim[3] * lim[0] - lim[2] * lim[1] < 0.0;
+    let (in1, in2) = (zero.le(s1), zero.le(s2));
+    let inside = if wide {
+        L::or(in1, in2)
+    } else {
+        L::and(in1, in2)
+    };
+    let use_min = (x * cmax + y * smax).le(x * cmin + y * smin);
+    let n = (x * x + y * y).sqrt();
+    let c = L::select(inside, x / n, L::select(use_min, cmin, cmax));
+    let s = L::select(inside, y / n, L::select(use_min, smin, smax));
+    (r.0 * c + b.0 * s, r.1 * c + b.1 * s, r.2 * c + b.2 * s)
+}
+
+/// Unit direction `d` brought within a cone about `r` (`lim[0]`, `lim[1]`:
+/// cosine and sine of its angle), towards `h` when `d` is straight against
+/// `r`.
+#[inline(always)]
+fn cone<L: Lane>(d: V3<L>, r: V3<L>, h: V3<L>, lim: [f32; 4]) -> V3<L> {
+    let (cos, sin) = (L::splat(lim[0]), L::splat(lim[1]));
+    let k = dot(d, r);
+    let inside = cos.le(k);
+    let q = (d.0 - r.0 * k, d.1 - r.1 * k, d.2 - r.2 * k);
+    let q = unit(q, dot(q, q).sqrt(), h);
+    let e = (
+        r.0 * cos + q.0 * sin,
+        r.1 * cos + q.1 * sin,
+        r.2 * cos + q.2 * sin,
+    );
+    select3(inside, d, e)
+}
+
+/// The frame of limited joint `k` turned with the bone into `k` as it
+/// stands now (unturned for a root).
+#[inline(always)]
+fn limit_frame<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize) -> (V3<L>, V3<L>) {
+    let (r, h) = (w.limits.r[k], w.limits.h[k]);
+    let p = t.parent[k];
+    if p == NONE {
+        return (r, h);
+    }
+    let into = (w.px[k] - w.px[p], w.py[k] - w.py[p], w.pz[k] - w.pz[p]);
+    let u = w.limits.u[k];
+    let v = unit(into, w.len[k], u);
+    (turn(u, v, r), turn(u, v, h))
+}
+
+/// Unit direction `d` of the bone out of limited joint `k` brought inside
+/// its limit, in the frame `(r, h)`.
+#[inline(always)]
+fn limit_dir<L: Lane>(t: &Topology, k: usize, d: V3<L>, r: V3<L>, h: V3<L>) -> V3<L> {
+    if t.limit_kind[k] == LINK_HINGE {
+        hinge(d, r, h, t.limit[k])
+    } else {
+        cone(d, r, h, t.limit[k])
+    }
+}
+
+/// [`limit_dir`] made unit again: a frame turned near a half turn is not
+/// quite orthonormal, and the bone must keep its length whatever the frame.
+#[inline(always)]
+fn bone_dir<L: Lane>(t: &Topology, k: usize, d: V3<L>, r: V3<L>, h: V3<L>) -> V3<L> {
+    let e = limit_dir(t, k, d, r, h);
+    unit(e, dot(e, e).sqrt(), r)
+}
+
+/// Backward pass: where the child `c` of limited joint `k` goes once the
+/// bone `k → c` is inside the limit. Not inlined: one copy per lane type
+/// instead of one per pass variant and SIMD build keeps the crate's build
+/// time in check (it runs in the baseline build's instructions).
+#[inline(never)]
+fn limit_child<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize, c: V3<L>) -> V3<L> {
+    let len = w.limits.child_len[k];
+    let (r, h) = limit_frame(t, w, k);
+    let pk = (w.px[k], w.py[k], w.pz[k]);
+    let d = unit((c.0 - pk.0, c.1 - pk.1, c.2 - pk.2), len, r);
+    let e = bone_dir(t, k, d, r, h);
+    let short = len.le(L::splat(MIN_SEGMENT));
+    select3(
+        short,
+        c,
+        (pk.0 + e.0 * len, pk.1 + e.1 * len, pk.2 + e.2 * len),
+    )
+}
+
+/// Forward pass: where limited joint `k` goes, proposed at `q` by its
+/// placed child `c` (bone of length `len`), once the bone `q → c` is
+/// inside the limit of the frame the bone into `k` gave it last pass.
+/// Not inlined, like [`limit_child`].
+#[inline(never)]
+fn limit_parent<L: Lane, const N: usize>(
+    t: &Topology,
+    w: &Work<L, N>,
+    k: usize,
+    c: V3<L>,
+    q: V3<L>,
+) -> V3<L> {
+    let len = w.limits.child_len[k];
+    let (r, h) = limit_frame(t, w, k);
+    let d = unit((c.0 - q.0, c.1 - q.1, c.2 - q.2), len, r);
+    let e = bone_dir(t, k, d, r, h);
+    let short = len.le(L::splat(MIN_SEGMENT));
+    select3(
+        short,
+        q,
+        (c.0 - e.0 * len, c.1 - e.1 * len, c.2 - e.2 * len),
+    )
+}
+
+/// Frames of the limited joints from their frame rows, the input
+/// direction of the bone into each and the length of the bone out of it
+/// (bone lengths already measured).
+fn init_limits<L: Lane, const N: usize>(t: &Topology, w: &mut Work<L, N>) {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    for k in 0..t.joints {
+        if t.limit_kind[k] == 0 {
+            continue;
+        }
+        let f = t.frame[k];
+        (w.limits.r[k], w.limits.h[k]) =
+            frame_basis((w.px[f], w.py[f], w.pz[f]), (w.tx[f], w.ty[f], w.tz[f]));
+        let p = t.parent[k];
+        if p != NONE {
+            let into = (w.px[k] - w.px[p], w.py[k] - w.py[p], w.pz[k] - w.pz[p]);
+            w.limits.u[k] = unit(into, w.len[k], (zero, one, zero));
+        }
+        if let Some(c) = (k + 1..t.joints).find(|&c| t.parent[c] == k) {
+            w.limits.child_len[k] = w.len[c];
+        }
+    }
+}
+
 /// Every effector within `tol2` (squared absolute tolerance) of its target.
 #[inline(always)]
 fn converged<L: Lane, S: Shape, const N: usize>(t: &S, w: &Work<L, N>, tol2: L) -> L::Mask {
@@ -600,6 +976,7 @@ fn solve<L: Lane, S: Shape, const N: usize>(t: &S, params: &FabrikParams, w: &mu
     }
     let tol = L::splat(params.tolerance) * reach;
     let tol2 = tol * tol;
+    t.init_limits(w);
 
     // Unreachable simple chain: straight from the root towards the target.
     let mut straight = L::le(one, zero);
@@ -689,11 +1066,9 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
             w.pz[i] = keep::<L, ALL>(active, qz, w.pz[i]);
         }
         if t.contributes(i) && t.parent(p) != NONE {
-            let c = toward::<L, FAST>(
-                (w.px[i], w.py[i], w.pz[i]),
-                (w.px[p], w.py[p], w.pz[p]),
-                w.len[i],
-            );
+            let pi = (w.px[i], w.py[i], w.pz[i]);
+            let c = toward::<L, FAST>(pi, (w.px[p], w.py[p], w.pz[p]), w.len[i]);
+            let c = t.limit_parent(w, p, pi, c);
             if t.pulls(p) == 1 {
                 (w.ax[p], w.ay[p], w.az[p]) = c;
             } else {
@@ -708,11 +1083,12 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
         if p == NONE {
             continue;
         }
-        let c = toward::<L, FAST>(
+        let mut c = toward::<L, FAST>(
             (w.px[p], w.py[p], w.pz[p]),
             (w.px[i], w.py[i], w.pz[i]),
             w.len[i],
         );
+        c = t.limit_child(w, p, c);
         w.px[i] = keep::<L, ALL>(active, c.0, w.px[i]);
         w.py[i] = keep::<L, ALL>(active, c.1, w.py[i]);
         w.pz[i] = keep::<L, ALL>(active, c.2, w.pz[i]);
@@ -777,7 +1153,8 @@ impl Kernel for Fabrik {
 
     /// One link per joint, no more joints than a work item holds, a
     /// finite non-negative tolerance (a negative one would read as
-    /// converged before the first pass) and no unknown flag.
+    /// converged before the first pass), no unknown flag and well-formed
+    /// limits ([`limit_problem`]).
     fn check_table(params: &FabrikParams, table: &[FabrikLink]) -> Result<(), BatchError> {
         if !(params.tolerance.is_finite() && params.tolerance >= 0.0) {
             return Err(BatchError::ParamValue {
@@ -803,7 +1180,15 @@ impl Kernel for Fabrik {
                 max: FABRIK_FAST.into(),
             });
         }
-        table_count::<Self>("joints", params.joints, table.len())
+        table_count::<Self>("joints", params.joints, table.len())?;
+        match limit_problem(table) {
+            Some((row, problem)) => Err(BatchError::TableRow {
+                kernel: Self::NAME,
+                row,
+                problem,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Positions and targets must be finite and within
@@ -1152,10 +1537,10 @@ mod tests {
         let mut x = 0.0;
         for (i, &l) in std::iter::once(&0.0).chain(lengths).enumerate() {
             x += l;
-            links.push(FabrikLink {
-                parent: if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
-                flags: if i == lengths.len() { LINK_EFFECTOR } else { 0 },
-            });
+            links.push(FabrikLink::new(
+                if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+                if i == lengths.len() { LINK_EFFECTOR } else { 0 },
+            ));
             items.push(FabrikJoint {
                 position: [x, 0.0, 0.0],
                 target,
@@ -1222,6 +1607,82 @@ mod tests {
                 assert!(a == b, "{build:?} build differs from scalar");
             }
         }
+    }
+
+    /// Hip → knee → ankle along −Y, the knee hinged about +X between 0°
+    /// and 150° (positive angles swing the shin from −Y towards −Z).
+    fn leg(target: [f32; 3]) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+        let links = vec![
+            FabrikLink::new(FABRIK_ROOT, 0),
+            FabrikLink::hinge(0, 3, 0.0, 150f64.to_radians()),
+            FabrikLink::new(1, LINK_EFFECTOR),
+            FabrikLink::new(FABRIK_ROOT, 0),
+        ];
+        let row = |p: [f32; 3]| FabrikJoint {
+            position: p,
+            target,
+        };
+        let items = vec![
+            row([0.0, 0.0, 0.0]),
+            row([0.0, -1.0, 0.0]),
+            row([0.0, -2.0, 0.0]),
+            FabrikJoint {
+                position: [0.0, -1.0, 0.0],
+                target: [1.0, 0.0, 0.0],
+            },
+        ];
+        (links, items)
+    }
+
+    /// Signed knee angle about +X from the thigh's direction to the shin's.
+    fn knee_angle(out: &[FabrikOut]) -> f32 {
+        let v = |a: usize, b: usize| {
+            let (p, q) = (out[a].position, out[b].position);
+            [q[0] - p[0], q[1] - p[1], q[2] - p[2]]
+        };
+        let (t, s) = (v(0, 1), v(1, 2));
+        let cross_x = t[1] * s[2] - t[2] * s[1];
+        let dot = t[1] * s[1] + t[2] * s[2];
+        cross_x.atan2(dot).to_degrees()
+    }
+
+    #[test]
+    fn a_hinge_bends_one_way_only_and_keeps_its_plane() {
+        let p = params(4);
+        // Both reachable: behind, the thigh swings forward so that the knee
+        // still bends the allowed way.
+        for target in [[0.0, -1.2, -0.9], [0.0, -1.2, 0.9]] {
+            let (links, items) = leg(target);
+            let mut out = vec![FabrikOut::default(); 4];
+            run_seq::<Fabrik>(&p, &links, &items, &mut out).unwrap();
+            let angle = knee_angle(&out);
+            assert!(
+                (-0.1..=150.1).contains(&angle),
+                "knee at {angle}° for {target:?}"
+            );
+            assert!(out[2].position[0].abs() < 1e-6, "left the hinge plane");
+            let e = out[2].position;
+            let miss = ((e[1] - target[1]).powi(2) + (e[2] - target[2]).powi(2)).sqrt();
+            assert!(miss < 1e-4, "miss {miss} for {target:?}");
+            let mut simd = vec![FabrikOut::default(); 4];
+            fabrik_simd(&p, &links, &items, &mut simd).unwrap();
+            assert!(out == simd, "SIMD differs from scalar with a limit");
+        }
+    }
+
+    #[test]
+    fn malformed_limits_are_refused_at_the_seam() {
+        let (mut links, items) = leg([0.0, -1.0, -1.0]);
+        links[1].frame = 2;
+        let mut out = vec![FabrikOut::default(); 4];
+        let err = run_seq::<Fabrik>(&params(4), &links, &items, &mut out).unwrap_err();
+        assert!(
+            matches!(err, BatchError::TableRow { row: 1, .. }),
+            "{err:?}"
+        );
+        links[1].frame = 3;
+        links[1].limit[0] = 3.0;
+        assert!(run_seq::<Fabrik>(&params(4), &links, &items, &mut out).is_err());
     }
 
     #[test]

@@ -58,19 +58,89 @@ field_layout!(FabrikParams {
     flags
 });
 
+/// `FabrikLink::flags`: a hinge (knee, elbow). The bone from this joint
+/// to its one child turns only about the axis of the joint's frame row,
+/// between two angles measured from the frame's rest direction; `limit` is
+/// `[cos min, sin min, cos max, sin max]`, the arc running counter-clockwise
+/// about the axis from min to max.
+pub const LINK_HINGE: u32 = 4;
+/// `FabrikLink::flags`: a ball joint with a cone (shoulder, hip). The bone
+/// from this joint to its one child stays within an angle of the frame
+/// row's rest direction; `limit` is `[cos angle, sin angle, 0, 0]`.
+pub const LINK_CONE: u32 = 8;
+
 /// One joint of the batch's chain shape (table row). Mirrors
 /// `shaders/common/fabrik.glsl`.
+///
+/// A limited joint ([`LINK_HINGE`] or [`LINK_CONE`]) names a *frame row*:
+/// another row of the item, a root with no flags that the solve leaves in
+/// place, whose `position` is the rest direction of the limited bone and
+/// whose `target` is the hinge axis (for a cone, a direction across the
+/// rest direction, used when the bone points straight against it), both
+/// in world space at that frame. While the solve turns the bone into the
+/// limited joint, the frame turns with it (the minimal rotation taking the
+/// input direction of that bone onto its current one), so limits stay
+/// relative to the parent bone. The cosines and sines are given, not
+/// angles, so every backend reads the same bits.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FabrikLink {
     /// Index of the parent joint (smaller than this joint's), or
     /// [`FABRIK_ROOT`]. Joint 0 must be a root; several roots make a forest.
     pub parent: u32,
-    /// [`LINK_EFFECTOR`] and/or [`LINK_POLE`], or 0.
+    /// [`LINK_EFFECTOR`], [`LINK_POLE`], [`LINK_HINGE`] or [`LINK_CONE`]
+    /// (a limit excludes a pole here, on its parent and on its child), or 0.
     pub flags: u32,
+    /// A limited joint's frame row; else unused.
+    #[serde(default)]
+    pub frame: u32,
+    /// A limited joint's cosines and sines (see the flags); else unused.
+    #[serde(default)]
+    pub limit: [f32; 4],
 }
-field_layout!(FabrikLink { parent, flags });
+field_layout!(FabrikLink {
+    parent,
+    flags,
+    frame,
+    limit
+});
+
+impl FabrikLink {
+    /// A joint with `parent` and `flags` and no limit.
+    pub fn new(parent: u32, flags: u32) -> Self {
+        Self {
+            parent,
+            flags,
+            ..Self::default()
+        }
+    }
+
+    /// A hinge joint turning its bone between `min` and `max` radians
+    /// (`min <= max < min + 2π`) about the axis of row `frame`.
+    pub fn hinge(parent: u32, frame: u32, min: f64, max: f64) -> Self {
+        let (smin, cmin) = min.sin_cos();
+        let (smax, cmax) = max.sin_cos();
+        Self {
+            parent,
+            flags: LINK_HINGE,
+            frame,
+            limit: [cmin as f32, smin as f32, cmax as f32, smax as f32],
+        }
+    }
+
+    /// A ball joint keeping its bone within `angle` radians of the rest
+    /// direction of row `frame`.
+    pub fn cone(parent: u32, frame: u32, angle: f64) -> Self {
+        let (s, c) = angle.sin_cos();
+        Self {
+            parent,
+            flags: LINK_CONE,
+            frame,
+            limit: [c as f32, s as f32, 0.0, 0.0],
+        }
+    }
+}
 
 /// One joint of one work item (input row). Mirrors
 /// `shaders/common/fabrik.glsl` (`float[3]` members: 24-byte rows, which

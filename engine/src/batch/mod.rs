@@ -549,7 +549,7 @@ fn trajectory_round<R: Runner>(
     // Keys (or the follow plan) per job on all cores.
     enum Next<'a> {
         Done(Result<Clip, String>),
-        Follow(FollowPlan<'a>),
+        Follow(Box<FollowPlan<'a>>),
     }
     let next: Vec<(usize, Next<'_>)> = plans
         .par_iter()
@@ -561,7 +561,7 @@ fn trajectory_round<R: Runner>(
                 (Err(e), _) => Next::Done(Err(e)),
                 (Ok(edit), Some(options)) => {
                     match FollowPlan::new(&w.scene.rig, &w.clip, &[], &edit, options) {
-                        Ok(f) => Next::Follow(f),
+                        Ok(f) => Next::Follow(Box::new(f)),
                         Err(e) => Next::Done(Err(e.to_string())),
                     }
                 }
@@ -586,7 +586,7 @@ fn trajectory_round<R: Runner>(
         match n {
             Next::Done(Ok(c)) => results.push((i, Ok(c))),
             Next::Done(Err(e)) => results.push(fail(i, &e)),
-            Next::Follow(f) => follows.push((i, f)),
+            Next::Follow(f) => follows.push((i, *f)),
         }
     }
     let refs: Vec<&FollowPlan<'_>> = follows.iter().map(|f| &f.1).collect();

@@ -92,6 +92,10 @@ pub struct TrajectorySpec {
     /// spec when off, so existing manifests keep their digests.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub fast_ik: bool,
+    /// Solve followed chains without the rig's joint limits (default: the
+    /// rig JSON's `limits` are kept). Left out of the written spec when off.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ignore_limits: bool,
 }
 
 /// A line-of-action pose: the stroke's ends choose the bodyline, the
@@ -232,6 +236,7 @@ impl TrajectorySpec {
                     rdp_percent: self.options.rdp_tolerance,
                     fabrik: FabrikOptions {
                         fast: self.fast_ik,
+                        limits: !self.ignore_limits,
                         ..FabrikOptions::default()
                     },
                 })

@@ -55,6 +55,14 @@ pub enum ModelError {
         /// The missing controller name.
         controller: String,
     },
+    /// A joint limit of the rig JSON cannot be a limit.
+    #[error("limit of `{controller}`: {why}")]
+    BadLimit {
+        /// The limited controller.
+        controller: String,
+        /// The rule its values break.
+        why: &'static str,
+    },
     /// A name that should be a controller of the rig is not.
     #[error("unknown controller `{name}`{hint}")]
     UnknownController {

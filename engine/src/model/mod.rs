@@ -6,6 +6,7 @@ pub mod camera;
 pub mod clip;
 pub mod curve;
 pub mod error;
+pub mod limits;
 pub mod pose;
 pub mod rig;
 pub mod stroke;

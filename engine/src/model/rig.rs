@@ -18,12 +18,16 @@
 //! fields are rejected, so a misspelt `"seperator"` is an error with its
 //! line and column rather than a silently ignored key.
 //!
+//! `limits` (optional): joint limits by controller name, see
+//! [`crate::model::limits`].
+//!
 //! `fabrik_effectors`: only `fk_controller` must be a controller of the
 //! hierarchy. `ik_controller` and `pole_vector` are the rig's IK handles,
 //! which in annex B (`HandL_IK`, `HandL_PV`) live outside the controller
 //! hierarchy, so they are kept as names and resolved by whoever owns them.
 
 use crate::model::error::ModelError;
+use crate::model::limits::{self, JointLimit};
 use crate::model::transform::Transform;
 use glam::{Mat4, Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -117,6 +121,7 @@ pub struct Rig {
     children: Vec<Vec<usize>>,
     rest: Vec<Transform>,
     fabrik_effectors: BTreeMap<String, FabrikEffector>,
+    limits: BTreeMap<String, JointLimit>,
     root_parent: Mat4,
     index: HashMap<String, usize>,
 }
@@ -131,6 +136,8 @@ struct RigFile {
     controllers: Option<Vec<FlatJson>>,
     #[serde(default)]
     fabrik_effectors: BTreeMap<String, FabrikEffector>,
+    #[serde(default)]
+    limits: BTreeMap<String, JointLimit>,
     root_parent: Option<[f32; 16]>,
 }
 
@@ -195,6 +202,7 @@ impl Rig {
             _ => return Err(ModelError::RigForm),
         };
         let (mut rig, _) = Self::build(specs, file.fabrik_effectors)?;
+        rig.set_limits(file.limits)?;
         if let Some(m) = file.root_parent {
             let m = Mat4::from_cols_array(&m);
             if !m.is_finite() {
@@ -325,6 +333,7 @@ impl Rig {
             children: vec![Vec::new(); n],
             rest: Vec::with_capacity(n),
             fabrik_effectors: BTreeMap::new(),
+            limits: BTreeMap::new(),
             root_parent: Mat4::IDENTITY,
             index: HashMap::with_capacity(n),
         };
@@ -404,6 +413,9 @@ impl Rig {
             .map(|(limb, e)| (limb.clone(), effector_json(e)))
             .collect::<Map<_, _>>();
         top.insert("fabrik_effectors".into(), Value::Object(effectors));
+        if !self.limits.is_empty() {
+            top.insert("limits".into(), json!(self.limits));
+        }
         if self.root_parent != Mat4::IDENTITY {
             top.insert(
                 "root_parent".into(),
@@ -437,6 +449,24 @@ impl Rig {
             );
         }
         node
+    }
+
+    /// Joint limits by controller name (empty unless the rig JSON or
+    /// [`Rig::set_limits`] gave some).
+    pub fn limits(&self) -> &BTreeMap<String, JointLimit> {
+        &self.limits
+    }
+
+    /// The limit of controller `i`, if it has one.
+    pub fn limit(&self, i: usize) -> Option<&JointLimit> {
+        self.limits.get(&self.names[i])
+    }
+
+    /// Replaces the joint limits, after checking every name and value.
+    pub fn set_limits(&mut self, limits: BTreeMap<String, JointLimit>) -> Result<(), ModelError> {
+        limits::check(self, &limits)?;
+        self.limits = limits;
+        Ok(())
     }
 
     /// Number of controllers.

@@ -276,10 +276,9 @@ impl Follow {
         runner
             .run::<Fabrik>(&p.params, &p.links, &p.items, &mut self.solved)
             .map_err(|e| TrajectoryError::from(FabrikError::from(e)))?;
-        let j = p.tree.len();
         match self
             .solved
-            .chunks_exact(j)
+            .chunks_exact(p.stride())
             .position(|rows| rows[0].iterations == FABRIK_BAD_BATCH)
         {
             Some(frame) => Err(TrajectoryError::from(FabrikError::Rejected { frame }).into()),
@@ -290,10 +289,10 @@ impl Follow {
     /// Frame `k`'s pose: its chains rotated onto the solved positions.
     fn pose_into(&mut self, rig: &Rig, k: usize, out: &mut Pose) {
         let p = &self.problem;
-        let j = p.tree.len();
+        let (j, stride) = (p.tree.len(), p.stride());
         self.positions.clear();
         self.positions.extend(
-            self.solved[k * j..(k + 1) * j]
+            self.solved[k * stride..k * stride + j]
                 .iter()
                 .map(|o| Vec3::from(o.position)),
         );
@@ -309,7 +308,7 @@ impl Follow {
 
     /// Largest end-to-target distance of the last solve.
     fn end_error(&self, n: usize) -> f32 {
-        let j = self.problem.tree.len();
+        let j = self.problem.stride();
         let mut worst = 0.0f32;
         for &e in &self.ends {
             for k in 0..n {

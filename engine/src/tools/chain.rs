@@ -256,10 +256,7 @@ impl ChainTree {
                 } else if bend_plane && self.bends(j) {
                     flags |= LINK_POLE;
                 }
-                FabrikLink {
-                    parent: self.parents[j].map_or(FABRIK_ROOT, |p| p as u32),
-                    flags,
-                }
+                FabrikLink::new(self.parents[j].map_or(FABRIK_ROOT, |p| p as u32), flags)
             })
             .collect()
     }

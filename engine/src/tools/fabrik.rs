@@ -18,13 +18,15 @@
 
 use crate::model::clip::{Clip, Layer, RotationKey, RotationTrack};
 use crate::model::error::ModelError;
+use crate::model::limits::JointLimit;
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainTree};
 use croquis_reference::kernel::{RunError, Runner};
 use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
+    LINK_EFFECTOR, LINK_POLE,
 };
 use glam::{Mat3, Mat4, Quat, Vec3};
 
@@ -47,6 +49,10 @@ pub struct FabrikOptions {
     /// Fast mode ([`FABRIK_FAST`]): within 1e-4 of the chain's reach of
     /// the exact solve, not bit-identical to it.
     pub fast: bool,
+    /// Keep the rig's joint limits ([`Rig::limits`]) in the solve; a
+    /// limited joint and its neighbours then keep no bend plane (the hinge
+    /// is the bend plane).
+    pub limits: bool,
 }
 
 impl Default for FabrikOptions {
@@ -56,6 +62,7 @@ impl Default for FabrikOptions {
             max_iterations: DEFAULT_MAX_ITERATIONS,
             bend_plane: true,
             fast: false,
+            limits: true,
         }
     }
 }
@@ -151,8 +158,61 @@ pub struct FabrikProblem {
     pub params: FabrikParams,
     /// Kernel table (the tree's shape).
     pub links: Vec<FabrikLink>,
-    /// Kernel items: `frames × joints` rows.
+    /// Kernel items: [`FabrikProblem::stride`] rows per frame, the tree's
+    /// joints then one frame row per limited joint.
     pub items: Vec<FabrikJoint>,
+    /// The limited joints: `(joint, its child joint, limit)`.
+    limited: Vec<(usize, usize, JointLimit)>,
+}
+
+/// The tree joints whose controller has a limit in `rig` and exactly one
+/// child in the tree (the bone the limit bounds).
+fn limited_joints(rig: &Rig, tree: &ChainTree) -> Vec<(usize, usize, JointLimit)> {
+    (0..tree.len())
+        .filter_map(|k| {
+            let limit = rig.limit(tree.controllers()[k])?;
+            let mut kids = tree.children(k);
+            match (kids.next(), kids.next()) {
+                (Some(c), None) => Some((k, c, *limit)),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+/// The kernel table: the tree's shape with `limited` joints made hinges
+/// or cones reading frame rows after the tree's joints (no bend plane on a
+/// limited bone's ends).
+fn limited_links(
+    tree: &ChainTree,
+    bend_plane: bool,
+    limited: &[(usize, usize, JointLimit)],
+) -> Vec<FabrikLink> {
+    let mut links = tree.links(bend_plane);
+    for (n, &(k, c, limit)) in limited.iter().enumerate() {
+        let frame = (tree.len() + n) as u32;
+        let parent = links[k].parent;
+        let effector = links[k].flags & LINK_EFFECTOR;
+        links[k] = match limit {
+            JointLimit::Hinge { min, max, .. } => FabrikLink::hinge(
+                parent,
+                frame,
+                f64::from(min).to_radians(),
+                f64::from(max).to_radians(),
+            ),
+            JointLimit::Cone { angle, .. } => {
+                FabrikLink::cone(parent, frame, f64::from(angle).to_radians())
+            }
+        };
+        links[k].flags |= effector;
+        let ends = [Some(k), tree.parents()[k], Some(c)];
+        for q in ends.into_iter().flatten() {
+            links[q].flags &= !LINK_POLE;
+        }
+    }
+    let frames = limited.len();
+    links.extend(std::iter::repeat_n(FabrikLink::new(FABRIK_ROOT, 0), frames));
+    links
 }
 
 impl FabrikProblem {
@@ -210,8 +270,13 @@ impl FabrikProblem {
             }
             by_joint[joint] = Some(&t.targets);
         }
-        let links = tree.links(options.bend_plane);
-        let mut items = Vec::with_capacity(frames * tree.len());
+        let limited = if options.limits {
+            limited_joints(rig, &tree)
+        } else {
+            Vec::new()
+        };
+        let links = limited_links(&tree, options.bend_plane, &limited);
+        let mut items = Vec::with_capacity(frames * links.len());
         for (f, pose) in poses.iter().enumerate() {
             let world = pose.world_positions(rig);
             for (j, &c) in tree.controllers().iter().enumerate() {
@@ -224,15 +289,36 @@ impl FabrikProblem {
                     target: target.to_array(),
                 });
             }
+            for &(k, c, limit) in &limited {
+                let (ck, cc) = (tree.controllers()[k], tree.controllers()[c]);
+                let rest_world = pose.parent_world(rig, ck) * rig.rest(ck).to_mat4();
+                let (rest, axis) = limit.world_frame(&rest_world, pose.local[cc].translation);
+                items.push(FabrikJoint {
+                    position: rest.to_array(),
+                    target: axis.to_array(),
+                });
+            }
         }
         Ok(Self {
-            params: options.params(tree.len()),
+            params: options.params(links.len()),
             tree,
             first_frame,
             poses,
             links,
             items,
+            limited,
         })
+    }
+
+    /// Rows per frame: the tree's joints, then the limited joints' frames.
+    pub fn stride(&self) -> usize {
+        self.links.len()
+    }
+
+    /// The limited joints of the batch, `(joint, child joint)` in tree
+    /// indices, with their limits.
+    pub fn limited(&self) -> &[(usize, usize, JointLimit)] {
+        &self.limited
     }
 
     /// Frames in the interval.
@@ -244,9 +330,9 @@ impl FabrikProblem {
     /// interval (a host moving an end without rebuilding the batch);
     /// out-of-range indices change nothing.
     pub fn set_target(&mut self, frame: usize, joint: usize, target: Vec3) {
-        let j = self.tree.len();
-        if joint < j {
-            if let Some(item) = self.items.get_mut(frame * j + joint) {
+        let stride = self.stride();
+        if joint < self.tree.len() {
+            if let Some(item) = self.items.get_mut(frame * stride + joint) {
                 item.target = target.to_array();
             }
         }
@@ -273,11 +359,12 @@ impl FabrikProblem {
         let mut rotations = vec![Vec::with_capacity(self.frames()); rotated.len()];
         let mut iterations = Vec::with_capacity(self.frames());
         let mut solved = Vec::with_capacity(self.frames());
-        for (f, (pose, rows)) in self.poses.iter().zip(outs.chunks_exact(j)).enumerate() {
+        let frames = outs.chunks_exact(self.stride());
+        for (f, (pose, rows)) in self.poses.iter().zip(frames).enumerate() {
             if rows[0].iterations == FABRIK_BAD_BATCH {
                 return Err(FabrikError::Rejected { frame: f });
             }
-            let positions: Vec<Vec3> = rows.iter().map(|o| Vec3::from(o.position)).collect();
+            let positions: Vec<Vec3> = rows[..j].iter().map(|o| Vec3::from(o.position)).collect();
             let new_pose = pose_from_positions(rig, pose, &self.tree, &positions);
             for (r, &c) in rotations.iter_mut().zip(&rotated) {
                 r.push(new_pose.local[c].rotation);

@@ -189,6 +189,7 @@ pub fn hold<R: Runner>(
         max_iterations: HOLD_MAX_ITERATIONS,
         bend_plane: true,
         fast: false,
+        limits: true,
     };
     let mut pose = posed;
     let mut held = Vec::with_capacity(jobs.len());

@@ -11,7 +11,7 @@ impl Rig {
     /// This skeleton with the annex-B metadata of `metadata`. Every
     /// controller `metadata` names must be one of this rig's with the same
     /// parent; controllers it leaves out keep theirs, and its effectors
-    /// replace this rig's.
+    /// replace this rig's, and so do its joint limits.
     pub fn overlay(&self, metadata: &Rig) -> Result<Rig, ModelError> {
         let mut rig = self.clone();
         for (m, name) in metadata.names.iter().enumerate() {
@@ -36,6 +36,7 @@ impl Rig {
             rig.flags[i] = metadata.flags[m];
         }
         rig.fabrik_effectors.clone_from(&metadata.fabrik_effectors);
+        rig.limits.clone_from(&metadata.limits);
         Ok(rig)
     }
 }
