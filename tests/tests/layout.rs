@@ -119,6 +119,8 @@ fn every_shared_constant_has_the_same_value_in_glsl_and_rust() {
         ("FABRIK_ROOT", l::FABRIK_ROOT.into()),
         ("LINK_EFFECTOR", l::LINK_EFFECTOR.into()),
         ("LINK_POLE", l::LINK_POLE.into()),
+        ("LINK_HINGE", l::LINK_HINGE.into()),
+        ("LINK_CONE", l::LINK_CONE.into()),
         ("FABRIK_MAX_JOINTS", l::FABRIK_MAX_JOINTS.into()),
         ("FABRIK_BAD_BATCH", l::FABRIK_BAD_BATCH.into()),
         ("FABRIK_FAST", l::FABRIK_FAST.into()),
