@@ -427,7 +427,7 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
         } => {
             let input = input::InputArgs { clip: 0, rig };
             let mut scene = input::open(&file, &input)?;
-            let limits = croquis_engine::model::limits::propose(&scene.rig);
+            let limits = croquis_engine::tools::limits::propose(&scene.rig);
             if limits.is_empty() {
                 return Err(CliError::Usage(format!(
                     "{}: no controller is named like a knee, elbow, hip or shoulder \

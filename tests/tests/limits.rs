@@ -11,10 +11,11 @@
 
 use croquis_engine::import;
 use croquis_engine::model::clip::Clip;
-use croquis_engine::model::limits::{self, JointLimit};
+use croquis_engine::model::limits::JointLimit;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
+use croquis_engine::tools::limits;
 use croquis_engine::Ran;
 use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};

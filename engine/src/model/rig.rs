@@ -27,7 +27,7 @@
 //! hierarchy, so they are kept as names and resolved by whoever owns them.
 
 use crate::model::error::ModelError;
-use crate::model::limits::{self, JointLimit};
+use crate::model::limits::JointLimit;
 use crate::model::transform::Transform;
 use glam::{Mat4, Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -464,7 +464,7 @@ impl Rig {
 
     /// Replaces the joint limits, after checking every name and value.
     pub fn set_limits(&mut self, limits: BTreeMap<String, JointLimit>) -> Result<(), ModelError> {
-        limits::check(self, &limits)?;
+        check_limits(self, &limits)?;
         self.limits = limits;
         Ok(())
     }
@@ -808,6 +808,21 @@ fn edit_distance(a: &str, b: &str) -> usize {
         }
     }
     row[b.len()]
+}
+
+/// Validates `limits` against `rig`: every name a controller, every limit
+/// well formed.
+fn check_limits(rig: &Rig, limits: &BTreeMap<String, JointLimit>) -> Result<(), ModelError> {
+    for (name, limit) in limits {
+        rig.require(name)?;
+        if let Some(why) = limit.problem() {
+            return Err(ModelError::BadLimit {
+                controller: name.clone(),
+                why,
+            });
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

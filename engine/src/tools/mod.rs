@@ -20,6 +20,7 @@ pub mod fabrik;
 pub mod ghost;
 pub mod ghost_pose;
 pub mod hold;
+pub mod limits;
 pub mod loa;
 pub mod pose_steps;
 pub mod posing;
