@@ -22,10 +22,11 @@
 #![allow(clippy::expect_used, clippy::unwrap_used, missing_docs)]
 
 use criterion::{BenchmarkId, Criterion};
+use croquis_benches::engine_on;
 use croquis_engine::import::{self, ImportedScene};
 use croquis_engine::session::{Session, TrajectoryEdit};
 use croquis_engine::tools::trajectory::{edit_following, FollowOptions};
-use croquis_engine::{BackendChoice, Engine, EngineOptions};
+use croquis_engine::BackendChoice;
 use croquis_reference::kernel::Runner;
 use croquis_tests::{data_dir, drawn_request};
 use glam::Mat4;
@@ -83,16 +84,6 @@ fn edit(scene: &ImportedScene, case: &Case, phase: f32) -> TrajectoryEdit {
     }
 }
 
-fn engine(backend: BackendChoice) -> Option<Engine> {
-    let e = Engine::new(&EngineOptions {
-        backend,
-        gpu_min_works: Some(0),
-        ..Default::default()
-    })
-    .ok()?;
-    (backend != BackendChoice::Vulkan || e.device_info().is_some()).then_some(e)
-}
-
 /// The backends a session is benched on: the engine's CPU route, one CPU
 /// thread, and Vulkan when a device opens.
 fn sessions() -> Vec<(&'static str, Session)> {
@@ -102,7 +93,7 @@ fn sessions() -> Vec<(&'static str, Session)> {
         ("vulkan", BackendChoice::Vulkan),
     ]
     .into_iter()
-    .filter_map(|(name, b)| engine(b).map(|e| (name, Session::new(e))))
+    .filter_map(|(name, b)| engine_on(b).map(|e| (name, Session::new(e))))
     .collect()
 }
 
@@ -112,7 +103,7 @@ fn pose_at(c: &mut Criterion, data: &Path) {
         ("cmu", "bvh/cmu_131_01_start_walk_stop.bvh", 250.5),
         ("cesium", "gltf/CesiumMan.glb", 10.5),
     ] {
-        let mut session = Session::new(engine(BackendChoice::Cpu).unwrap());
+        let mut session = Session::new(engine_on(BackendChoice::Cpu).unwrap());
         let ch = session.load_path(&data.join(file), 0).unwrap();
         let mut world = vec![Mat4::IDENTITY; session.rig(ch).unwrap().len()];
         group.bench_function(name, |b| {
@@ -122,7 +113,7 @@ fn pose_at(c: &mut Criterion, data: &Path) {
     // Inside a preview: the frame's chain rotated onto the solve.
     let case = &CASES[0];
     let scene = load(data, case.file);
-    let mut session = Session::new(engine(BackendChoice::Cpu).unwrap());
+    let mut session = Session::new(engine_on(BackendChoice::Cpu).unwrap());
     let ch = session.add(scene.clone(), 0).unwrap();
     session
         .preview_trajectory(ch, &edit(&scene, case, 0.0))
@@ -163,7 +154,7 @@ fn commit_and_scratch(c: &mut Criterion, data: &Path) {
     let e = edit(&scene, case, 0.0);
     let mut group = c.benchmark_group("session/commit");
     group.sample_size(20);
-    let mut session = Session::new(engine(BackendChoice::Cpu).unwrap());
+    let mut session = Session::new(engine_on(BackendChoice::Cpu).unwrap());
     let ch = session.add(scene.clone(), 0).unwrap();
     group.bench_function(case.name, |b| {
         b.iter_custom(|iters| {
@@ -186,7 +177,7 @@ fn commit_and_scratch(c: &mut Criterion, data: &Path) {
         ("cpu", BackendChoice::Cpu),
         ("vulkan", BackendChoice::Vulkan),
     ] {
-        let Some(mut engine) = engine(choice) else {
+        let Some(mut engine) = engine_on(choice) else {
             continue;
         };
         group.bench_function(BenchmarkId::new(backend, case.name), |b| {
@@ -245,7 +236,7 @@ fn follow_240(c: &mut Criterion, data: &Path) {
             ("cpu", BackendChoice::Cpu),
             ("vulkan", BackendChoice::Vulkan),
         ] {
-            let Some(mut engine) = engine(choice) else {
+            let Some(mut engine) = engine_on(choice) else {
                 continue;
             };
             group.bench_function(BenchmarkId::new(format!("one-shot-{backend}"), what), |b| {

@@ -19,6 +19,18 @@ pub fn engine() -> Engine {
     Engine::new(&options).expect("engine opens")
 }
 
+/// An engine on `backend` alone (every batch there, however small), or
+/// `None` when it is Vulkan and no device opens.
+pub fn engine_on(backend: BackendChoice) -> Option<Engine> {
+    let e = Engine::new(&EngineOptions {
+        backend,
+        gpu_min_works: Some(0),
+        ..Default::default()
+    })
+    .ok()?;
+    (backend != BackendChoice::Vulkan || e.device_info().is_some()).then_some(e)
+}
+
 /// Benches `items` on every backend, as `<group>/<backend>/<id>`: `cpu-seq`, `cpu-rayon`,
 /// `vulkan` (end to end: upload, dispatch, readback) and `vulkan-kernel`
 /// (device timestamps only, via `iter_custom`).

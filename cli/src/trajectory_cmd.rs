@@ -29,6 +29,8 @@ use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
 
+mod scene;
+
 /// The drawing space.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub(crate) enum SpaceArg {
@@ -71,7 +73,16 @@ edit/<name>_trajectory_camera.json for the next stroke."
 pub(crate) struct TrajectoryArgs {
     /// The animated file: .glb, .gltf, .bvh or a Croquis clip .json (an
     /// earlier edit's output, so edits chain).
-    input: PathBuf,
+    #[arg(required_unless_present = "scene", conflicts_with = "scene")]
+    input: Option<PathBuf>,
+    /// Instead of one file, a scene JSON (docs/select.md): the edit is made
+    /// on `--character` and the scene's `contacts` hold the characters
+    /// together (docs/contacts.md).
+    #[arg(long, requires = "character")]
+    scene: Option<PathBuf>,
+    /// With --scene: the character to edit, by its scene name.
+    #[arg(long, requires = "scene")]
+    character: Option<String>,
     #[command(flatten)]
     source: InputArgs,
     /// Controller to edit (repeat for several; the stroke is the first's).
@@ -232,18 +243,13 @@ fn edit_error(e: TrajectoryError) -> CliError {
     CliError::Usage(format!("trajectory edit: {e}"))
 }
 
-/// Runs the subcommand; returns whether every file was written.
-pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
-    let scene = input::open(&args.input, &args.source)?;
-    let clip = &scene.clips[args.source.clip];
-    let rig = &scene.rig;
-    let (controllers, chain_base) = match &args.bodyline {
-        Some(spec) => {
-            let (base, end) = chain_of(rig, &bodyline_arg::parse(rig, spec)?, spec)?;
-            (vec![end], Some(base))
-        }
-        None => (args.controller.clone(), args.chain_base.clone()),
-    };
+/// The edit spec of the flags (the same spec a batch job holds, turned
+/// into a request the same way), editing `controllers`.
+fn spec_of(
+    args: &TrajectoryArgs,
+    controllers: Vec<String>,
+    chain_base: Option<String>,
+) -> Result<TrajectorySpec, CliError> {
     let current = args.current.unwrap_or(args.first);
     let space = match args.space {
         SpaceArg::Global => Space::Global,
@@ -266,9 +272,8 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
             "give --stroke FILE or --offset DX,DY".into(),
         ));
     }
-    // The same edit spec a batch job holds, turned into a request the same way.
-    let spec = TrajectorySpec {
-        controllers: controllers.clone(),
+    Ok(TrajectorySpec {
+        controllers,
         first: args.first,
         last: args.last,
         current: Some(current),
@@ -299,7 +304,34 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         chain_base,
         fast_ik: args.fast_ik,
         ignore_limits: args.no_limits,
+    })
+}
+
+/// The edited controllers and chain base of `--bodyline` or
+/// `--controller`/`--chain-base`.
+fn edited_of(rig: &Rig, args: &TrajectoryArgs) -> Result<(Vec<String>, Option<String>), CliError> {
+    Ok(match &args.bodyline {
+        Some(spec) => {
+            let (base, end) = chain_of(rig, &bodyline_arg::parse(rig, spec)?, spec)?;
+            (vec![end], Some(base))
+        }
+        None => (args.controller.clone(), args.chain_base.clone()),
+    })
+}
+
+/// Runs the subcommand; returns whether every file was written.
+pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, CliError> {
+    let input = match (&args.input, &args.scene) {
+        (_, Some(scene)) => return scene::run(engine, args, scene),
+        (Some(input), None) => input,
+        (None, None) => return Err(CliError::Usage("give the animated FILE or --scene".into())),
     };
+    let scene = input::open(input, &args.source)?;
+    let clip = &scene.clips[args.source.clip];
+    let rig = &scene.rig;
+    let (controllers, chain_base) = edited_of(rig, args)?;
+    let current = args.current.unwrap_or(args.first);
+    let spec = spec_of(args, controllers.clone(), chain_base)?;
     let files =
         read_files(&EditSpec::Trajectory(spec.clone()), Path::new("")).map_err(CliError::Usage)?;
     let (request, follow) = spec
@@ -313,12 +345,8 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         }
     }
 
-    let stem = args
-        .input
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("clip");
-    let format = FormatArg::resolve(args.format, &args.input)?;
+    let stem = input.file_stem().and_then(|s| s.to_str()).unwrap_or("clip");
+    let format = FormatArg::resolve(args.format, input)?;
     let clip_path = args
         .out
         .join(format!("{stem}_trajectory.{}", format.extension()));
@@ -372,7 +400,7 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
         }
         None => write_new(
             &clip_path,
-            &clip_json(rig, &result, followed.as_ref(), &request, &args.input),
+            &clip_json(rig, &result, followed.as_ref(), &request, input),
         )?,
     }
     let camera_json = serde_json::to_string_pretty(request.camera.at(current)).unwrap_or_default();

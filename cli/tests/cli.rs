@@ -1474,3 +1474,116 @@ fn shared_pose_takes_one_stroke_per_character() {
         }
     }
 }
+
+#[test]
+fn a_scene_edit_holds_hands_and_refuses_bad_contacts() {
+    use croquis_engine::import;
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let dir = scratch("contacts");
+    let bvh = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    // B stands so that its left wrist is on A's right wrist at frame 200.
+    let walk = import::load(&bvh, &Default::default()).unwrap();
+    let (rig, clip) = (&walk.rig, &walk.clips[0]);
+    let at = |name: &str, frame: f32| {
+        clip.sample(rig, frame).world_positions(rig)[rig.require(name).unwrap()]
+    };
+    let shift = at("RightWrist", 200.0) - at("LeftWrist", 200.0);
+    let scene = |contacts: serde_json::Value| {
+        serde_json::json!({
+            "characters": [
+                {"name": "a", "source": bvh},
+                {"name": "b", "source": bvh, "translation": shift.to_array()}
+            ],
+            "contacts": contacts,
+        })
+        .to_string()
+    };
+    let hold = serde_json::json!([{
+        "character": "b", "controller": "LeftWrist",
+        "to": {"character": "a", "controller": "RightWrist"},
+        "frames": [200, 240], "mode": "follow"
+    }]);
+    let path = dir.join("hands.json");
+    std::fs::write(&path, scene(hold)).unwrap();
+    let out_dir = dir.join("out");
+    let edit = |scene: &std::path::Path, out: &std::path::Path| {
+        croquis()
+            .args(["--backend", "cpu", "trajectory", "--scene"])
+            .arg(scene)
+            .args(["--character", "a", "--controller", "RightWrist"])
+            .args([
+                "--first", "200", "--last", "259", "--offset", "15,-30", "--out",
+            ])
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let out = edit(&path, &out_dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "scene edit: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("contact 0: b LeftWrist holds a RightWrist"))
+        .unwrap_or_else(|| panic!("no contact line in {stdout}"));
+    let away: f32 = line.rsplit(" ").nth(1).unwrap().parse().unwrap();
+    // Both written clips read back: B's hand is on A's at frame 230.
+    let a = import::load(&out_dir.join("a_trajectory.bvh"), &Default::default()).unwrap();
+    let b = import::load(&out_dir.join("b_trajectory.bvh"), &Default::default()).unwrap();
+    let hand = |s: &import::ImportedScene, name: &str, offset: glam::Vec3| {
+        s.clips[0].sample(&s.rig, 230.0).world_positions(&s.rig)[s.rig.require(name).unwrap()]
+            + offset
+    };
+    let gap = hand(&a, "RightWrist", glam::Vec3::ZERO).distance(hand(&b, "LeftWrist", shift));
+    let moved = hand(&a, "RightWrist", glam::Vec3::ZERO).distance(at("RightWrist", 230.0));
+    eprintln!("scene edit: contact error {away:e}, hands {gap:e} apart at frame 230 in the written BVH files");
+    // BVH stores 6 decimals: the read-back gap is within that rounding.
+    assert!(away < 1e-3 && gap < 2e-3, "held: {away}, {gap}");
+    assert!(moved > 0.1, "A's hand moved ({moved})");
+    for f in ["hands_trajectory.svg", "hands_trajectory_camera.json"] {
+        assert!(out_dir.join(f).exists(), "{f} written");
+    }
+    // Again into the same folder: nothing is overwritten.
+    let again = edit(&path, &out_dir);
+    assert!(!again.status.success(), "existing outputs refuse the edit");
+
+    let bad = [
+        (
+            serde_json::json!([{"character": "b", "controller": "LeftWrist",
+                "to": {"character": "a", "controller": "RightWrist"}, "frames": [200, 240], "grip": 1}]),
+            "unknown field",
+        ),
+        (
+            serde_json::json!([{"character": "c", "controller": "LeftWrist",
+                "to": {"point": [0, 0, 0]}, "frames": [200, 240]}]),
+            "not in the scene",
+        ),
+        (
+            serde_json::json!([{"character": "b", "controller": "LeftWrist",
+                "to": {"point": [0, 0, 0], "character": "a"}, "frames": [200, 240]}]),
+            "either",
+        ),
+        (
+            serde_json::json!([{"character": "b", "controller": "LeftWrist",
+                "to": {"point": [0, 0, 0]}, "frames": [200, 300]}]),
+            "inside the edit interval",
+        ),
+    ];
+    for (i, (contacts, expected)) in bad.into_iter().enumerate() {
+        let path = dir.join(format!("bad{i}.json"));
+        std::fs::write(&path, scene(contacts)).unwrap();
+        let out = edit(&path, &dir.join(format!("bad{i}")));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "bad contact {i}: {stderr}");
+        assert!(stderr.contains(expected), "bad contact {i}: {stderr}");
+        assert!(
+            !dir.join(format!("bad{i}")).exists(),
+            "nothing written for {i}"
+        );
+    }
+}

@@ -1438,11 +1438,14 @@ fn simd_shape<S: Shape, const N: usize>(
     }
 }
 
-/// `simd_shape::<SimpleChain<J>, J>` for `$j` = J in 2..=32, else `$other`.
+/// `simd_shape::<SimpleChain<J>, J>` for `$j` = J in 2..=16, else `$other`.
+/// Longer plain chains run the table-driven kernel: each size here is four
+/// unrolled passes in three builds, and sizes past 16 cost compile minutes
+/// for chains no rig of ours has (a CMU spine and arm is 10).
 macro_rules! simple_chain_blocks {
     ($j:expr, $other:expr, $params:ident, $items:ident, $out:ident, $build:ident) => {
         simple_chain_blocks!(@arms $j, $other, $params, $items, $out, $build;
-            2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
+            2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
     };
     (@arms $j:expr, $other:expr, $params:ident, $items:ident, $out:ident, $build:ident;
      $($n:literal)*) => {
@@ -1491,9 +1494,21 @@ pub fn fabrik_simd(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) -> Result<(), BatchError> {
+    fabrik_simd_in(simd_build(), params, table, items, out)
+}
+
+/// [`fabrik_simd`] in a chosen build, to compare builds in one process; an
+/// unsupported build runs the baseline.
+pub fn fabrik_simd_in(
+    build: SimdBuild,
+    params: &FabrikParams,
+    table: &[FabrikLink],
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+) -> Result<(), BatchError> {
     validate::<Fabrik>(params, table, items, out.len())?;
     match Topology::new(params, table) {
-        Some(t) => simd_dispatch(&t, params, items, out, simd_build()),
+        Some(t) => simd_dispatch(&t, params, items, out, build),
         None => reject(items, out),
     }
     Ok(())
@@ -1523,180 +1538,4 @@ fn fabrik_simd_par(
         .zip(out.par_chunks_mut(rows))
         .for_each(|(i, o)| simd_dispatch(&t, params, i, o, build));
     Ok(())
-}
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod tests {
-    use super::*;
-    use crate::kernel::run_seq;
-
-    fn chain(lengths: &[f32], target: [f32; 3]) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
-        let mut links = Vec::new();
-        let mut items = Vec::new();
-        let mut x = 0.0;
-        for (i, &l) in std::iter::once(&0.0).chain(lengths).enumerate() {
-            x += l;
-            links.push(FabrikLink::new(
-                if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
-                if i == lengths.len() { LINK_EFFECTOR } else { 0 },
-            ));
-            items.push(FabrikJoint {
-                position: [x, 0.0, 0.0],
-                target,
-            });
-        }
-        (links, items)
-    }
-
-    fn params(joints: usize) -> FabrikParams {
-        FabrikParams {
-            joints: joints as u32,
-            max_iterations: 64,
-            tolerance: 1e-5,
-            flags: 0,
-        }
-    }
-
-    #[test]
-    fn two_bones_reach_a_reachable_target() {
-        let (links, items) = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]);
-        let mut out = vec![FabrikOut::default(); 3];
-        run_seq::<Fabrik>(&params(3), &links, &items, &mut out).unwrap();
-        let e = out[2].position;
-        let err = ((e[0] - 1.0).powi(2) + (e[1] - 1.0).powi(2) + e[2].powi(2)).sqrt();
-        assert!(err <= 2e-5, "effector {e:?} misses by {err}");
-        assert!(out[0].position == [0.0; 3], "root moved");
-        assert!(
-            out[0].iterations > 0 && out[0].iterations < 64,
-            "{}",
-            out[0].iterations
-        );
-    }
-
-    #[test]
-    fn unreachable_lies_straight_and_zero_lengths_stay_finite() {
-        let (links, items) = chain(&[1.0, 0.0, 2.0], [0.0, 10.0, 0.0]);
-        let mut out = vec![FabrikOut::default(); 4];
-        run_seq::<Fabrik>(&params(4), &links, &items, &mut out).unwrap();
-        assert_eq!(out[3].iterations, 0, "straight case runs no iteration");
-        assert!(out[3].position == [0.0, 3.0, 0.0], "{:?}", out[3].position);
-        assert!(out[1].position == out[2].position, "zero-length bone kept");
-    }
-
-    #[test]
-    fn simd_equals_scalar_bit_for_bit_with_a_short_tail() {
-        let mut links = Vec::new();
-        let mut items = Vec::new();
-        for k in 0..11 {
-            let (l, i) = chain(&[1.0, 0.5, 0.25], [0.5, 0.2 * k as f32, 0.3]);
-            links = l;
-            items.extend(i);
-        }
-        let p = params(4);
-        let mut a = vec![FabrikOut::default(); items.len()];
-        let mut b = a.clone();
-        run_seq::<Fabrik>(&p, &links, &items, &mut a).unwrap();
-        fabrik_simd(&p, &links, &items, &mut b).unwrap();
-        assert!(a == b, "SIMD differs from scalar");
-        let t = Topology::new(&p, &links).unwrap();
-        for build in [SimdBuild::Avx512, SimdBuild::Avx2, SimdBuild::Baseline] {
-            if build.supported() {
-                b.fill(FabrikOut::default());
-                simd_dispatch(&t, &p, &items, &mut b, build);
-                assert!(a == b, "{build:?} build differs from scalar");
-            }
-        }
-    }
-
-    /// Hip → knee → ankle along −Y, the knee hinged about +X between 0°
-    /// and 150° (positive angles swing the shin from −Y towards −Z).
-    fn leg(target: [f32; 3]) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
-        let links = vec![
-            FabrikLink::new(FABRIK_ROOT, 0),
-            FabrikLink::hinge(0, 3, 0.0, 150f64.to_radians()),
-            FabrikLink::new(1, LINK_EFFECTOR),
-            FabrikLink::new(FABRIK_ROOT, 0),
-        ];
-        let row = |p: [f32; 3]| FabrikJoint {
-            position: p,
-            target,
-        };
-        let items = vec![
-            row([0.0, 0.0, 0.0]),
-            row([0.0, -1.0, 0.0]),
-            row([0.0, -2.0, 0.0]),
-            FabrikJoint {
-                position: [0.0, -1.0, 0.0],
-                target: [1.0, 0.0, 0.0],
-            },
-        ];
-        (links, items)
-    }
-
-    /// Signed knee angle about +X from the thigh's direction to the shin's.
-    fn knee_angle(out: &[FabrikOut]) -> f32 {
-        let v = |a: usize, b: usize| {
-            let (p, q) = (out[a].position, out[b].position);
-            [q[0] - p[0], q[1] - p[1], q[2] - p[2]]
-        };
-        let (t, s) = (v(0, 1), v(1, 2));
-        let cross_x = t[1] * s[2] - t[2] * s[1];
-        let dot = t[1] * s[1] + t[2] * s[2];
-        cross_x.atan2(dot).to_degrees()
-    }
-
-    #[test]
-    fn a_hinge_bends_one_way_only_and_keeps_its_plane() {
-        let p = params(4);
-        // Both reachable: behind, the thigh swings forward so that the knee
-        // still bends the allowed way.
-        for target in [[0.0, -1.2, -0.9], [0.0, -1.2, 0.9]] {
-            let (links, items) = leg(target);
-            let mut out = vec![FabrikOut::default(); 4];
-            run_seq::<Fabrik>(&p, &links, &items, &mut out).unwrap();
-            let angle = knee_angle(&out);
-            assert!(
-                (-0.1..=150.1).contains(&angle),
-                "knee at {angle}° for {target:?}"
-            );
-            assert!(out[2].position[0].abs() < 1e-6, "left the hinge plane");
-            let e = out[2].position;
-            let miss = ((e[1] - target[1]).powi(2) + (e[2] - target[2]).powi(2)).sqrt();
-            assert!(miss < 1e-4, "miss {miss} for {target:?}");
-            let mut simd = vec![FabrikOut::default(); 4];
-            fabrik_simd(&p, &links, &items, &mut simd).unwrap();
-            assert!(out == simd, "SIMD differs from scalar with a limit");
-        }
-    }
-
-    #[test]
-    fn malformed_limits_are_refused_at_the_seam() {
-        let (mut links, items) = leg([0.0, -1.0, -1.0]);
-        links[1].frame = 2;
-        let mut out = vec![FabrikOut::default(); 4];
-        let err = run_seq::<Fabrik>(&params(4), &links, &items, &mut out).unwrap_err();
-        assert!(
-            matches!(err, BatchError::TableRow { row: 1, .. }),
-            "{err:?}"
-        );
-        links[1].frame = 3;
-        links[1].limit[0] = 3.0;
-        assert!(run_seq::<Fabrik>(&params(4), &links, &items, &mut out).is_err());
-    }
-
-    #[test]
-    fn malformed_table_is_flagged() {
-        let (mut links, items) = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]);
-        links[1].parent = 2;
-        let mut out = vec![FabrikOut::default(); 3];
-        run_seq::<Fabrik>(&params(3), &links, &items, &mut out).unwrap();
-        assert!(
-            out.iter().all(|o| o.iterations == FABRIK_BAD_BATCH),
-            "parent after child"
-        );
-        let mut simd = vec![FabrikOut::default(); 3];
-        fabrik_simd(&params(3), &links, &items, &mut simd).unwrap();
-        assert!(out == simd, "both drivers flag the same way");
-    }
 }

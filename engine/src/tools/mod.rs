@@ -11,11 +11,13 @@
 //! - action surfaces: [`surface`], [`angle_length`] (§4), applied to a
 //!   clip's bodyline by [`surface_pose`];
 //! - trajectories: [`trajectory`] (§5), with [`chain`] and [`fabrik`]
-//!   carrying an FK end's chain along (§5.5).
+//!   carrying an FK end's chain along (§5.5), and [`contact`] holding
+//!   characters together while one is redrawn (§3.3).
 
 pub mod angle_length;
 pub mod bodyline;
 pub mod chain;
+pub mod contact;
 pub mod fabrik;
 pub mod ghost;
 pub mod ghost_pose;

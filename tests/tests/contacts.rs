@@ -1,0 +1,377 @@
+//! Contacts between characters (§3.3): two CMU characters holding hands,
+//! one wrist redrawn over 60 frames, the other's hand held to it by FABRIK
+//! at every frame, the contact switched off at frame 240; halfway
+//! contacts, world points, and contacts that cannot be solved.
+
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use croquis_engine::import;
+use croquis_engine::model::clip::Clip;
+use croquis_engine::model::rig::Rig;
+use croquis_engine::tools::contact::{
+    edit_with_contacts, Character, Contact, ContactEdit, ContactError, ContactMode, ContactTo,
+};
+use croquis_engine::tools::trajectory::{EditRequest, FollowOptions};
+use croquis_reference::kernel::{CpuRunner, Runner};
+use croquis_tests::{assert_no_validation_messages, data_dir, drawn_request, gpu_engine};
+use glam::{Mat4, Vec3};
+
+const FIRST: i32 = 200;
+const LAST: i32 = 259;
+/// The contact is on up to here, then off.
+const OFF_AFTER: i32 = 240;
+
+/// Character A at the origin and B placed so that B's left hand is on A's
+/// right hand at the first frame: they hold hands, walking the same clip.
+struct Pair {
+    a: Rig,
+    b: Rig,
+    clip: Clip,
+}
+
+fn pair() -> Option<Pair> {
+    let dir = data_dir()?;
+    let scene = import::load(
+        &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
+        &Default::default(),
+    )
+    .unwrap();
+    let (a, clip) = (scene.rig.clone(), scene.clips[0].clone());
+    let at = |rig: &Rig, name: &str| world(rig, &clip, name, FIRST);
+    let mut b = a.clone();
+    let shift = at(&a, "RightWrist") - at(&b, "LeftWrist");
+    b.set_root_parent(Mat4::from_translation(shift) * b.root_parent());
+    Some(Pair { a, b, clip })
+}
+
+fn world(rig: &Rig, clip: &Clip, name: &str, frame: i32) -> Vec3 {
+    let c = rig.require(name).unwrap();
+    clip.sample(rig, frame as f32).world_positions(rig)[c]
+}
+
+/// Shoulder → elbow → wrist of B's left arm.
+fn arm(rig: &Rig, clip: &Clip) -> f32 {
+    let p = |n| world(rig, clip, n, FIRST);
+    p("LeftShoulder").distance(p("LeftElbow")) + p("LeftElbow").distance(p("LeftWrist"))
+}
+
+fn request(p: &Pair) -> EditRequest {
+    drawn_request(&p.a, &p.clip, "RightWrist", FIRST, LAST, 0.0)
+}
+
+fn hands(p: &Pair, mode: ContactMode) -> Contact {
+    Contact {
+        character: 1,
+        controller: p.b.require("LeftWrist").unwrap(),
+        to: ContactTo::Controller {
+            character: 0,
+            controller: p.a.require("RightWrist").unwrap(),
+        },
+        first: FIRST,
+        last: OFF_AFTER,
+        mode,
+    }
+}
+
+fn solve<R: Runner>(
+    runner: &mut R,
+    p: &Pair,
+    contacts: &[Contact],
+) -> Result<ContactEdit, ContactError> {
+    let characters = [
+        Character {
+            rig: &p.a,
+            clip: &p.clip,
+        },
+        Character {
+            rig: &p.b,
+            clip: &p.clip,
+        },
+    ];
+    edit_with_contacts(
+        runner,
+        &characters,
+        0,
+        &request(p),
+        &FollowOptions::default(),
+        contacts,
+    )
+}
+
+fn clip_of(done: &ContactEdit, c: usize) -> &Clip {
+    &done.solved[c].as_ref().expect("moved").clip
+}
+
+/// Per frame of the interval: A's right hand and B's left hand, after.
+fn hand_paths(p: &Pair, done: &ContactEdit) -> Vec<(Vec3, Vec3)> {
+    (FIRST..=LAST)
+        .map(|f| {
+            (
+                world(&p.a, clip_of(done, 0), "RightWrist", f),
+                world(&p.b, clip_of(done, 1), "LeftWrist", f),
+            )
+        })
+        .collect()
+}
+
+/// Held within 1e-4 × arm while on, still where it was left after; both
+/// hands really moved; B's bones kept their lengths.
+fn assert_held(label: &str, p: &Pair, done: &ContactEdit) -> f32 {
+    let arm = arm(&p.b, &p.clip);
+    let paths = hand_paths(p, done);
+    let off = (OFF_AFTER - FIRST) as usize;
+    let held = paths[..=off]
+        .iter()
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0f32, f32::max);
+    let left = paths[off].1;
+    let still = paths[off + 1..]
+        .iter()
+        .map(|(_, b)| b.distance(left))
+        .fold(0.0f32, f32::max);
+    let moved = (FIRST..=LAST)
+        .map(|f| {
+            world(&p.b, clip_of(done, 1), "LeftWrist", f).distance(world(
+                &p.b,
+                &p.clip,
+                "LeftWrist",
+                f,
+            ))
+        })
+        .fold(0.0f32, f32::max);
+    let apart_after = paths[off + 1..]
+        .iter()
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0f32, f32::max);
+    let mut bones = 0.0f32;
+    for f in FIRST..=LAST {
+        for pair in [["LeftShoulder", "LeftElbow"], ["LeftElbow", "LeftWrist"]] {
+            let len =
+                |clip: &Clip| world(&p.b, clip, pair[0], f).distance(world(&p.b, clip, pair[1], f));
+            bones = bones.max((len(clip_of(done, 1)) - len(&p.clip)).abs() / arm);
+        }
+    }
+    eprintln!(
+        "{label}: arm {arm:.3}; hands apart ≤ {:.2e} × arm while held (contact_error {:.2e}), \
+         left hand still within {:.2e} × arm after frame {OFF_AFTER}, moved up to {:.3} × arm, \
+         hands {:.3} × arm apart after release; bone lengths within {bones:.1e} × arm",
+        held / arm,
+        done.contact_error[0] / arm,
+        still / arm,
+        moved / arm,
+        apart_after / arm
+    );
+    assert!(
+        held <= 1e-4 * arm,
+        "{label}: hands {held} apart (arm {arm})"
+    );
+    assert!(
+        (done.contact_error[0] - held).abs() <= 1e-6 * arm,
+        "{label}: the reported contact error is the measured one"
+    );
+    assert!(
+        still <= 1e-4 * arm,
+        "{label}: the released hand drifted {still}"
+    );
+    assert!(
+        moved >= 0.05 * arm,
+        "{label}: the held hand was carried ({moved})"
+    );
+    assert!(bones <= 1e-5, "{label}: bone lengths kept ({bones})");
+    held
+}
+
+#[test]
+fn two_cmu_characters_hold_hands_while_one_wrist_is_redrawn() {
+    let Some(p) = pair() else { return };
+    let done = solve(&mut CpuRunner::Fast, &p, &[hands(&p, ContactMode::Follow)]).unwrap();
+    assert_held("follow, cpu", &p, &done);
+    // A leads: its wrist goes where the stroke says, as without contacts.
+    let alone = solve(&mut CpuRunner::Fast, &p, &[]).unwrap();
+    assert!(
+        clip_of(&done, 0) == clip_of(&alone, 0),
+        "the leader is solved as if alone"
+    );
+    assert!(
+        alone.solved[1].is_none(),
+        "without a contact B is left alone"
+    );
+    // Outside the interval B plays its own animation.
+    let out = world(&p.b, clip_of(&done, 1), "LeftWrist", FIRST - 20);
+    let before = world(&p.b, &p.clip, "LeftWrist", FIRST - 20);
+    assert!(
+        out.distance(before) < 1e-5 * arm(&p.b, &p.clip),
+        "frames outside the edit kept"
+    );
+}
+
+#[test]
+fn vulkan_holds_the_same_hands() {
+    let Some(p) = pair() else { return };
+    let Some(mut engine) = gpu_engine() else {
+        return;
+    };
+    let contact = [hands(&p, ContactMode::Follow)];
+    let gpu = solve(&mut engine, &p, &contact).unwrap();
+    assert_held("follow, vulkan", &p, &gpu);
+    let cpu = solve(&mut CpuRunner::Fast, &p, &contact).unwrap();
+    let worst = hand_paths(&p, &cpu)
+        .iter()
+        .zip(hand_paths(&p, &gpu))
+        .map(|(c, g)| c.0.distance(g.0).max(c.1.distance(g.1)))
+        .fold(0.0f32, f32::max);
+    let arm = arm(&p.b, &p.clip);
+    eprintln!("contacts: cpu vs vulkan hands ≤ {:.2e} × arm", worst / arm);
+    assert!(worst <= 1e-4 * arm, "backends agree: {worst}");
+    assert_no_validation_messages(&engine);
+}
+
+#[test]
+fn halfway_hands_meet_between_the_stroke_and_the_other_hand() {
+    let Some(p) = pair() else { return };
+    let done = solve(&mut CpuRunner::Fast, &p, &[hands(&p, ContactMode::Halfway)]).unwrap();
+    assert_held("halfway, cpu", &p, &done);
+    let arm = arm(&p.b, &p.clip);
+    let targets = &done.edit.controllers[0].targets;
+    let mut worst = 0.0f32;
+    for f in FIRST..=OFF_AFTER {
+        let k = (f - FIRST) as usize;
+        let meet = (targets[k] + world(&p.b, &p.clip, "LeftWrist", f)) * 0.5;
+        worst = worst.max(world(&p.a, clip_of(&done, 0), "RightWrist", f).distance(meet));
+    }
+    eprintln!(
+        "halfway: A's hand ≤ {:.2e} × arm from the midpoint",
+        worst / arm
+    );
+    assert!(worst <= 1e-3 * arm, "A meets B halfway: {worst}");
+}
+
+#[test]
+fn a_hand_pinned_to_a_point_stays_there() {
+    let Some(p) = pair() else { return };
+    // A prop where B's hand passes mid-edit, a little higher: within reach
+    // over the whole interval while B walks on.
+    let point = world(&p.b, &p.clip, "LeftWrist", FIRST + 20) + Vec3::new(0.0, 1.0, 0.0);
+    let pin = Contact {
+        to: ContactTo::Point(point),
+        ..hands(&p, ContactMode::Follow)
+    };
+    let done = solve(&mut CpuRunner::Fast, &p, &[pin]).unwrap();
+    let arm = arm(&p.b, &p.clip);
+    let b = done.solved[1].as_ref().unwrap();
+    assert_eq!(b.unreached_frames, 0, "the point is within reach");
+    let worst = (FIRST..=LAST)
+        .map(|f| world(&p.b, clip_of(&done, 1), "LeftWrist", f).distance(point))
+        .fold(0.0f32, f32::max);
+    eprintln!("pinned to a point: ≤ {:.2e} × arm", worst / arm);
+    assert!(
+        worst <= 1e-4 * arm,
+        "on the point, and held there after: {worst}"
+    );
+}
+
+#[test]
+fn contacts_that_cannot_be_solved_are_typed_errors() {
+    let Some(p) = pair() else { return };
+    let runner = &mut CpuRunner::Seq;
+    let base = hands(&p, ContactMode::Follow);
+    let a_wrist = p.a.require("RightWrist").unwrap();
+    let b_wrist = p.b.require("LeftWrist").unwrap();
+    let cases: Vec<(&str, Vec<Contact>)> = vec![
+        (
+            "outside the interval",
+            vec![Contact {
+                last: LAST + 1,
+                ..base
+            }],
+        ),
+        (
+            "reversed",
+            vec![Contact {
+                first: 230,
+                last: 220,
+                ..base
+            }],
+        ),
+        (
+            "edited end",
+            vec![Contact {
+                character: 0,
+                controller: a_wrist,
+                to: ContactTo::Point(Vec3::ZERO),
+                ..base
+            }],
+        ),
+        ("overlap", vec![base, Contact { first: 230, ..base }]),
+        (
+            "cycle",
+            vec![
+                base,
+                Contact {
+                    character: 0,
+                    controller: p.a.require("LeftWrist").unwrap(),
+                    to: ContactTo::Controller {
+                        character: 1,
+                        controller: b_wrist,
+                    },
+                    ..base
+                },
+            ],
+        ),
+        (
+            "same character",
+            vec![Contact {
+                to: ContactTo::Controller {
+                    character: 1,
+                    controller: p.b.require("RightWrist").unwrap(),
+                },
+                ..base
+            }],
+        ),
+        (
+            "halfway to a point",
+            vec![Contact {
+                to: ContactTo::Point(Vec3::ONE),
+                mode: ContactMode::Halfway,
+                ..base
+            }],
+        ),
+        (
+            "NaN point",
+            vec![Contact {
+                to: ContactTo::Point(Vec3::NAN),
+                ..base
+            }],
+        ),
+        (
+            "root end",
+            vec![Contact {
+                controller: 0,
+                ..base
+            }],
+        ),
+        (
+            "no such character",
+            vec![Contact {
+                character: 5,
+                ..base
+            }],
+        ),
+    ];
+    for (label, contacts) in cases {
+        let err = solve(runner, &p, &contacts).expect_err(label);
+        eprintln!("{label}: {err}");
+        let expected = match label {
+            "outside the interval" | "reversed" => matches!(err, ContactError::Frames { .. }),
+            "edited end" => matches!(err, ContactError::EditedEnd { .. }),
+            "overlap" => matches!(err, ContactError::Overlap { a: 0, b: 1, .. }),
+            "cycle" => matches!(err, ContactError::Cycle(ref c) if c == &[0, 1]),
+            "same character" => matches!(err, ContactError::SameCharacter { .. }),
+            "halfway to a point" => matches!(err, ContactError::HalfwayLeader { .. }),
+            "NaN point" => matches!(err, ContactError::NonFinitePoint { .. }),
+            "root end" => matches!(err, ContactError::RootEnd { .. }),
+            _ => matches!(err, ContactError::NotInScene { .. }),
+        };
+        assert!(expected, "{label}: {err:?}");
+    }
+}
