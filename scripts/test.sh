@@ -8,12 +8,12 @@ export CROQUIS_TEST_TOOLS=1
 . scripts/setup.sh
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
-# The tests build with the bench profile, so the bench compile
-# below and the wheel (scripts/test_hosts.sh) reuse one optimised build of
-# every crate instead of compiling the kernel crate three times.
+# --release: the tests, the bench compile below and the wheel
+# (scripts/test_hosts.sh) share one optimised build of every crate (see
+# the workspace Cargo.toml) instead of compiling the kernel crate thrice.
 # --nocapture: the tests print what they measured (errors, counts, device)
 # so that the log carries the evidence, not only pass/fail.
-cargo test --workspace --profile bench --locked -- --nocapture
+cargo test --workspace --release --locked -- --nocapture
 cargo bench --workspace --no-run --locked
 # The Python module (pytest) and the Blender add-on (in Blender).
 scripts/test_hosts.sh

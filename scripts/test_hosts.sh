@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 venv=.venv-python
 wheels=target/wheels
 rm -rf "$wheels"
-"$venv/bin/maturin" build --quiet --locked --profile bench -m hosts/python/Cargo.toml -o "$wheels" --skip-auditwheel
+"$venv/bin/maturin" build --quiet --locked --release -m hosts/python/Cargo.toml -o "$wheels" --skip-auditwheel
 wheel=$(ls "$wheels"/croquis-*.whl)
 echo "wheel: $wheel"
 "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps "$wheel"

@@ -1,13 +1,15 @@
 //! Contacts between characters (§3.3): two CMU characters holding hands,
 //! one wrist redrawn over 60 frames, the other's hand held to it by FABRIK
 //! at every frame, the contact switched off at frame 240; halfway
-//! contacts, world points, and contacts that cannot be solved.
+//! contacts, world points, contacts that cannot be solved, and the host
+//! session committing every held character.
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use croquis_engine::import;
 use croquis_engine::model::clip::Clip;
 use croquis_engine::model::rig::Rig;
+use croquis_engine::session::{Session, SessionError, TrajectoryEdit};
 use croquis_engine::tools::contact::{
     edit_with_contacts, Character, Contact, ContactEdit, ContactError, ContactMode, ContactTo,
 };
@@ -29,13 +31,11 @@ struct Pair {
     clip: Clip,
 }
 
+const WALK: &str = "bvh/cmu_131_01_start_walk_stop.bvh";
+
 fn pair() -> Option<Pair> {
     let dir = data_dir()?;
-    let scene = import::load(
-        &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
-        &Default::default(),
-    )
-    .unwrap();
+    let scene = import::load(&dir.join(WALK), &Default::default()).unwrap();
     let (a, clip) = (scene.rig.clone(), scene.clips[0].clone());
     let at = |rig: &Rig, name: &str| world(rig, &clip, name, FIRST);
     let mut b = a.clone();
@@ -374,4 +374,85 @@ fn contacts_that_cannot_be_solved_are_typed_errors() {
         };
         assert!(expected, "{label}: {err:?}");
     }
+}
+
+#[test]
+fn a_session_commits_every_held_character_and_undoes_them_apart() {
+    let Some(p) = pair() else { return };
+    let path = data_dir().unwrap().join(WALK);
+    let mut session = Session::new(CpuRunner::Fast);
+    let a = session.load_path(&path, 0).unwrap();
+    let mut placed = import::load(&path, &Default::default()).unwrap();
+    placed.rig = p.b.clone();
+    let b = session.add(placed, 0).unwrap();
+    let held = [hands(&p, ContactMode::Follow)];
+    let edit = TrajectoryEdit {
+        request: request(&p),
+        follow: Some(FollowOptions::default()),
+    };
+
+    // Refused calls change nothing.
+    let bare = TrajectoryEdit {
+        follow: None,
+        ..edit.clone()
+    };
+    let no_follow = session.commit_with_contacts(a, &bare, &held).unwrap_err();
+    assert!(matches!(no_follow, SessionError::Setup(_)), "{no_follow}");
+    let mut stray = held[0];
+    stray.character = 7;
+    let missing = session
+        .commit_with_contacts(a, &edit, &[stray])
+        .unwrap_err();
+    assert!(
+        matches!(
+            missing,
+            SessionError::Contact(ContactError::NotInScene { .. })
+        ),
+        "{missing}"
+    );
+    assert!(
+        !session.undo(a).unwrap() && !session.undo(b).unwrap(),
+        "nothing was committed"
+    );
+
+    let done = session.commit_with_contacts(a, &edit, &held).unwrap();
+    assert_eq!(
+        done.moved,
+        vec![a, b],
+        "the edited character, then the held one"
+    );
+    let direct = solve(&mut CpuRunner::Fast, &p, &held).unwrap();
+    assert_eq!(
+        session.clip(a).unwrap(),
+        clip_of(&direct, 0),
+        "A as the tool solves it"
+    );
+    assert_eq!(
+        session.clip(b).unwrap(),
+        clip_of(&direct, 1),
+        "B as the tool solves it"
+    );
+    assert_eq!(done.contact_error, direct.contact_error);
+    let arm = arm(&p.b, &p.clip);
+    assert!(
+        done.contact_error[0] <= 1e-4 * arm,
+        "held within 1e-4 × arm: {:?}",
+        done.contact_error
+    );
+    println!(
+        "session: contact error {:.2e} × arm, moved {:?}",
+        done.contact_error[0] / arm,
+        done.moved
+    );
+
+    // Each character's undo takes back its own part of the edit.
+    assert!(session.undo(b).unwrap());
+    assert_eq!(session.clip(b).unwrap(), &p.clip, "B as loaded");
+    assert_eq!(
+        session.clip(a).unwrap(),
+        clip_of(&direct, 0),
+        "A still edited"
+    );
+    assert!(session.undo(a).unwrap());
+    assert_eq!(session.clip(a).unwrap(), &p.clip, "A as loaded");
 }

@@ -45,6 +45,9 @@ pub enum SessionError {
     /// stroke, interval outside the clip, kernel error, ...).
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    /// Contacts could not be held (docs/contacts.md).
+    #[error(transparent)]
+    Contact(#[from] crate::tools::contact::ContactError),
     /// A selection failed (bad stroke, nothing visible, degenerate camera).
     #[error(transparent)]
     Select(#[from] SelectError),

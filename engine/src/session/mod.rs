@@ -21,7 +21,10 @@
 //!   as one edit of the stack; [`Session::pose_line`] does the same with
 //!   pins and IK constraints, and further lines at the same frame keep
 //!   what the earlier ones posed (§8) until [`Session::end_lines`]; [`Session::select`] tells which character
-//!   (or ghost) and bodyline a stroke means (§3, §6).
+//!   (or ghost) and bodyline a stroke means (§3, §6);
+//! - [`Session::commit_with_contacts`] makes a trajectory edit with
+//!   contacts held between characters (§3.3, docs/contacts.md) and commits
+//!   every character it moved.
 //!
 //! Steady state allocates nothing: a preview of an edit already set up and
 //! `pose_at` reuse the storage of the call before (checked by a counting
@@ -33,10 +36,12 @@
 //! thread reads a [`Snapshot`] instead: the committed rig and clip behind
 //! `Arc`s, `Send + Sync`, posed without the session.
 
+mod contacts;
 mod error;
 mod keys;
 pub mod preview;
 
+pub use contacts::ContactCommit;
 pub use error::SessionError;
 pub use keys::{Channel, EditedChannels, LocalKeys};
 pub use preview::PreviewInfo;

@@ -6,6 +6,7 @@
 
 mod arrays;
 mod camera;
+mod contacts;
 mod errors;
 mod session;
 

@@ -394,6 +394,42 @@ impl Session {
         py.detach(|| inner.session.commit()).map_err(session_error)
     }
 
+    /// Solves `edit` for `stroke` with `contacts` held and commits every
+    /// character it moved (docs/contacts.md): a list of dicts
+    /// `{"character", "controller", "to": {"character", "controller"} or
+    /// {"point": [x, y, z]}, "frames": [first, last], "mode": "follow" or
+    /// "halfway"}`, characters by handle. Returns `{moved, contact_error}`:
+    /// the handles moved (each undone apart) and, per contact, the largest
+    /// distance between the held end and where it is held.
+    fn commit_with_contacts<'py>(
+        &mut self,
+        py: Python<'py>,
+        mut edit: PyRefMut<'_, Edit>,
+        stroke: Floats<'py>,
+        contacts: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let json = py
+            .import("json")?
+            .call_method1("dumps", (contacts,))?
+            .extract::<String>()?;
+        let samples = stroke_samples(&stroke)?;
+        let edit = &mut *edit;
+        edit.inner.request.stroke = samples;
+        let inner = self.inner()?;
+        let contacts = crate::contacts::parse(&inner.session, &json)?;
+        let done = py
+            .detach(|| {
+                inner
+                    .session
+                    .commit_with_contacts(edit.character, &edit.inner, &contacts)
+            })
+            .map_err(session_error)?;
+        let out = PyDict::new(py);
+        out.set_item("moved", done.moved)?;
+        out.set_item("contact_error", done.contact_error)?;
+        Ok(out)
+    }
+
     /// Takes back a character's last edit; False when there is none.
     fn undo(&mut self, character: usize) -> PyResult<bool> {
         self.inner()?.session.undo(character).map_err(session_error)

@@ -118,6 +118,44 @@ def test_an_unreachable_stroke_is_reported_not_hidden(session):
     assert info["max_end_error"] > 0.1
 
 
+def test_held_hands_follow_the_redrawn_wrist_and_undo_apart(session):
+    # B walks the same clip as A; B's left hand holds A's right hand (at the
+    # offset they had at FIRST) until frame 260, then stays where it was left.
+    a, b = session.load_path(BVH), session.load_path(BVH)
+    names = session.controllers(a)
+    rw, lw = names.index("RightWrist"), names.index("LeftWrist")
+    grip = session.pose_at(b, FIRST)[lw, :3, 3] - session.pose_at(a, FIRST)[rw, :3, 3]
+    before, later = session.pose_at(b, FIRST), session.pose_at(b, 240)
+    arm = sum(np.linalg.norm(before[names.index(x), :3, 3] - before[names.index(y), :3, 3])
+              for x, y in (("LeftShoulder", "LeftElbow"), ("LeftElbow", "LeftWrist")))
+    _, _, _, stroke, edit = wrist_edit(session, a)
+    held = [{"character": b, "controller": "LeftWrist",
+             "to": {"character": a, "controller": "RightWrist"}, "frames": [FIRST, 260]}]
+    for bad, error in (
+        ([{**held[0], "controller": "Tail"}], croquis.ArgumentError),
+        ([{**held[0], "to": {"point": [0, 0, 0], "character": a}}], croquis.ArgumentError),
+        ([{**held[0], "grip": 1}], croquis.ArgumentError),
+        ([{**held[0], "frames": [FIRST, LAST + 5]}], croquis.EditError),
+    ):
+        with pytest.raises(error):
+            session.commit_with_contacts(edit, stroke, bad)
+    assert not session.undo(b), "a refused call commits nothing"
+
+    done = session.commit_with_contacts(edit, stroke, held)
+    assert done["moved"] == [a, b]
+    apart = max(np.linalg.norm(session.pose_at(b, f)[lw, :3, 3] - session.pose_at(a, f)[rw, :3, 3] - grip)
+                for f in range(FIRST, 261))
+    left = session.pose_at(b, 260)[lw, :3, 3]
+    drift = max(np.linalg.norm(session.pose_at(b, f)[lw, :3, 3] - left) for f in range(261, LAST + 1))
+    moved = max(np.linalg.norm(session.pose_at(b, f)[lw, :3, 3] - before[lw, :3, 3]) for f in (FIRST, 260))
+    print(f"held hands: apart <= {apart / arm:.2e} x arm, left hand drifts {drift / arm:.2e} x arm after release")
+    assert apart <= 1e-4 * arm and done["contact_error"][0] <= 1e-4 * arm
+    assert drift <= 1e-4 * arm, "released, the hand stays where the contact left it"
+    assert moved > 0.05 * arm, "the held hand really moved"
+    assert session.undo(b) and np.array_equal(session.pose_at(b, 240), later), "B as loaded"
+    assert session.edited_controllers(a), "A keeps its edit"
+
+
 def test_the_vulkan_backend_poses_as_the_cpu(monkeypatch):
     # Every kernel batch to the device, under the validation layer.
     monkeypatch.setenv("CROQUIS_GPU_MIN_WORKS", "0")
