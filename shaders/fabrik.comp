@@ -7,9 +7,11 @@
 // Batched FABRIK: one invocation = one chain (tree) at one frame, reading
 // params.joints item rows and writing as many output rows; the table is the
 // batch's chain shape. Reference twin: cpu-reference/src/kernels/fabrik.rs.
-// The JOINTS variants (chosen by the engine from params.joints) handle
-// WORKS_PER_INVOCATION consecutive chains per invocation, plain simple
-// chains through the unrolled fabrik_solve_chains.
+// The JOINTS variants (chosen by the engine from params.joints, for plain
+// simple chains only: Fabrik::variant) handle WORKS_PER_INVOCATION
+// consecutive chains per invocation through the unrolled
+// fabrik_solve_chains, and carry no general solver (lavapipe JITs each
+// variant; the general code would double that time).
 #include "kernel.glsl"
 
 layout(local_size_x = WG_SIZE) in;
@@ -35,15 +37,22 @@ bool fabrik_read_shape(uint j) {
     return ok && fabrik_topology(j);
 }
 
+// One work item's positions copied through, flagged FABRIK_BAD_BATCH.
+void fabrik_reject(uint work, uint j) {
+    uint base = work * j;
+    for (uint i = 0u; i < j; i++) {
+        FabrikJoint row = items[base + i];
+        outs[base + i] = FabrikOut(
+            vec3(row.position[0], row.position[1], row.position[2]), FABRIK_BAD_BATCH);
+    }
+}
+
+#ifndef JOINTS
 // One work item through the general solver (or flagged when `ok` is false).
 void fabrik_general(uint work, uint j, bool ok) {
     uint base = work * j;
     if (!ok) {
-        for (uint i = 0u; i < j; i++) {
-            FabrikJoint row = items[base + i];
-            outs[base + i] = FabrikOut(
-                vec3(row.position[0], row.position[1], row.position[2]), FABRIK_BAD_BATCH);
-        }
+        fabrik_reject(work, j);
         return;
     }
     for (uint i = 0u; i < j; i++) {
@@ -56,6 +65,7 @@ void fabrik_general(uint work, uint j, bool ok) {
         outs[base + i] = FabrikOut(f_p[i], iters);
     }
 }
+#endif
 
 void main() {
     uint j = pc.params.joints;
@@ -91,9 +101,10 @@ void main() {
         }
         return;
     }
+    // Not a table this variant serves (the engine never sends one here).
     for (uint w = 0u; w < uint(FABRIK_WORKS); w++) {
         if (first + w < count) {
-            fabrik_general(first + w, j, ok);
+            fabrik_reject(first + w, j);
         }
     }
 #else

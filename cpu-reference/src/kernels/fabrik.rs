@@ -1241,10 +1241,14 @@ impl Kernel for Fabrik {
         fabrik_simd_par(params, table, input, out)
     }
 
-    /// `fabrik.comp` is built for every joint count (`JOINTS` = 2…32):
-    /// that build solves plain simple chains fully unrolled.
-    fn variant(params: &FabrikParams) -> Option<u32> {
-        Some(params.joints)
+    /// `fabrik.comp` is built for joint counts `JOINTS` = 2…16: that build
+    /// solves plain simple chains fully unrolled, and only them (trees,
+    /// poles and limits run the plain build), which keeps each variant's
+    /// JIT on lavapipe to the unrolled solver.
+    fn variant(params: &FabrikParams, table: &[FabrikLink]) -> Option<u32> {
+        Topology::new(params, table)
+            .filter(Topology::is_plain_chain)
+            .map(|_| params.joints)
     }
 
     /// Relative to the coordinates' magnitude (at least 1): floats carry a

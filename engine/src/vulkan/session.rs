@@ -34,9 +34,11 @@ pub(crate) struct VulkanSession<K: Kernel> {
     /// Variants this session has used (and warmed), by value.
     variants: Vec<(u32, Arc<Pipeline>)>,
     table: Buffer,
+    /// The resident table as uploaded (its rows bound, and read by
+    /// [`Kernel::variant`]).
+    resident: Vec<K::Table>,
     items: Buffer,
     outs: Buffer,
-    table_rows: usize,
     pool: vk::DescriptorPool,
     sets: Vec<vk::DescriptorSet>,
     command_pool: vk::CommandPool,
@@ -77,9 +79,9 @@ impl<K: Kernel> VulkanSession<K> {
             cache: cache.clone(),
             variants: Vec::new(),
             table: Buffer::new(device, &format!("{name}.table"), 16, Direction::Upload)?,
+            resident: Vec::new(),
             items: Buffer::new(device, &format!("{name}.items"), 16, Direction::Upload)?,
             outs: Buffer::new(device, &format!("{name}.outs"), 16, Direction::Readback)?,
-            table_rows: 0,
             pool: vk::DescriptorPool::null(),
             sets: Vec::new(),
             command_pool,
@@ -140,7 +142,8 @@ impl<K: Kernel> VulkanSession<K> {
             )?;
         }
         self.table.bytes_mut()[..bytes.len()].copy_from_slice(bytes);
-        self.table_rows = table.len();
+        self.resident.clear();
+        self.resident.extend_from_slice(table);
         Ok(())
     }
 
@@ -159,11 +162,12 @@ impl<K: Kernel> VulkanSession<K> {
         Ok(stats)
     }
 
-    /// The pipeline a run with `params` uses: the variant named by
-    /// [`Kernel::variant`] when the shader table has it (built, checked and
-    /// warmed with an empty dispatch on first use), else the plain build.
+    /// The pipeline a run with `params` uses: the variant that
+    /// [`Kernel::variant`] names for the resident table when the shader
+    /// table has it (built, checked and warmed with an empty dispatch on
+    /// first use), else the plain build.
     fn pipeline_for(&mut self, params: &K::Params) -> Result<Arc<Pipeline>, EngineError> {
-        let Some(value) = K::variant(params) else {
+        let Some(value) = K::variant(params, &self.resident) else {
             return Ok(self.pipeline.clone());
         };
         if let Some((_, p)) = self.variants.iter().find(|(v, _)| *v == value) {
@@ -278,7 +282,7 @@ impl<K: Kernel> VulkanSession<K> {
                 raw.allocate_descriptor_sets(&alloc)
             })?;
         }
-        let table_range = (self.table_rows * size_of::<K::Table>()).max(16) as u64;
+        let table_range = (self.resident.len() * size_of::<K::Table>()).max(16) as u64;
         for (chunk, &set) in chunks.iter().zip(&self.sets) {
             let table = [vk::DescriptorBufferInfo {
                 buffer: self.table.raw,
