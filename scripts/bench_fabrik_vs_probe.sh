@@ -17,7 +17,9 @@ mkdir -p "$out"
 cargo build --release --locked --manifest-path "$probe/Cargo.toml" --target-dir target/limits-probe
 LIMITS_B=15360,100000 LIMITS_J=4,16 LIMITS_VARIANTS="AoS,AoS4 x4+constN" \
   target/limits-probe/release/limits fabrik | tee "$out/probe.txt"
-cargo bench --locked -p croquis-benches --bench kernels -- --output-format bencher '^fabrik/' \
+# --workspace, not -p: the same feature set as the test build, so nothing
+# is rebuilt (-p re-resolves features and recompiles every crate).
+cargo bench --locked --workspace --bench kernels -- --output-format bencher '^fabrik/' \
   | tee "$out/croquis.txt"
 
 python3 - "$out/probe.txt" "$out/croquis.txt" <<'EOF'
