@@ -170,7 +170,7 @@ pub(crate) struct SceneJson {
     all: bool,
     /// Held by `trajectory --scene` (docs/contacts.md).
     #[serde(default)]
-    pub(crate) contacts: Vec<ContactJson>,
+    pub(crate) contacts: Vec<croquis_engine::tools::contact_spec::ContactSpec<String>>,
 }
 
 impl SceneJson {
@@ -178,28 +178,6 @@ impl SceneJson {
     pub(crate) fn has_camera(&self) -> bool {
         self.camera.is_some()
     }
-}
-
-/// A contact of the scene file: `character`'s `controller` holds `to`
-/// over `frames` (inclusive).
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct ContactJson {
-    pub(crate) character: String,
-    pub(crate) controller: String,
-    pub(crate) to: ContactToJson,
-    pub(crate) frames: [i32; 2],
-    #[serde(default)]
-    pub(crate) mode: croquis_engine::tools::contact::ContactMode,
-}
-
-/// What a contact holds: another character's controller, or a point.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct ContactToJson {
-    pub(crate) character: Option<String>,
-    pub(crate) controller: Option<String>,
-    pub(crate) point: Option<[f32; 3]>,
 }
 
 fn select_error(e: SelectError) -> CliError {

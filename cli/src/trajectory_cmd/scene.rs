@@ -7,7 +7,7 @@
 use super::{edit_error, edited_of, spec_of, TrajectoryArgs};
 use crate::pictures::{project, EditPicture, Paint};
 use crate::pose_cmd::write_clip;
-use crate::select_cmd::{load_scene, ContactJson};
+use crate::select_cmd::load_scene;
 use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::batch::spec::{read_files, EditSpec};
@@ -15,9 +15,10 @@ use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::tools::contact::{
     edit_with_contacts, Character, Contact, ContactMode, ContactTo,
 };
+use croquis_engine::tools::contact_spec::ContactSpec;
 use croquis_engine::tools::select::Scene;
 use croquis_engine::Engine;
-use glam::{Vec2, Vec3};
+use glam::Vec2;
 use std::path::{Path, PathBuf};
 
 /// Runs the scene form of the subcommand.
@@ -158,7 +159,11 @@ pub(super) fn run(
         &camera_path,
         &serde_json::to_string_pretty(camera).unwrap_or_default(),
     )?;
-    let first = &done.edit.controllers[0];
+    let Some(first) = done.edit.controllers.first() else {
+        return Err(CliError::Usage(
+            "trajectory --scene: no controller was edited".into(),
+        ));
+    };
     let stroke_px: Vec<Vec2> = request.stroke.iter().map(StrokeSample::pos).collect();
     let after = |c: usize| {
         let clip = done.solved[c]
@@ -224,40 +229,12 @@ fn character_index(scene: &Scene, name: &str) -> Result<usize, CliError> {
 }
 
 /// A scene file's contact, its names resolved.
-fn contact_of(scene: &Scene, i: usize, c: &ContactJson) -> Result<Contact, CliError> {
-    let bad = |what: String| CliError::Usage(format!("contact {i}: {what}"));
-    let character = character_index(scene, &c.character).map_err(|e| bad(e.to_string()))?;
-    let controller = scene.characters[character]
-        .rig
-        .require(&c.controller)
-        .map_err(|e| bad(e.to_string()))?;
-    let to = match (&c.to.character, &c.to.controller, c.to.point) {
-        (Some(who), Some(name), None) => {
-            let character = character_index(scene, who).map_err(|e| bad(e.to_string()))?;
-            let controller = scene.characters[character]
-                .rig
-                .require(name)
-                .map_err(|e| bad(e.to_string()))?;
-            ContactTo::Controller {
-                character,
-                controller,
-            }
-        }
-        (None, None, Some(p)) => ContactTo::Point(Vec3::from(p)),
-        _ => {
-            return Err(bad(
-                "`to` is either {\"character\", \"controller\"} or {\"point\": [x, y, z]}".into(),
-            ))
-        }
-    };
-    Ok(Contact {
-        character,
-        controller,
-        to,
-        first: c.frames[0],
-        last: c.frames[1],
-        mode: c.mode,
-    })
+fn contact_of(scene: &Scene, i: usize, c: &ContactSpec<String>) -> Result<Contact, CliError> {
+    c.resolve(
+        |name| character_index(scene, name).map_err(|e| e.to_string()),
+        |index| scene.characters.get(index).map(|c| &c.rig),
+    )
+    .map_err(|what| CliError::Usage(format!("contact {i}: {what}")))
 }
 
 /// `character controller` or `point [x, y, z]`, for the report.

@@ -407,16 +407,26 @@ fn solve_order(
     Ok(order)
 }
 
+/// World position of `controller` at `frame` in `clip`.
+fn position(rig: &Rig, clip: &Clip, controller: usize, frame: i32) -> Vec3 {
+    clip.sample(rig, frame as f32)
+        .world_of(rig, controller)
+        .w_axis
+        .truncate()
+}
+
 /// World position of `controller` at each frame of `interval` in `clip`.
 fn path(rig: &Rig, clip: &Clip, controller: usize, interval: (i32, i32)) -> Vec<Vec3> {
     (interval.0..=interval.1)
-        .map(|f| {
-            clip.sample(rig, f as f32)
-                .world_of(rig, controller)
-                .w_axis
-                .truncate()
-        })
+        .map(|f| position(rig, clip, controller, f))
         .collect()
+}
+
+/// The follower's offset from the leader's `controller` at the contact's
+/// first frame, in the animations before the edit.
+fn grip(characters: &[Character<'_>], k: &Contact, leader: usize, controller: usize) -> Vec3 {
+    let (l, f) = (characters[leader], characters[k.character]);
+    position(f.rig, f.clip, k.controller, k.first) - position(l.rig, l.clip, controller, k.first)
 }
 
 /// The clip a character plays after the characters solved so far.
@@ -445,10 +455,7 @@ fn hold_points(
             controller,
         } => {
             let l = characters[character];
-            let f = characters[k.character];
-            let at = (k.first, k.first);
-            let grip =
-                path(f.rig, f.clip, k.controller, at)[0] - path(l.rig, l.clip, controller, at)[0];
+            let grip = grip(characters, k, character, controller);
             path(
                 l.rig,
                 final_clip(characters, solved, character),
@@ -528,10 +535,8 @@ fn halfway_targets(
         else {
             continue;
         };
-        let (l, f) = (characters[character], characters[k.character]);
-        let at = (k.first, k.first);
-        let grip =
-            path(f.rig, f.clip, k.controller, at)[0] - path(l.rig, l.clip, controller, at)[0];
+        let f = characters[k.character];
+        let grip = grip(characters, k, character, controller);
         let own = path(f.rig, f.clip, k.controller, interval);
         for frame in k.first..=k.last {
             let i = (frame - interval.0) as usize;

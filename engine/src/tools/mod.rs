@@ -18,6 +18,7 @@ pub mod angle_length;
 pub mod bodyline;
 pub mod chain;
 pub mod contact;
+pub mod contact_spec;
 pub mod fabrik;
 pub mod ghost;
 pub mod ghost_pose;
