@@ -23,6 +23,28 @@ layout(std430, binding = 1) readonly buffer Items { FabrikJoint items[]; };
 layout(std430, binding = 2) writeonly buffer Outs { FabrikOut outs[]; };
 DECLARE_PUSH(FabrikParams)
 
+#ifdef JOINTS
+// Whether the table is the plain simple chain of JOINTS joints (joint i's
+// parent is i - 1, the only effector the end, no pole on an inner joint,
+// no limit): what the engine sends this variant, and what the CPU's
+// `Topology::is_plain_chain` accepts of a valid table. Checked per
+// invocation with the links read in unrolled code (the general
+// fabrik_topology keeps its arrays in memory on lavapipe).
+bool fabrik_variant_table_ok(uint j) {
+    uint rows = uint(links.length());
+    bool ok = j == uint(JOINTS) && rows >= j;
+    [[unroll]] for (int i = 0; i < JOINTS; i++) {
+        FabrikLink l = links[min(uint(i), max(rows, 1u) - 1u)];
+        uint parent = i == 0 ? FABRIK_ROOT : uint(i - 1);
+        bool effector = (l.flags & LINK_EFFECTOR) != 0u;
+        bool inner = i > 0 && i < JOINTS - 1;
+        ok = ok && l.parent == parent && effector == (i == JOINTS - 1)
+            && (l.flags & (LINK_HINGE | LINK_CONE)) == 0u
+            && !(inner && (l.flags & LINK_POLE) != 0u);
+    }
+    return ok;
+}
+#else
 // Reads the table and derives the shape; false when the batch is malformed.
 bool fabrik_read_shape(uint j) {
     bool ok = j > 0u && j <= FABRIK_MAX_JOINTS && uint(links.length()) >= j;
@@ -36,6 +58,7 @@ bool fabrik_read_shape(uint j) {
     }
     return ok && fabrik_topology(j);
 }
+#endif
 
 // One work item's positions copied through, flagged FABRIK_BAD_BATCH.
 void fabrik_reject(uint work, uint j) {
@@ -75,8 +98,7 @@ void main() {
     if (first >= count) {
         return;
     }
-    bool ok = fabrik_read_shape(j);
-    if (ok && fabrik_is_plain_chain(j)) {
+    if (fabrik_variant_table_ok(j)) {
         // Past the chunk's end a slot repeats the last item; it is not written.
         vec3 cp[FABRIK_WORKS][JOINTS];
         vec3 te[FABRIK_WORKS];

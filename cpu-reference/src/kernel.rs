@@ -70,15 +70,17 @@ pub trait Kernel: Sized + 'static {
 
     /// The kernel's fastest CPU driver, bit-identical to [`Kernel::eval`]
     /// item by item: rayon over `eval` unless a kernel has better (FABRIK
-    /// runs SIMD blocks). [`CpuRunner::Fast`] and the engine's CPU route
-    /// call it; `out` was checked against `input` by the caller.
+    /// runs SIMD blocks). Only [`CpuRunner::Fast`] calls it, once the batch
+    /// passed [`validate`], so it does not check it again (a second scan of
+    /// the items cost a fifth of a short FABRIK batch).
     fn run_cpu_fast(
         params: &Self::Params,
         table: &[Self::Table],
         input: &[Self::Item],
         out: &mut [Self::Out],
     ) -> Result<(), BatchError> {
-        run_par::<Self>(params, table, input, out)
+        par_eval::<Self>(params, table, input, out);
+        Ok(())
     }
 
     /// Largest absolute difference per output scalar that CPU and GPU may
@@ -315,13 +317,23 @@ pub(crate) fn run_par<K: Kernel>(
     out: &mut [K::Out],
 ) -> Result<(), BatchError> {
     validate::<K>(params, table, input, out.len())?;
+    par_eval::<K>(params, table, input, out);
+    Ok(())
+}
+
+/// [`run_par`] on a batch that already passed [`validate`].
+fn par_eval<K: Kernel>(
+    params: &K::Params,
+    table: &[K::Table],
+    input: &[K::Item],
+    out: &mut [K::Out],
+) {
     let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
     input
         .par_chunks_exact(per_in)
         .zip(out.par_chunks_exact_mut(per_out))
         .with_min_len(256)
         .for_each(|(i, o)| K::eval(params, table, i, o));
-    Ok(())
 }
 
 /// Where a batch ran.

@@ -12,7 +12,7 @@ fn check_ptr<T>(ptr: *const T, what: &str) -> Result<(), Failure> {
             format!("{what} is null"),
         ));
     }
-    if (ptr as usize) % std::mem::align_of::<T>() != 0 {
+    if !ptr.is_aligned() {
         return Err(Failure::invalid(format!(
             "{what} is not aligned to {} bytes",
             std::mem::align_of::<T>()

@@ -525,14 +525,6 @@ void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][JOINTS], vec3 te[FABRIK_WOR
     }
 }
 
-// Whether the derived shape is the plain simple chain of JOINTS joints.
-bool fabrik_is_plain_chain(uint j) {
-    bool plain = f_simple && j == uint(JOINTS);
-    for (uint i = 0u; i < j; i++) {
-        plain = plain && f_pole_child[i] == FABRIK_NONE;
-    }
-    return plain;
-}
 #endif
 
 #endif

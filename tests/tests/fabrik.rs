@@ -10,7 +10,7 @@ use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
 use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Validation};
 use croquis_reference::kernel::{CpuRunner, Runner};
-use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
+use croquis_reference::kernels::fabrik::{fabrik_simd, fabrik_simd_in, Fabrik, SimdBuild};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_ROOT, LINK_EFFECTOR,
     LINK_POLE,
@@ -273,6 +273,50 @@ fn seq_rayon_simd_and_vulkan_agree_after_the_same_iterations() {
         worst[0], worst[1], worst[2]
     );
     assert_no_validation_messages(&engine);
+}
+
+/// Every SIMD build this CPU runs (AVX-512, AVX2, the baseline's SSE2)
+/// solves the 100 006-chain set bit for bit as the scalar reference does,
+/// in exact and in fast mode: the builds differ only in register width.
+#[test]
+fn every_simd_build_equals_the_scalar_reference_bit_for_bit() {
+    let exact = FabrikParams {
+        joints: 0,
+        max_iterations: 10,
+        tolerance: 0.0,
+        flags: 0,
+    };
+    let mut builds_run = Vec::new();
+    for b in all_batches(exact) {
+        let j = b.params.joints;
+        for flags in [0, FABRIK_FAST] {
+            let params = FabrikParams { flags, ..b.params };
+            let mut seq = vec![FabrikOut::default(); b.items.len()];
+            CpuRunner::Seq
+                .run::<Fabrik>(&params, &b.links, &b.items, &mut seq)
+                .unwrap();
+            for build in [SimdBuild::Avx512, SimdBuild::Avx2, SimdBuild::Baseline] {
+                if !build.supported() {
+                    continue;
+                }
+                let mut simd = vec![FabrikOut::default(); b.items.len()];
+                fabrik_simd_in(build, &params, &b.links, &b.items, &mut simd).unwrap();
+                let first = seq.iter().zip(&simd).position(|(a, b)| a != b);
+                assert!(
+                    first.is_none(),
+                    "J={j} flags={flags} {build:?}: row {first:?} differs from the scalar reference"
+                );
+                if !builds_run.contains(&build) {
+                    builds_run.push(build);
+                }
+            }
+        }
+    }
+    assert!(
+        builds_run.contains(&SimdBuild::Baseline),
+        "baseline build ran"
+    );
+    eprintln!("SIMD builds equal to the scalar reference: {builds_run:?}");
 }
 
 /// Fast mode (`FABRIK_FAST`) on the 100 006-chain set, 10 fixed

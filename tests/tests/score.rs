@@ -61,7 +61,7 @@ fn scene_batch(
                         rng.range(-0.5, 0.5),
                     );
                 // A few controllers behind the eye (z > 8).
-                if rng.next_u32() % 40 == 0 {
+                if rng.next_u32().is_multiple_of(40) {
                     p + Vec3::new(0.0, 0.0, 10.0)
                 } else {
                     p
@@ -70,7 +70,7 @@ fn scene_batch(
             .collect();
         let mut tile = Vec::new();
         for g in 0..=ghosts {
-            let copy = g > 0 && rng.next_u32() % 8 == 0;
+            let copy = g > 0 && rng.next_u32().is_multiple_of(8);
             let world: Vec<Vec3> = if g == 0 || copy {
                 current.clone()
             } else {

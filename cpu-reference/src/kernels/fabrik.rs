@@ -39,8 +39,12 @@ use crate::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST,
     FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR, LINK_HINGE, LINK_POLE, MIN_SEGMENT,
 };
+use lanes::{Block, Group, Lane, Lanes, GROUPS};
 use rayon::prelude::*;
-use std::ops::{Add, Div, Mul, Sub};
+
+mod lanes;
+#[cfg(target_arch = "x86_64")]
+mod x86;
 
 const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
 
@@ -48,11 +52,6 @@ const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
 /// seam): squared distances stay far inside f32.
 pub const FABRIK_MAX_COORD: f32 = 1e18;
 const NONE: usize = usize::MAX;
-/// Chains per block of the SIMD driver: four AVX2 registers of `f32` per
-/// value. A chain's passes are one long dependency chain of square roots
-/// and divisions, so one register's worth of lanes leaves the divider
-/// waiting on latency; four independent registers keep it busy.
-pub const SIMD_LANES: usize = 32;
 
 /// The batch's chain shape, checked and derived once from the table.
 #[derive(Clone, Copy, Debug)]
@@ -189,6 +188,11 @@ trait Shape: Copy {
     fn contributes(&self, i: usize) -> bool;
     fn pole_child(&self, i: usize) -> usize;
     fn simple(&self) -> bool;
+    /// Whether joint `i`'s target row is read (an effector's target, a
+    /// pole point, a frame row's axis); the SIMD driver loads only those.
+    fn reads_target(&self, _i: usize) -> bool {
+        true
+    }
     /// Sets up the limited joints' frames before the first pass. The
     /// limit hooks are methods, not branches in the solver, so that shapes
     /// without limits never instantiate (or inline) the limit code.
@@ -316,305 +320,9 @@ impl<const J: usize> Shape for SimpleChain<J> {
     fn simple(&self) -> bool {
         J >= 2
     }
-}
-
-/// What the solver needs of a lane: IEEE arithmetic (no fused multiply-add,
-/// so every lane type rounds alike), comparisons and selects.
-trait Lane:
-    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
-{
-    type Mask: Copy;
-    fn splat(v: f32) -> Self;
-    fn sqrt(self) -> Self;
-    /// The hardware estimate of `1 / sqrt(self)` (fast mode), lane by
-    /// lane the same instruction for every lane type.
-    fn rsqrt_estimate(self) -> Self;
-    /// `self <= o` (false for NaN).
-    fn le(self, o: Self) -> Self::Mask;
-    /// `self > o` (false for NaN).
-    fn gt(self, o: Self) -> Self::Mask;
-    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    fn not(a: Self::Mask) -> Self::Mask;
-    fn any(a: Self::Mask) -> bool;
-    fn all(a: Self::Mask) -> bool;
-}
-
-impl Lane for f32 {
-    type Mask = bool;
     #[inline(always)]
-    fn splat(v: f32) -> Self {
-        v
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f32::sqrt(self)
-    }
-    #[inline(always)]
-    fn rsqrt_estimate(self) -> Self {
-        rsqrt_estimate4([self; 4])[0]
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> bool {
-        self <= o
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> bool {
-        self > o
-    }
-    #[inline(always)]
-    fn select(m: bool, a: Self, b: Self) -> Self {
-        if m {
-            a
-        } else {
-            b
-        }
-    }
-    #[inline(always)]
-    fn and(a: bool, b: bool) -> bool {
-        a && b
-    }
-    #[inline(always)]
-    fn or(a: bool, b: bool) -> bool {
-        a || b
-    }
-    #[inline(always)]
-    fn not(a: bool) -> bool {
-        !a
-    }
-    #[inline(always)]
-    fn any(a: bool) -> bool {
-        a
-    }
-    #[inline(always)]
-    fn all(a: bool) -> bool {
-        a
-    }
-}
-
-/// `W` `f32` lanes; element-wise loops that LLVM turns into `W / 8` AVX2
-/// instructions each (twice as many SSE ones without AVX2).
-#[derive(Clone, Copy, Debug)]
-#[repr(C, align(32))]
-struct Lanes<const W: usize>([f32; W]);
-
-/// `+ − × ÷` part by part over the `$n` parts (`.0[i]`) of `$ty`.
-macro_rules! elementwise_ops {
-    ([$($gen:tt)*] $ty:ty, $n:ident) => {
-        elementwise_ops!(@op [$($gen)*] $ty, $n, Add, add, +);
-        elementwise_ops!(@op [$($gen)*] $ty, $n, Sub, sub, -);
-        elementwise_ops!(@op [$($gen)*] $ty, $n, Mul, mul, *);
-        elementwise_ops!(@op [$($gen)*] $ty, $n, Div, div, /);
-    };
-    (@op [$($gen:tt)*] $ty:ty, $n:ident, $tr:ident, $f:ident, $op:tt) => {
-        impl<$($gen)*> $tr for $ty {
-            type Output = $ty;
-            #[inline(always)]
-            fn $f(self, o: $ty) -> $ty {
-                let mut r = self;
-                for i in 0..$n {
-                    r.0[i] = self.0[i] $op o.0[i];
-                }
-                r
-            }
-        }
-    };
-}
-elementwise_ops!([const W: usize] Lanes<W>, W);
-
-#[allow(
-    clippy::needless_range_loop,
-    reason = "one indexed loop over lanes compiles to one vector instruction"
-)]
-impl<const W: usize> Lane for Lanes<W> {
-    type Mask = [u32; W];
-    #[inline(always)]
-    fn splat(v: f32) -> Self {
-        Lanes([v; W])
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        let mut r = self;
-        for l in 0..W {
-            r.0[l] = self.0[l].sqrt();
-        }
-        r
-    }
-    #[inline(always)]
-    fn rsqrt_estimate(self) -> Self {
-        let mut r = self;
-        for (o, i) in r.0.chunks_exact_mut(4).zip(self.0.chunks_exact(4)) {
-            let e = rsqrt_estimate4([i[0], i[1], i[2], i[3]]);
-            o.copy_from_slice(&e);
-        }
-        r
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> Self::Mask {
-        let mut m = [0; W];
-        for l in 0..W {
-            m[l] = if self.0[l] <= o.0[l] { !0 } else { 0 };
-        }
-        m
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Self::Mask {
-        let mut m = [0; W];
-        for l in 0..W {
-            m[l] = if self.0[l] > o.0[l] { !0 } else { 0 };
-        }
-        m
-    }
-    #[inline(always)]
-    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
-        let mut r = a;
-        for l in 0..W {
-            r.0[l] = f32::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]));
-        }
-        r
-    }
-    #[inline(always)]
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        let mut m = a;
-        for l in 0..W {
-            m[l] = a[l] & b[l];
-        }
-        m
-    }
-    #[inline(always)]
-    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        let mut m = a;
-        for l in 0..W {
-            m[l] = a[l] | b[l];
-        }
-        m
-    }
-    #[inline(always)]
-    fn not(a: Self::Mask) -> Self::Mask {
-        let mut m = a;
-        for l in 0..W {
-            m[l] = !a[l];
-        }
-        m
-    }
-    #[inline(always)]
-    fn any(a: Self::Mask) -> bool {
-        a.iter().fold(0, |m, &x| m | x) != 0
-    }
-    #[inline(always)]
-    fn all(a: Self::Mask) -> bool {
-        a.iter().fold(!0, |m, &x| m & x) == !0
-    }
-}
-
-/// `K` independent lane groups side by side: each operation is issued once
-/// per group, so the groups' dependency chains (square root → division →
-/// next joint) overlap in the pipeline. Built from one-register groups so
-/// that every operation stays a register operation.
-#[derive(Clone, Copy, Debug)]
-struct Multi<L, const K: usize>([L; K]);
-
-elementwise_ops!([L: Lane, const K: usize] Multi<L, K>, K);
-
-#[allow(
-    clippy::needless_range_loop,
-    reason = "one indexed loop over lanes compiles to one vector instruction"
-)]
-impl<L: Lane, const K: usize> Lane for Multi<L, K> {
-    type Mask = [L::Mask; K];
-    #[inline(always)]
-    fn splat(v: f32) -> Self {
-        Multi([L::splat(v); K])
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        let mut r = self;
-        for k in 0..K {
-            r.0[k] = self.0[k].sqrt();
-        }
-        r
-    }
-    #[inline(always)]
-    fn rsqrt_estimate(self) -> Self {
-        let mut r = self;
-        for k in 0..K {
-            r.0[k] = self.0[k].rsqrt_estimate();
-        }
-        r
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> Self::Mask {
-        let mut m = [self.0[0].le(o.0[0]); K];
-        for k in 1..K {
-            m[k] = self.0[k].le(o.0[k]);
-        }
-        m
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Self::Mask {
-        let mut m = [self.0[0].gt(o.0[0]); K];
-        for k in 1..K {
-            m[k] = self.0[k].gt(o.0[k]);
-        }
-        m
-    }
-    #[inline(always)]
-    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
-        let mut r = a;
-        for k in 0..K {
-            r.0[k] = L::select(m[k], a.0[k], b.0[k]);
-        }
-        r
-    }
-    #[inline(always)]
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        let mut m = a;
-        for k in 0..K {
-            m[k] = L::and(a[k], b[k]);
-        }
-        m
-    }
-    #[inline(always)]
-    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        let mut m = a;
-        for k in 0..K {
-            m[k] = L::or(a[k], b[k]);
-        }
-        m
-    }
-    #[inline(always)]
-    fn not(a: Self::Mask) -> Self::Mask {
-        let mut m = a;
-        for k in 0..K {
-            m[k] = L::not(a[k]);
-        }
-        m
-    }
-    #[inline(always)]
-    fn any(a: Self::Mask) -> bool {
-        a.iter().any(|&m| L::any(m))
-    }
-    #[inline(always)]
-    fn all(a: Self::Mask) -> bool {
-        a.iter().all(|&m| L::all(m))
-    }
-}
-
-/// A block of [`SIMD_LANES`] chains: `K` register groups of `W` lanes.
-type Block<const W: usize, const K: usize> = Multi<Lanes<W>, K>;
-
-impl<const W: usize, const K: usize> Block<W, K> {
-    /// Lane `l` of the block.
-    #[inline(always)]
-    fn lane(&self, l: usize) -> f32 {
-        self.0[l / W].0[l % W]
-    }
-
-    /// Sets lane `l` of the block.
-    #[inline(always)]
-    fn set_lane(&mut self, l: usize, v: f32) {
-        self.0[l / W].0[l % W] = v;
+    fn reads_target(&self, i: usize) -> bool {
+        i == J - 1
     }
 }
 
@@ -669,26 +377,6 @@ impl<L: Lane, const N: usize> Work<L, N> {
                 child_len: z,
             },
         }
-    }
-}
-
-/// Four lanes' `1 / sqrt` estimates: `rsqrtps` on x86-64 (SSE, always
-/// there; about 12 bits), the exact value elsewhere.
-#[inline(always)]
-fn rsqrt_estimate4(x: [f32; 4]) -> [f32; 4] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{__m128, _mm_rsqrt_ps};
-        // SAFETY: `[f32; 4]` and `__m128` are both 16 plain bytes, every
-        // bit pattern valid for each; SSE is part of the x86-64 baseline.
-        unsafe {
-            let v: __m128 = std::mem::transmute::<[f32; 4], __m128>(x);
-            std::mem::transmute::<__m128, [f32; 4]>(_mm_rsqrt_ps(v))
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        x.map(|v| 1.0 / v.sqrt())
     }
 }
 
@@ -1238,7 +926,8 @@ impl Kernel for Fabrik {
         input: &[FabrikJoint],
         out: &mut [FabrikOut],
     ) -> Result<(), BatchError> {
-        fabrik_simd_par(params, table, input, out)
+        fabrik_simd_par(params, table, input, out);
+        Ok(())
     }
 
     /// `fabrik.comp` is built for joint counts `JOINTS` = 2…16: that build
@@ -1297,36 +986,40 @@ impl Kernel for Fabrik {
     }
 }
 
-/// Solves consecutive items [`SIMD_LANES`] at a time (a short last block
-/// repeats its last item in the spare lanes and drops their results).
-/// `N` is the joint capacity of the state: `S::joints()` for
-/// [`SimpleChain`], [`FABRIK_MAX_JOINTS`] for a [`Topology`].
+/// Solves consecutive items a block at a time (`K` groups `G` of lanes; a
+/// short last block repeats its last item in the spare lanes and drops
+/// their results). `N` is the joint capacity of the state: `S::joints()`
+/// for [`SimpleChain`], [`FABRIK_MAX_JOINTS`] for a [`Topology`].
+///
+/// # Safety
+/// The CPU must run `G`'s instructions ([`Lanes`] need nothing beyond the
+/// target's baseline; `x86::Avx8` AVX2, `x86::Avx16` AVX-512F).
 #[inline(always)]
-fn simd_blocks<S: Shape, const N: usize, const W: usize, const K: usize>(
+unsafe fn simd_blocks<S: Shape, const N: usize, G: Group, const K: usize>(
     t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
     let j = t.joints();
-    let mut w = Work::<Block<W, K>, N>::new();
-    for (ib, ob) in items
-        .chunks(SIMD_LANES * j)
-        .zip(out.chunks_mut(SIMD_LANES * j))
-    {
+    let rows = Block::<G, K>::LANES * j;
+    let mut w = Work::<Block<G, K>, N>::new();
+    for (ib, ob) in items.chunks(rows).zip(out.chunks_mut(rows)) {
         let n = ib.len() / j;
         if n == 0 {
             continue;
         }
-        for l in 0..SIMD_LANES {
-            let src = &ib[l.min(n - 1) * j..][..j];
-            for (i, row) in src.iter().enumerate() {
-                w.px[i].set_lane(l, row.position[0]);
-                w.py[i].set_lane(l, row.position[1]);
-                w.pz[i].set_lane(l, row.position[2]);
-                w.tx[i].set_lane(l, row.target[0]);
-                w.ty[i].set_lane(l, row.target[1]);
-                w.tz[i].set_lane(l, row.target[2]);
+        // Joint by joint, lane by lane: each lane of a register is written
+        // in place, then the register is read whole.
+        let row = |l: usize, i: usize| &ib[l.min(n - 1) * j + i];
+        for i in 0..j {
+            w.px[i].fill(|l| row(l, i).position[0]);
+            w.py[i].fill(|l| row(l, i).position[1]);
+            w.pz[i].fill(|l| row(l, i).position[2]);
+            if t.reads_target(i) {
+                w.tx[i].fill(|l| row(l, i).target[0]);
+                w.ty[i].fill(|l| row(l, i).target[1]);
+                w.tz[i].fill(|l| row(l, i).target[2]);
             }
         }
         let iters = solve(t, params, &mut w);
@@ -1342,8 +1035,9 @@ fn simd_blocks<S: Shape, const N: usize, const W: usize, const K: usize>(
     }
 }
 
-/// [`simd_blocks`] compiled for AVX2: four 8-lane registers per value (no
-/// FMA in either build: rounding stays that of the scalar path).
+/// [`simd_blocks`] compiled for AVX2: four 8-lane registers per value, 32
+/// chains per block (no FMA in any build: rounding stays that of the
+/// scalar path).
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -1355,10 +1049,12 @@ unsafe fn simd_blocks_avx2<S: Shape, const N: usize>(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
-    simd_blocks::<S, N, 8, { SIMD_LANES / 8 }>(t, params, items, out);
+    // SAFETY: the caller guarantees AVX2.
+    unsafe { simd_blocks::<S, N, x86::Avx8, GROUPS>(t, params, items, out) }
 }
 
-/// [`simd_blocks`] compiled for AVX-512: two 16-lane registers per value.
+/// [`simd_blocks`] compiled for AVX-512: four 16-lane registers per value,
+/// 64 chains per block.
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
@@ -1370,7 +1066,8 @@ unsafe fn simd_blocks_avx512<S: Shape, const N: usize>(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
-    simd_blocks::<S, N, 16, { SIMD_LANES / 16 }>(t, params, items, out);
+    // SAFETY: the caller guarantees AVX-512F.
+    unsafe { simd_blocks::<S, N, x86::Avx16, GROUPS>(t, params, items, out) }
 }
 
 /// The widest build of `simd_blocks` this CPU runs.
@@ -1438,7 +1135,8 @@ fn simd_shape<S: Shape, const N: usize>(
         SimdBuild::Avx2 if build.supported() => unsafe {
             simd_blocks_avx2::<S, N>(t, params, items, out)
         },
-        _ => simd_blocks::<S, N, 8, { SIMD_LANES / 8 }>(t, params, items, out),
+        // SAFETY: `Lanes` run the target's baseline instructions.
+        _ => unsafe { simd_blocks::<S, N, Lanes<8>, GROUPS>(t, params, items, out) },
     }
 }
 
@@ -1488,7 +1186,7 @@ fn simd_dispatch(
     }
 }
 
-/// The FABRIK batch on one thread, [`SIMD_LANES`] chains per step (lanes
+/// The FABRIK batch on one thread, a block of chains per step (lanes
 /// across chains, blocked structure of arrays; see `simd_dispatch` for
 /// which shapes get the specialised block kernel); bit-identical to
 /// `run_seq::<Fabrik>`.
@@ -1519,21 +1217,21 @@ pub fn fabrik_simd_in(
 }
 
 /// Items per rayon task in [`fabrik_simd_par`]: enough blocks to amortise
-/// the task, few enough to balance two cores on a 240-frame edit.
-const PAR_ITEMS: usize = 32 * SIMD_LANES;
+/// the task (16 of the widest build), few enough to balance two cores on a
+/// 240-frame edit.
+const PAR_ITEMS: usize = 1024;
 
-/// [`fabrik_simd`] with rayon over groups of blocks; same results. The
-/// kernel's fastest CPU driver ([`Kernel::run_cpu_fast`]).
+/// [`fabrik_simd`] with rayon over groups of blocks, on a batch that
+/// already passed [`validate`]; same results. The kernel's fastest CPU
+/// driver ([`Kernel::run_cpu_fast`]).
 fn fabrik_simd_par(
     params: &FabrikParams,
     table: &[FabrikLink],
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
-) -> Result<(), BatchError> {
-    validate::<Fabrik>(params, table, items, out.len())?;
+) {
     let Some(t) = Topology::new(params, table) else {
-        reject(items, out);
-        return Ok(());
+        return reject(items, out);
     };
     let rows = PAR_ITEMS * t.joints;
     let build = simd_build();
@@ -1541,5 +1239,4 @@ fn fabrik_simd_par(
         .par_chunks(rows)
         .zip(out.par_chunks_mut(rows))
         .for_each(|(i, o)| simd_dispatch(&t, params, i, o, build));
-    Ok(())
 }

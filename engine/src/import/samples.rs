@@ -47,7 +47,8 @@ impl ImportedScene {
         if n == 0 {
             return Err(ModelError::EmptyRig);
         }
-        if s.locals.len() > MAX_SAMPLES || s.locals.is_empty() || s.locals.len() % n != 0 {
+        if s.locals.len() > MAX_SAMPLES || s.locals.is_empty() || !s.locals.len().is_multiple_of(n)
+        {
             return Err(ModelError::LengthMismatch {
                 what: "sampled locals (frames × controllers)",
                 // A whole number of frames, at least one (never overflows:

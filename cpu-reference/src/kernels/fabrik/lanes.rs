@@ -1,0 +1,360 @@
+//! Lane types of the FABRIK solver: `f32` (one item), and for the SIMD
+//! driver, register groups of lanes across chains ([`Lanes`] everywhere,
+//! [`super::x86`]'s AVX2 and AVX-512 registers on x86-64), put side by
+//! side in a [`Block`] of [`GROUPS`] groups.
+
+use std::ops::{Add, Div, Mul, Sub};
+
+/// Register groups per block: a chain's passes are one long dependency
+/// chain of square roots and divisions, so one group leaves the divider
+/// waiting on latency; four independent groups keep it busy (measured in
+/// the probe and here: one group runs at about half the speed).
+pub(super) const GROUPS: usize = 4;
+
+/// What the solver needs of a lane: IEEE arithmetic (no fused multiply-add,
+/// so every lane type rounds alike), comparisons and selects.
+pub(super) trait Lane:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
+{
+    type Mask: Copy;
+    fn splat(v: f32) -> Self;
+    fn sqrt(self) -> Self;
+    /// The hardware estimate of `1 / sqrt(self)` (fast mode), lane by
+    /// lane the same instruction for every lane type.
+    fn rsqrt_estimate(self) -> Self;
+    /// `self <= o` (false for NaN).
+    fn le(self, o: Self) -> Self::Mask;
+    /// `self > o` (false for NaN).
+    fn gt(self, o: Self) -> Self::Mask;
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn not(a: Self::Mask) -> Self::Mask;
+    fn any(a: Self::Mask) -> bool;
+    fn all(a: Self::Mask) -> bool;
+}
+
+impl Lane for f32 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        rsqrt_estimate4([self; 4])[0]
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a && b
+    }
+    #[inline(always)]
+    fn or(a: bool, b: bool) -> bool {
+        a || b
+    }
+    #[inline(always)]
+    fn not(a: bool) -> bool {
+        !a
+    }
+    #[inline(always)]
+    fn any(a: bool) -> bool {
+        a
+    }
+    #[inline(always)]
+    fn all(a: bool) -> bool {
+        a
+    }
+}
+
+/// `W` `f32` lanes, element-wise loops for LLVM to vectorize: the baseline
+/// build's lane group (SSE2 on x86-64), and every build off x86-64.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub(super) struct Lanes<const W: usize>(pub(super) [f32; W]);
+
+/// `+ − × ÷` part by part over the `$n` parts (`.0[i]`) of `$ty`.
+macro_rules! elementwise_ops {
+    ([$($gen:tt)*] $ty:ty, $n:ident) => {
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Add, add, +);
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Sub, sub, -);
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Mul, mul, *);
+        elementwise_ops!(@op [$($gen)*] $ty, $n, Div, div, /);
+    };
+    (@op [$($gen:tt)*] $ty:ty, $n:ident, $tr:ident, $f:ident, $op:tt) => {
+        impl<$($gen)*> $tr for $ty {
+            type Output = $ty;
+            #[inline(always)]
+            fn $f(self, o: $ty) -> $ty {
+                let mut r = self;
+                for i in 0..$n {
+                    r.0[i] = self.0[i] $op o.0[i];
+                }
+                r
+            }
+        }
+    };
+}
+elementwise_ops!([const W: usize] Lanes<W>, W);
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "one indexed loop over lanes compiles to one vector instruction"
+)]
+impl<const W: usize> Lane for Lanes<W> {
+    type Mask = [u32; W];
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Lanes([v; W])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        let mut r = self;
+        for l in 0..W {
+            r.0[l] = self.0[l].sqrt();
+        }
+        r
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        let mut r = self;
+        for (o, i) in r.0.chunks_exact_mut(4).zip(self.0.chunks_exact(4)) {
+            let e = rsqrt_estimate4([i[0], i[1], i[2], i[3]]);
+            o.copy_from_slice(&e);
+        }
+        r
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self::Mask {
+        let mut m = [0; W];
+        for l in 0..W {
+            m[l] = if self.0[l] <= o.0[l] { !0 } else { 0 };
+        }
+        m
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        let mut m = [0; W];
+        for l in 0..W {
+            m[l] = if self.0[l] > o.0[l] { !0 } else { 0 };
+        }
+        m
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        let mut r = a;
+        for l in 0..W {
+            r.0[l] = if m[l] != 0 { a.0[l] } else { b.0[l] };
+        }
+        r
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for l in 0..W {
+            m[l] = a[l] & b[l];
+        }
+        m
+    }
+    #[inline(always)]
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for l in 0..W {
+            m[l] = a[l] | b[l];
+        }
+        m
+    }
+    #[inline(always)]
+    fn not(a: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for l in 0..W {
+            m[l] = !a[l];
+        }
+        m
+    }
+    #[inline(always)]
+    fn any(a: Self::Mask) -> bool {
+        a.iter().fold(0, |m, &x| m | x) != 0
+    }
+    #[inline(always)]
+    fn all(a: Self::Mask) -> bool {
+        a.iter().fold(!0, |m, &x| m & x) == !0
+    }
+}
+
+/// `K` independent lane groups side by side: each operation is issued once
+/// per group, so the groups' dependency chains (square root → division →
+/// next joint) overlap in the pipeline. Built from one-register groups so
+/// that every operation stays a register operation.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Multi<L, const K: usize>([L; K]);
+
+elementwise_ops!([L: Lane, const K: usize] Multi<L, K>, K);
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "one indexed loop over lanes compiles to one vector instruction"
+)]
+impl<L: Lane, const K: usize> Lane for Multi<L, K> {
+    type Mask = [L::Mask; K];
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Multi([L::splat(v); K])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        let mut r = self;
+        for k in 0..K {
+            r.0[k] = self.0[k].sqrt();
+        }
+        r
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        let mut r = self;
+        for k in 0..K {
+            r.0[k] = self.0[k].rsqrt_estimate();
+        }
+        r
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self::Mask {
+        let mut m = [self.0[0].le(o.0[0]); K];
+        for k in 1..K {
+            m[k] = self.0[k].le(o.0[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        let mut m = [self.0[0].gt(o.0[0]); K];
+        for k in 1..K {
+            m[k] = self.0[k].gt(o.0[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        let mut r = a;
+        for k in 0..K {
+            r.0[k] = L::select(m[k], a.0[k], b.0[k]);
+        }
+        r
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for k in 0..K {
+            m[k] = L::and(a[k], b[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for k in 0..K {
+            m[k] = L::or(a[k], b[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn not(a: Self::Mask) -> Self::Mask {
+        let mut m = a;
+        for k in 0..K {
+            m[k] = L::not(a[k]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn any(a: Self::Mask) -> bool {
+        a.iter().any(|&m| L::any(m))
+    }
+    #[inline(always)]
+    fn all(a: Self::Mask) -> bool {
+        a.iter().all(|&m| L::all(m))
+    }
+}
+
+/// Four lanes' `1 / sqrt` estimates: `rsqrtps` on x86-64 (SSE, always
+/// there; about 12 bits), the exact value elsewhere.
+#[inline(always)]
+pub(super) fn rsqrt_estimate4(x: [f32; 4]) -> [f32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128, _mm_rsqrt_ps};
+        // SAFETY: `[f32; 4]` and `__m128` are both 16 plain bytes, every
+        // bit pattern valid for each; SSE is part of the x86-64 baseline.
+        unsafe {
+            let v: __m128 = std::mem::transmute::<[f32; 4], __m128>(x);
+            std::mem::transmute::<__m128, [f32; 4]>(_mm_rsqrt_ps(v))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.map(|v| 1.0 / v.sqrt())
+    }
+}
+
+/// One register of lanes, seen as `f32`s to load and store the block.
+pub(super) trait Group: Lane {
+    /// Lanes in the register.
+    const WIDTH: usize;
+    fn lanes(&self) -> &[f32];
+    fn lanes_mut(&mut self) -> &mut [f32];
+}
+
+impl<const W: usize> Group for Lanes<W> {
+    const WIDTH: usize = W;
+    #[inline(always)]
+    fn lanes(&self) -> &[f32] {
+        &self.0
+    }
+    #[inline(always)]
+    fn lanes_mut(&mut self) -> &mut [f32] {
+        &mut self.0
+    }
+}
+
+/// A block of `K × G::WIDTH` chains: `K` register groups side by side.
+pub(super) type Block<G, const K: usize> = Multi<G, K>;
+
+impl<G: Group, const K: usize> Block<G, K> {
+    /// Chains in the block.
+    pub(super) const LANES: usize = K * G::WIDTH;
+
+    /// Lane `l` of the block.
+    #[inline(always)]
+    pub(super) fn lane(&self, l: usize) -> f32 {
+        self.0[l / G::WIDTH].lanes()[l % G::WIDTH]
+    }
+
+    /// Sets every lane `l` to `f(l)`, group by group, so each store goes
+    /// straight to its place.
+    #[inline(always)]
+    pub(super) fn fill(&mut self, f: impl Fn(usize) -> f32) {
+        for (k, g) in self.0.iter_mut().enumerate() {
+            for (v, x) in g.lanes_mut().iter_mut().enumerate() {
+                *x = f(k * G::WIDTH + v);
+            }
+        }
+    }
+}

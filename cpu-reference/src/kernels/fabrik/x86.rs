@@ -1,0 +1,181 @@
+//! The SIMD driver's lane groups on x86-64: one AVX register of 8 lanes
+//! ([`Avx8`]) or one AVX-512 register of 16 ([`Avx16`]), each operation one
+//! instruction. Written with intrinsics rather than left to LLVM's
+//! vectoriser: on `[f32; W]` loops it kept re-packing values through
+//! memory (partial stores, then full-width loads), which cost more than the
+//! arithmetic; here every value stays a register.
+//!
+//! IEEE operations only, no fused multiply-add, so every lane rounds as the
+//! scalar `f32` solver does; `rsqrt_estimate` is `rsqrtps` on 8 lanes at a
+//! time, the instruction [`rsqrt_estimate4`] issues on 4 (AVX-512's own
+//! `rsqrt14` gives other bits).
+//!
+//! # Soundness
+//! Every method runs AVX (or AVX-512F) instructions. Values of these types
+//! are only made inside `simd_blocks` instantiated for them, which only
+//! `simd_blocks_avx2` / `simd_blocks_avx512` call, each `unsafe` and called
+//! only once the CPU was found to support AVX2 / AVX-512F
+//! ([`super::SimdBuild::supported`]). That is the safety argument of every
+//! `unsafe` block below.
+
+#[cfg(doc)]
+use super::lanes::rsqrt_estimate4;
+use super::lanes::{Group, Lane};
+use std::arch::x86_64::*;
+use std::ops::{Add, Div, Mul, Sub};
+
+/// Eight lanes in one AVX register.
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+pub(super) struct Avx8(__m256);
+
+/// Sixteen lanes in one AVX-512 register.
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+pub(super) struct Avx16(__m512);
+
+/// `+ − × ÷` of `$ty` as the intrinsics `$add`, `$sub`, `$mul`, `$div`.
+macro_rules! arithmetic {
+    ($ty:ident: $($tr:ident $f:ident $i:ident),*) => {
+        $(impl $tr for $ty {
+            type Output = $ty;
+            #[inline(always)]
+            fn $f(self, o: $ty) -> $ty {
+                // SAFETY: see the module's soundness note.
+                $ty(unsafe { $i(self.0, o.0) })
+            }
+        })*
+    };
+}
+arithmetic!(Avx8: Add add _mm256_add_ps, Sub sub _mm256_sub_ps, Mul mul _mm256_mul_ps, Div div _mm256_div_ps);
+arithmetic!(Avx16: Add add _mm512_add_ps, Sub sub _mm512_sub_ps, Mul mul _mm512_mul_ps, Div div _mm512_div_ps);
+
+/// [`Group`] for `$ty`, a `repr(transparent)` vector of `$w` `f32`.
+macro_rules! group {
+    ($ty:ident, $w:literal) => {
+        impl Group for $ty {
+            const WIDTH: usize = $w;
+            #[inline(always)]
+            fn lanes(&self) -> &[f32] {
+                // SAFETY: the vector is `$w` f32 in place (same size, no
+                // stricter alignment for the array), every bit pattern
+                // valid either way.
+                unsafe { &*(self as *const Self).cast::<[f32; $w]>() }
+            }
+            #[inline(always)]
+            fn lanes_mut(&mut self) -> &mut [f32] {
+                // SAFETY: as in `lanes`.
+                unsafe { &mut *(self as *mut Self).cast::<[f32; $w]>() }
+            }
+        }
+    };
+}
+group!(Avx8, 8);
+group!(Avx16, 16);
+
+// SAFETY (every block in both impls): see the module's soundness note.
+impl Lane for Avx8 {
+    type Mask = __m256;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Avx8(unsafe { _mm256_set1_ps(v) })
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Avx8(unsafe { _mm256_sqrt_ps(self.0) })
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        Avx8(unsafe { _mm256_rsqrt_ps(self.0) })
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> __m256 {
+        unsafe { _mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0) }
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> __m256 {
+        unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0) }
+    }
+    #[inline(always)]
+    fn select(m: __m256, a: Self, b: Self) -> Self {
+        Avx8(unsafe { _mm256_blendv_ps(b.0, a.0, m) })
+    }
+    #[inline(always)]
+    fn and(a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_and_ps(a, b) }
+    }
+    #[inline(always)]
+    fn or(a: __m256, b: __m256) -> __m256 {
+        unsafe { _mm256_or_ps(a, b) }
+    }
+    #[inline(always)]
+    fn not(a: __m256) -> __m256 {
+        unsafe { _mm256_xor_ps(a, _mm256_castsi256_ps(_mm256_set1_epi32(-1))) }
+    }
+    #[inline(always)]
+    fn any(a: __m256) -> bool {
+        unsafe { _mm256_movemask_ps(a) != 0 }
+    }
+    #[inline(always)]
+    fn all(a: __m256) -> bool {
+        unsafe { _mm256_movemask_ps(a) == 0xff }
+    }
+}
+
+impl Lane for Avx16 {
+    type Mask = __mmask16;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Avx16(unsafe { _mm512_set1_ps(v) })
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Avx16(unsafe { _mm512_sqrt_ps(self.0) })
+    }
+    #[inline(always)]
+    fn rsqrt_estimate(self) -> Self {
+        // Two 8-lane `rsqrtps`, joined again.
+        unsafe {
+            let halves = _mm512_castps_pd(self.0);
+            let lo = _mm256_rsqrt_ps(_mm512_castps512_ps256(self.0));
+            let hi = _mm256_rsqrt_ps(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(halves)));
+            let joined = _mm512_insertf64x4::<1>(
+                _mm512_castpd256_pd512(_mm256_castps_pd(lo)),
+                _mm256_castps_pd(hi),
+            );
+            Avx16(_mm512_castpd_ps(joined))
+        }
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> __mmask16 {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(self.0, o.0) }
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> __mmask16 {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, o.0) }
+    }
+    #[inline(always)]
+    fn select(m: __mmask16, a: Self, b: Self) -> Self {
+        Avx16(unsafe { _mm512_mask_blend_ps(m, b.0, a.0) })
+    }
+    #[inline(always)]
+    fn and(a: __mmask16, b: __mmask16) -> __mmask16 {
+        a & b
+    }
+    #[inline(always)]
+    fn or(a: __mmask16, b: __mmask16) -> __mmask16 {
+        a | b
+    }
+    #[inline(always)]
+    fn not(a: __mmask16) -> __mmask16 {
+        !a
+    }
+    #[inline(always)]
+    fn any(a: __mmask16) -> bool {
+        a != 0
+    }
+    #[inline(always)]
+    fn all(a: __mmask16) -> bool {
+        a == 0xffff
+    }
+}
