@@ -304,6 +304,7 @@ fn spec_of(
         chain_base,
         fast_ik: args.fast_ik,
         ignore_limits: args.no_limits,
+        contacts: Vec::new(),
     })
 }
 

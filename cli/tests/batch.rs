@@ -569,3 +569,74 @@ fn pose_edits_key_the_drawn_pose() {
         moved(100.0)
     );
 }
+
+/// A trajectory job with a contact: the left wrist redrawn over frames
+/// 200–260 of the CMU walk while the right ankle is held where it was at
+/// frame 200 (a planted foot). In the written BVH the ankle stays on its
+/// point at every frame of the range (it walks away without the contact);
+/// a contact outside the interval fails its job alone, with the frames.
+#[test]
+fn contacts_hold_a_planted_foot_in_a_batch_job() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let dir = scratch("contacts");
+    let input = data.join("bvh/cmu_131_01_start_walk_stop.bvh");
+    let load = |p: &Path| croquis_engine::import::load(p, &Default::default()).unwrap();
+    let before = load(&input);
+    let rig = &before.rig;
+    let ankle = rig.require("RightAnkle").unwrap();
+    let world = |scene: &croquis_engine::import::ImportedScene, frame: i32| {
+        scene.clips[0]
+            .sample(&scene.rig, frame as f32)
+            .world_positions(&scene.rig)
+    };
+    let point = world(&before, 200)[ankle];
+    // Shin and thigh: the two bones above the ankle.
+    let leg: f32 = {
+        let w = world(&before, 200);
+        let knee = rig.parent(ankle).unwrap();
+        let hip = rig.parent(knee).unwrap();
+        w[ankle].distance(w[knee]) + w[knee].distance(w[hip])
+    };
+    let edit = |frames: [i32; 2]| {
+        json!({"kind": "trajectory", "controllers": ["LeftWrist"], "first": 200, "last": 260,
+               "offset": [0, -40],
+               "contacts": [{"controller": "RightAnkle", "point": point.to_array(), "frames": frames}]})
+    };
+    let manifest = json!({"jobs": [
+        {"id": "planted", "input": input, "edits": [edit([200, 260])]},
+        {"id": "outside", "input": input, "edits": [edit([150, 260])]},
+    ]});
+    let path = write_manifest(&dir, "jobs.json", &manifest);
+    let out = batch(&path, &dir.join("out"), &[]);
+    let report = lines(&out);
+    assert_eq!(report["planted"]["status"], "done", "{report:?}");
+    let why = report["outside"]["error"].as_str().unwrap_or_default();
+    assert!(
+        why.contains("150"),
+        "the outside contact names its frames: {why}"
+    );
+
+    let after = load(&dir.join("out/planted.bvh"));
+    let mut held = 0.0f32;
+    let mut walked = 0.0f32;
+    for f in 200..=260 {
+        held = held.max(world(&after, f)[ankle].distance(point));
+        walked = walked.max(world(&before, f)[ankle].distance(point));
+    }
+    let wrist = rig.require("LeftWrist").unwrap();
+    let redrawn = world(&after, 230)[wrist].distance(world(&before, 230)[wrist]);
+    eprintln!(
+        "batch contact: ankle within {:.2e} × leg of its point over 61 frames \
+         (it walks {:.2} × leg away without); wrist moved {redrawn:.2}",
+        held / leg,
+        walked / leg
+    );
+    assert!(walked > 0.05 * leg, "the foot moves without the contact");
+    assert!(
+        held <= 1e-4 * leg,
+        "ankle {held} from its point (leg {leg})"
+    );
+    assert!(redrawn > 1.0, "the wrist was redrawn ({redrawn})");
+}

@@ -519,7 +519,7 @@ fn trajectory_round<R: Runner>(
         .enumerate()
         .filter(|(i, _)| !failed.contains_key(i))
         .filter_map(|(i, w)| match w.job.edits.get(k) {
-            Some(EditSpec::Trajectory(spec)) => Some((i, spec, w)),
+            Some(EditSpec::Trajectory(spec)) if spec.contacts.is_empty() => Some((i, spec, w)),
             _ => None,
         })
         .map(|(i, spec, w)| {
@@ -608,6 +608,20 @@ fn trajectory_round<R: Runner>(
     results.extend(finished);
     drop(follows);
     drop(plans);
+    // Jobs with contacts, each on its own: their followers' targets come
+    // from their own solve, which a pooled run cannot interleave.
+    for (i, w) in work.iter().enumerate() {
+        if let Some(EditSpec::Trajectory(spec)) = w.job.edits.get(k) {
+            if !spec.contacts.is_empty() && !failed.contains_key(&i) {
+                runs += 2;
+                let clip = spec.solve_with_contacts(runner, &w.scene.rig, &w.clip, &w.files[k]);
+                results.push(match clip {
+                    Ok(c) => (i, Ok(c)),
+                    Err(e) => fail(i, &e),
+                });
+            }
+        }
+    }
     for (i, clip) in results {
         match clip {
             Ok(c) => {

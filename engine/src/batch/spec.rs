@@ -7,12 +7,14 @@ use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use crate::tools::bodyline::EndSet;
 use crate::tools::chain::{ChainOptions, ChainStop};
+use crate::tools::contact::{edit_with_contacts, Character, Contact, ContactMode, ContactTo};
 use crate::tools::fabrik::FabrikOptions;
 use crate::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
 use crate::tools::sketch_pose::SketchOptions;
 use crate::tools::trajectory::space::offset_stroke;
 use crate::tools::trajectory::{EditOptions, EditRequest, FollowOptions, Space};
-use glam::Vec2;
+use croquis_reference::kernel::Runner;
+use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -96,6 +98,40 @@ pub struct TrajectorySpec {
     /// rig JSON's `limits` are kept). Left out of the written spec when off.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub ignore_limits: bool,
+    /// Controllers held on world points over frame ranges while the edit
+    /// is made (a planted foot, a hand on a prop; docs/contacts.md). A job
+    /// with contacts is solved on its own, not pooled. Left out of the
+    /// written spec when empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contacts: Vec<PointContactSpec>,
+}
+
+/// One contact of a job's trajectory edit: `controller` held on `point`
+/// (world space, the clip's units) over `frames` = `[first, last]`, inside
+/// the edit's interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointContactSpec {
+    /// The controller that holds on, by name (it ends a chain).
+    pub controller: String,
+    /// Where it is held.
+    pub point: [f32; 3],
+    /// `[first, last]` frames the contact is on.
+    pub frames: [i32; 2],
+}
+
+impl PointContactSpec {
+    /// The contact on the job's only character.
+    fn contact(&self, rig: &Rig) -> Result<Contact, String> {
+        Ok(Contact {
+            character: 0,
+            controller: rig.require(&self.controller).map_err(|e| e.to_string())?,
+            to: ContactTo::Point(Vec3::from(self.point)),
+            first: self.frames[0],
+            last: self.frames[1],
+            mode: ContactMode::Follow,
+        })
+    }
 }
 
 /// A line-of-action pose: the stroke's ends choose the bodyline, the
@@ -184,8 +220,43 @@ impl TrajectorySpec {
             (Some(o), None) if !o.iter().all(|v| v.is_finite()) => {
                 Err(format!("offset {o:?} is not finite"))
             }
+            _ if !self.contacts.is_empty()
+                && (!self.follow || self.options.output != Default::default()) =>
+            {
+                Err(
+                    "`contacts` are held by the followed chains: they need `follow` \
+                     and a clip output (not a layer)"
+                        .into(),
+                )
+            }
             _ => Ok(()),
         }
+    }
+
+    /// The edit made with its [`contacts`](Self::contacts) held at every
+    /// frame (`tools::contact`, the job's clip as its only character): the
+    /// re-keyed clip.
+    pub fn solve_with_contacts<R: Runner>(
+        &self,
+        runner: &mut R,
+        rig: &Rig,
+        clip: &Clip,
+        files: &SpecFiles,
+    ) -> Result<Clip, String> {
+        let (request, follow) = self.request(rig, clip, files)?;
+        let follow = follow.ok_or("`contacts` need the edited controllers' chains followed")?;
+        let contacts = self
+            .contacts
+            .iter()
+            .map(|c| c.contact(rig))
+            .collect::<Result<Vec<_>, _>>()?;
+        let characters = [Character { rig, clip }];
+        let mut solved = edit_with_contacts(runner, &characters, 0, &request, &follow, &contacts)
+            .map_err(|e| e.to_string())?;
+        solved.solved[0]
+            .take()
+            .map(|f| f.clip)
+            .ok_or_else(|| "the edit moved nothing".into())
     }
 
     /// The tool request and, when chains follow, their options.
