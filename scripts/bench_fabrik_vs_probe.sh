@@ -5,7 +5,7 @@
 # Croquis ÷ probe for each backend. Absolute figures drift between
 # machines and runs; the ratio is the figure to compare. A benchmark, not
 # a test: nothing here runs in the test suite.
-#   scripts/bench_fabrik_vs_probe.sh            # about 10 minutes on 2 cores
+#   scripts/bench_fabrik_vs_probe.sh            # about 13 minutes on 2 cores
 #   BENCH_OUT=dir scripts/bench_fabrik_vs_probe.sh   # where the logs go
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,19 +15,28 @@ out=${BENCH_OUT:-target/bench-vs-probe}
 mkdir -p "$out"
 
 cargo build --release --locked --manifest-path "$probe/Cargo.toml" --target-dir target/limits-probe
-LIMITS_B=15360,100000 LIMITS_J=4,16 LIMITS_VARIANTS="AoS,AoS4 x4+constN" \
-  target/limits-probe/release/limits fabrik | tee "$out/probe.txt"
 # --workspace, not -p: the same feature set as the test build, so nothing
 # is rebuilt (-p re-resolves features and recompiles every crate).
+cargo bench --locked --workspace --bench kernels --no-run
+probe_run() {
+  LIMITS_B=15360,100000 LIMITS_J=4,16 LIMITS_VARIANTS="AoS,AoS4 x4+constN" \
+    target/limits-probe/release/limits fabrik | tee "$out/probe-$1.txt"
+}
+# The probe runs before and after Croquis, and its better figure of the
+# two is the one compared: these shared cores drift by 1.5x within minutes,
+# and the ratio must not flatter Croquis.
+probe_run before
 cargo bench --locked --workspace --bench kernels -- --output-format bencher '^fabrik/' \
   | tee "$out/croquis.txt"
+probe_run after
 
-python3 - "$out/probe.txt" "$out/croquis.txt" <<'EOF'
-"""Croquis ÷ probe, per size and backend, from the two logs."""
+python3 - "$out/probe-before.txt" "$out/probe-after.txt" "$out/croquis.txt" <<'EOF'
+"""Croquis ÷ probe (its better run), per size and backend, from the logs."""
 import re
 import sys
 
-probe_log, croquis_log = (open(p).read() for p in sys.argv[1:3])
+probe_log = open(sys.argv[1]).read() + open(sys.argv[2]).read()
+croquis_log = open(sys.argv[3]).read()
 ITERATIONS = 10
 SIZES = {15360: "240x64", 100000: "100000"}
 
@@ -36,7 +45,8 @@ probe = {}
 for b, j, name, rate in re.findall(
     r"^B=\s*(\d+) J=\s*(\d+) (.+?)\s{2,}\S+\s+([\d.]+) Mci/s", probe_log, re.M
 ):
-    probe[(int(b), int(j), name.strip())] = float(rate)
+    key = (int(b), int(j), name.strip())
+    probe[key] = max(probe.get(key, 0.0), float(rate))
 # Criterion's bencher lines: `test fabrik/<backend>/<size>/J<j> ... bench: N ns/iter`.
 croquis = {}
 for backend, size, j, ns in re.findall(

@@ -569,10 +569,11 @@ fn bone_dir<L: Lane>(t: &Topology, k: usize, d: V3<L>, r: V3<L>, h: V3<L>) -> V3
 }
 
 /// Backward pass: where the child `c` of limited joint `k` goes once the
-/// bone `k → c` is inside the limit. Not inlined: one copy per lane type
-/// instead of one per pass variant and SIMD build keeps the crate's build
-/// time in check (it runs in the baseline build's instructions).
-#[inline(never)]
+/// bone `k → c` is inside the limit. Inlined like every function over a
+/// lane type: out of line it is compiled without the SIMD build's target
+/// features, and the AVX lane groups' instructions then become calls
+/// (measured: limited chains 7x slower than the scalar reference).
+#[inline(always)]
 fn limit_child<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize, c: V3<L>) -> V3<L> {
     let len = w.limits.child_len[k];
     let (r, h) = limit_frame(t, w, k);
@@ -590,8 +591,8 @@ fn limit_child<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize, 
 /// Forward pass: where limited joint `k` goes, proposed at `q` by its
 /// placed child `c` (bone of length `len`), once the bone `q → c` is
 /// inside the limit of the frame the bone into `k` gave it last pass.
-/// Not inlined, like [`limit_child`].
-#[inline(never)]
+/// Inlined, like [`limit_child`].
+#[inline(always)]
 fn limit_parent<L: Lane, const N: usize>(
     t: &Topology,
     w: &Work<L, N>,
@@ -614,6 +615,7 @@ fn limit_parent<L: Lane, const N: usize>(
 /// Frames of the limited joints from their frame rows, the input
 /// direction of the bone into each and the length of the bone out of it
 /// (bone lengths already measured).
+#[inline(always)]
 fn init_limits<L: Lane, const N: usize>(t: &Topology, w: &mut Work<L, N>) {
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
     for k in 0..t.joints {
