@@ -599,36 +599,46 @@ fn contacts_hold_a_planted_foot_in_a_batch_job() {
         let hip = rig.parent(knee).unwrap();
         w[ankle].distance(w[knee]) + w[knee].distance(w[hip])
     };
-    let edit = |frames: [i32; 2]| {
+    let edit = |contact: serde_json::Value| {
         json!({"kind": "trajectory", "controllers": ["LeftWrist"], "first": 200, "last": 260,
-               "offset": [0, -40],
-               "contacts": [{"controller": "RightAnkle", "point": point.to_array(), "frames": frames}]})
+               "offset": [0, -40], "contacts": [contact]})
     };
+    // "planted" leaves the point out (where the ankle is at frame 200),
+    // "on-point" names it.
     let manifest = json!({"jobs": [
-        {"id": "planted", "input": input, "edits": [edit([200, 260])]},
-        {"id": "outside", "input": input, "edits": [edit([150, 260])]},
+        {"id": "planted", "input": input,
+         "edits": [edit(json!({"controller": "RightAnkle", "frames": [200, 260]}))]},
+        {"id": "on-point", "input": input,
+         "edits": [edit(json!({"controller": "RightAnkle", "point": point.to_array(), "frames": [200, 260]}))]},
+        {"id": "outside", "input": input,
+         "edits": [edit(json!({"controller": "RightAnkle", "frames": [150, 260]}))]},
     ]});
     let path = write_manifest(&dir, "jobs.json", &manifest);
     let out = batch(&path, &dir.join("out"), &[]);
     let report = lines(&out);
-    assert_eq!(report["planted"]["status"], "done", "{report:?}");
+    for id in ["planted", "on-point"] {
+        assert_eq!(report[id]["status"], "done", "{id}: {report:?}");
+    }
     let why = report["outside"]["error"].as_str().unwrap_or_default();
     assert!(
         why.contains("150"),
         "the outside contact names its frames: {why}"
     );
 
-    let after = load(&dir.join("out/planted.bvh"));
     let mut held = 0.0f32;
     let mut walked = 0.0f32;
-    for f in 200..=260 {
-        held = held.max(world(&after, f)[ankle].distance(point));
-        walked = walked.max(world(&before, f)[ankle].distance(point));
+    let after = load(&dir.join("out/planted.bvh"));
+    for id in ["planted", "on-point"] {
+        let out = load(&dir.join(format!("out/{id}.bvh")));
+        for f in 200..=260 {
+            held = held.max(world(&out, f)[ankle].distance(point));
+            walked = walked.max(world(&before, f)[ankle].distance(point));
+        }
     }
     let wrist = rig.require("LeftWrist").unwrap();
     let redrawn = world(&after, 230)[wrist].distance(world(&before, 230)[wrist]);
     eprintln!(
-        "batch contact: ankle within {:.2e} × leg of its point over 61 frames \
+        "batch contacts: ankle within {:.2e} × leg of its point over 61 frames, both jobs \
          (it walks {:.2} × leg away without); wrist moved {redrawn:.2}",
         held / leg,
         walked / leg

@@ -7,7 +7,9 @@ use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use crate::tools::bodyline::EndSet;
 use crate::tools::chain::{ChainOptions, ChainStop};
-use crate::tools::contact::{edit_with_contacts, Character, Contact, ContactMode, ContactTo};
+use crate::tools::contact::{
+    edit_with_contacts, position, Character, Contact, ContactMode, ContactTo,
+};
 use crate::tools::fabrik::FabrikOptions;
 use crate::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
 use crate::tools::sketch_pose::SketchOptions;
@@ -114,19 +116,26 @@ pub struct TrajectorySpec {
 pub struct PointContactSpec {
     /// The controller that holds on, by name (it ends a chain).
     pub controller: String,
-    /// Where it is held.
-    pub point: [f32; 3],
+    /// Where it is held; left out, where the controller is at `frames[0]`
+    /// before the edit (a planted foot stays planted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<[f32; 3]>,
     /// `[first, last]` frames the contact is on.
     pub frames: [i32; 2],
 }
 
 impl PointContactSpec {
-    /// The contact on the job's only character.
-    fn contact(&self, rig: &Rig) -> Result<Contact, String> {
+    /// The contact on the job's only character, playing `clip`.
+    fn contact(&self, rig: &Rig, clip: &Clip) -> Result<Contact, String> {
+        let controller = rig.require(&self.controller).map_err(|e| e.to_string())?;
+        let point = match self.point {
+            Some(p) => Vec3::from(p),
+            None => position(rig, clip, controller, self.frames[0]),
+        };
         Ok(Contact {
             character: 0,
-            controller: rig.require(&self.controller).map_err(|e| e.to_string())?,
-            to: ContactTo::Point(Vec3::from(self.point)),
+            controller,
+            to: ContactTo::Point(point),
             first: self.frames[0],
             last: self.frames[1],
             mode: ContactMode::Follow,
@@ -248,7 +257,7 @@ impl TrajectorySpec {
         let contacts = self
             .contacts
             .iter()
-            .map(|c| c.contact(rig))
+            .map(|c| c.contact(rig, clip))
             .collect::<Result<Vec<_>, _>>()?;
         let characters = [Character { rig, clip }];
         let mut solved = edit_with_contacts(runner, &characters, 0, &request, &follow, &contacts)

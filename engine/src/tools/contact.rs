@@ -408,7 +408,7 @@ fn solve_order(
 }
 
 /// World position of `controller` at `frame` in `clip`.
-fn position(rig: &Rig, clip: &Clip, controller: usize, frame: i32) -> Vec3 {
+pub(crate) fn position(rig: &Rig, clip: &Clip, controller: usize, frame: i32) -> Vec3 {
     clip.sample(rig, frame as f32)
         .world_of(rig, controller)
         .w_axis
