@@ -19,6 +19,7 @@ mod kernel_cmd;
 mod pictures;
 mod pose_cmd;
 mod progress;
+mod scene_contacts;
 mod select_cmd;
 mod strokes;
 mod surface_cmd;

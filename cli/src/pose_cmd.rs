@@ -3,11 +3,12 @@
 //! (optionally replaced by its §2.3.1 cubic fit) poses it in the plane of
 //! action, and a picture shows the pose before and after.
 
+mod scene;
+
 use crate::bodyline_arg;
 use crate::ghosts_cmd::GhostLayout;
 use crate::input::{self, InputArgs};
 use crate::pictures::{project, Paint, Picture};
-use crate::select_cmd::load_scene;
 use crate::strokes::{parse_points, stroke_file};
 use crate::{check_new, write_new, CliError, FormatArg};
 use clap::Args;
@@ -26,10 +27,6 @@ use croquis_engine::tools::hold::Holds;
 use croquis_engine::tools::loa::CubicBez2;
 use croquis_engine::tools::pose_steps::{PoseSteps, Step};
 use croquis_engine::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
-use croquis_engine::tools::scene_pose::{
-    pose_scene, pose_scene_strokes, CharacterPose, ScenePoseMode,
-};
-use croquis_engine::tools::select::Scene;
 use croquis_engine::tools::sketch_pose::SketchOptions;
 use croquis_engine::Engine;
 use glam::Vec2;
@@ -109,7 +106,8 @@ pub(crate) struct PoseArgs {
     #[command(flatten)]
     layout: GhostLayout,
     /// A scene JSON of several characters (docs/select.md) posed together
-    /// by one stroke, at the scene's current frame (see --mode).
+    /// by one stroke, at the scene's current frame (see --mode); its
+    /// `contacts` on at that frame hold (docs/contacts.md).
     #[arg(long, conflicts_with_all = ["file", "bodyline"])]
     scene: Option<PathBuf>,
     /// With --scene: `sync`, every character's same bodyline follows the
@@ -212,7 +210,7 @@ fn subject(args: &PoseArgs) -> Result<Subject, CliError> {
 /// Runs the tool; returns the printed summary.
 pub(crate) fn run(engine: &mut Engine, args: &PoseArgs) -> Result<String, CliError> {
     if let Some(path) = &args.scene {
-        return scene_run(engine, args, path);
+        return scene::run(engine, args, path);
     }
     if !args.frame.is_finite() {
         return Err(CliError::Usage(format!(
@@ -669,153 +667,6 @@ fn demo_args(svg: PathBuf) -> PoseArgs {
         png: true,
         format: None,
     }
-}
-
-/// `pose --scene`: one stroke poses the scene's characters (§3.2.2–3.2.3);
-/// each posed character's clip is keyed at the scene's current frame and
-/// written beside the picture.
-fn scene_run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<String, CliError> {
-    let (scene, json, sources) = load_scene(path)?;
-    let frame = json.current_frame;
-    let given = given_strokes(&args.stroke, &args.stroke_file)?;
-    let strokes: Vec<Vec<Vec2>> = match given.as_slice() {
-        [] => json
-            .strokes
-            .iter()
-            .map(|s| s.iter().map(|&p| Vec2::from(p)).collect())
-            .collect(),
-        _ => given.clone(),
-    };
-    let points = match (given.as_slice(), json.strokes.first()) {
-        ([one], _) => one.clone(),
-        ([], Some(s)) => s.iter().map(|&p| Vec2::from(p)).collect(),
-        ([], None) => {
-            return Err(CliError::Usage(format!(
-                "pose --scene: draw the line with --stroke or --stroke-file (or give {} `strokes`)",
-                path.display()
-            )))
-        }
-        _ if args.mode == SceneMode::Shared => strokes[0].clone(),
-        _ => {
-            return Err(CliError::Usage(
-                "pose --scene --mode sync poses one line of action; give one --stroke \
-                 (several strokes are pieces of a shared pose)"
-                    .into(),
-            ))
-        }
-    };
-    let poses: Vec<Pose> = sources
-        .iter()
-        .map(|s| s.imported.clips[s.clip].sample(&s.imported.rig, frame))
-        .collect();
-    let mode = match args.mode {
-        SceneMode::Sync => ScenePoseMode::Sync,
-        SceneMode::Shared => ScenePoseMode::Shared,
-    };
-    let root = match (args.in_place, args.mode, args.snap) {
-        (true, _, _) | (false, SceneMode::Sync, false) => RootTranslation::None,
-        _ => RootTranslation::Starts,
-    };
-    let options = LoaPoseOptions {
-        squash_stretch: args.stretch,
-        root,
-        mapping: mapping(args),
-        ..LoaPoseOptions::default()
-    };
-    let ends = if args.all {
-        EndSet::All
-    } else {
-        EndSet::Maximal
-    };
-    let posed = match (mode, strokes.len()) {
-        (ScenePoseMode::Shared, n) if n > 1 => {
-            pose_scene_strokes(engine, &scene, &poses, &strokes, ends, &options)
-        }
-        _ => pose_scene(engine, &scene, &poses, &points, mode, ends, &options),
-    }
-    .map_err(|e| CliError::Usage(format!("pose --scene: {e}")))?;
-
-    let stem = args
-        .svg
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("pose");
-    let outputs: Vec<(usize, FormatArg, PathBuf)> = posed
-        .iter()
-        .map(|p| {
-            let source = &sources[p.character];
-            let format = match &source.path {
-                Some(file) => FormatArg::resolve(args.format, file)?,
-                None => args.format.unwrap_or(FormatArg::Json),
-            };
-            let name = &scene.characters[p.character].name;
-            let file = args
-                .svg
-                .with_file_name(format!("{stem}_{name}.{}", format.extension()));
-            Ok((p.character, format, file))
-        })
-        .collect::<Result<_, CliError>>()?;
-    let clip_files: Vec<&Path> = outputs.iter().map(|(_, _, f)| f.as_path()).collect();
-    let camera_path = claim_outputs(args, &clip_files, &scene.camera)?;
-
-    let mut lines = Vec::new();
-    for (p, (character, format, file)) in posed.iter().zip(&outputs) {
-        let source = &sources[*character];
-        let mut clip = source.imported.clips[source.clip].clone();
-        let keyed = clip
-            .key_pose(&source.imported.rig, frame, &p.posed.pose)
-            .map_err(|e| CliError::Usage(format!("pose --scene: {e}")))?;
-        write_clip(&source.imported, &clip, source.clip, *format, file)?;
-        let ch = &scene.characters[*character];
-        lines.push(format!(
-            "{}: bodyline {} posed, {keyed} channels keyed at frame {frame}: wrote {}",
-            ch.name,
-            p.bodyline.names(&ch.rig).join(" -> "),
-            file.display()
-        ));
-    }
-    scene_picture(&scene, &posed, args.mode).write(&args.svg, args.png)?;
-    lines.push(format!(
-        "wrote {} and {}",
-        args.svg.display(),
-        camera_path.display()
-    ));
-    Ok(lines.join("\n"))
-}
-
-/// Every character before (grey) and, when posed, after (colour), with
-/// its bodyline and the line (or piece) it was posed with.
-fn scene_picture(scene: &Scene, posed: &[CharacterPose], mode: SceneMode) -> Picture {
-    let title = match mode {
-        SceneMode::Sync => "pose --scene, sync: every character's bodyline on the line",
-        SceneMode::Shared => "pose --scene, shared: each character on its piece of the line",
-    };
-    let mut p = Picture::new(title, scene.camera.viewport);
-    p.legend(Paint::Before, "before")
-        .legend(Paint::After, "after")
-        .legend(Paint::Bodyline, "posed bodyline")
-        .legend(Paint::Stroke, "line of action");
-    let nan = Vec2::splat(f32::NAN);
-    for ch in &scene.characters {
-        let before: Vec<Vec2> = ch.instances[0]
-            .screen(&scene.camera)
-            .iter()
-            .map(|q| q.unwrap_or(nan))
-            .collect();
-        p.skeleton(ch.rig.parents(), &before, Paint::Before);
-        if let Some(&root) = ch.rig.roots().first() {
-            p.label(before[root], &ch.name);
-        }
-    }
-    for c in posed {
-        let rig = &scene.characters[c.character].rig;
-        let now = project(rig, &c.posed.pose, &scene.camera);
-        p.skeleton(rig.parents(), &now, Paint::After);
-        let line: Vec<Vec2> = c.bodyline.controllers().iter().map(|&k| now[k]).collect();
-        p.line(&line, Paint::Bodyline, false);
-        p.line(&c.loa, Paint::Stroke, true);
-    }
-    p
 }
 
 /// `pose FILE --ghosts`: the stroke poses a ghost (§6), keyed at its frame

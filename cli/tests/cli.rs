@@ -1163,6 +1163,88 @@ fn one_line_poses_a_scene_in_sync_and_shared() {
     }
 }
 
+/// `pose --scene` with the scene's `contacts` (§3.3 at one frame): d1's
+/// left hand holds d0's right hand; a line bends both spines in sync and
+/// d1's hand follows d0's to within 1e-4 × arm in the written clips. Off
+/// at the scene's frame, the same contact leaves the hands apart.
+#[test]
+fn a_scene_pose_holds_the_scene_contacts() {
+    use croquis_engine::demo;
+    let dir = scratch("scene-pose-contacts");
+    let (rig, clip) = demo::character();
+    let world = clip.sample(&rig, 0.0).world_positions(&rig);
+    let at = |name: &str| world[rig.require(name).unwrap()];
+    // d1 stands so that its left hand is on d0's right hand.
+    let shift = at("HandR") - at("HandL");
+    let arm = at("ShoulderL").distance(at("ElbowL")) + at("ElbowL").distance(at("HandL"));
+    let scene = |frames: [i32; 2]| {
+        serde_json::json!({
+            "characters": [
+                {"name": "d0", "source": "demo"},
+                {"name": "d1", "source": "demo", "translation": shift.to_array()}
+            ],
+            "contacts": [{"character": "d1", "controller": "HandL",
+                          "to": {"character": "d0", "controller": "HandR"}, "frames": frames}]
+        })
+        .to_string()
+    };
+    let camera = demo::camera();
+    let px = |name: &str| glam::Vec2::from(camera.world_to_screen(at(name)).pixel);
+    let (a, b) = (px("FootL"), px("Head"));
+    let line: Vec<[f32; 2]> = (0..=20)
+        .map(|i| {
+            let t = i as f32 / 20.0;
+            (a.lerp(b, t) - (b - a).perp() * 0.5 * t * (1.0 - t)).to_array()
+        })
+        .collect();
+    let stroke = dir.join("line.json");
+    std::fs::write(&stroke, serde_json::to_string(&line).unwrap()).unwrap();
+    let hands_apart = |label: &str, frames: [i32; 2]| {
+        let path = dir.join(format!("{label}.json"));
+        std::fs::write(&path, scene(frames)).unwrap();
+        let out = croquis()
+            .args(["--backend", "cpu", "pose", "--scene"])
+            .arg(&path)
+            .args(["--mode", "sync", "--stroke-file"])
+            .arg(&stroke)
+            .arg("--svg")
+            .arg(dir.join(format!("{label}.svg")))
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "{}{text}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let load = |name: &str| {
+            let file = dir.join(format!("{label}_{name}.json"));
+            croquis_engine::import::load(&file, &Default::default()).unwrap()
+        };
+        let (d0, d1) = (load("d0"), load("d1"));
+        let hand = |s: &croquis_engine::import::ImportedScene, name: &str, shift: glam::Vec3| {
+            s.clips[0].sample(&s.rig, 0.0).world_positions(&s.rig)[s.rig.require(name).unwrap()]
+                + shift
+        };
+        let apart = hand(&d0, "HandR", glam::Vec3::ZERO).distance(hand(&d1, "HandL", shift));
+        (text, apart)
+    };
+    let (text, held) = hands_apart("held", [0, 10]);
+    eprintln!("{text}\nheld: hands {:.2e} × arm apart", held / arm);
+    assert!(
+        text.contains("contact 0: d1 HandL holds d0 HandR over frames 0..=10 (follow): "),
+        "{text}"
+    );
+    assert!(held <= 1e-4 * arm, "held hands {held} apart (arm {arm})");
+    let (text, free) = hands_apart("free", [5, 10]);
+    eprintln!("free: hands {:.3} × arm apart", free / arm);
+    assert!(text.contains("off at frame 0"), "{text}");
+    assert!(
+        free >= 0.02 * arm,
+        "without the contact the hands part: {free}"
+    );
+}
+
 /// `pose --ik`, `--pin` and several lines (§2.4.2, §8): the planted foot
 /// and the pinned hand stay, a second line keeps what the first posed,
 /// and pins on the posed bodyline or unknown limbs are refused.

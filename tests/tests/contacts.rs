@@ -1,22 +1,24 @@
 //! Contacts between characters (§3.3): two CMU characters holding hands,
 //! one wrist redrawn over 60 frames, the other's hand held to it by FABRIK
 //! at every frame, the contact switched off at frame 240; halfway
-//! contacts, world points, contacts that cannot be solved, and the host
-//! session committing every held character.
+//! contacts, world points, contacts that cannot be solved, the host
+//! session committing every held character, and contacts held in a pose.
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use croquis_engine::import;
 use croquis_engine::model::clip::Clip;
+use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::session::{Session, SessionError, TrajectoryEdit};
 use croquis_engine::tools::contact::{
     edit_with_contacts, Character, Contact, ContactEdit, ContactError, ContactMode, ContactTo,
 };
+use croquis_engine::tools::contact_pose::{hold_contacts_in_pose, PoseContacts};
 use croquis_engine::tools::trajectory::{EditRequest, FollowOptions};
 use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_tests::{assert_no_validation_messages, data_dir, drawn_request, gpu_engine};
-use glam::{Mat4, Vec3};
+use glam::{Mat4, Quat, Vec3};
 
 const FIRST: i32 = 200;
 const LAST: i32 = 259;
@@ -78,16 +80,7 @@ fn solve<R: Runner>(
     p: &Pair,
     contacts: &[Contact],
 ) -> Result<ContactEdit, ContactError> {
-    let characters = [
-        Character {
-            rig: &p.a,
-            clip: &p.clip,
-        },
-        Character {
-            rig: &p.b,
-            clip: &p.clip,
-        },
-    ];
+    let characters = characters(p);
     edit_with_contacts(
         runner,
         &characters,
@@ -96,6 +89,19 @@ fn solve<R: Runner>(
         &FollowOptions::default(),
         contacts,
     )
+}
+
+fn characters(p: &Pair) -> [Character<'_>; 2] {
+    [
+        Character {
+            rig: &p.a,
+            clip: &p.clip,
+        },
+        Character {
+            rig: &p.b,
+            clip: &p.clip,
+        },
+    ]
 }
 
 fn clip_of(done: &ContactEdit, c: usize) -> &Clip {
@@ -362,7 +368,8 @@ fn contacts_that_cannot_be_solved_are_typed_errors() {
         let err = solve(runner, &p, &contacts).expect_err(label);
         eprintln!("{label}: {err}");
         let expected = match label {
-            "outside the interval" | "reversed" => matches!(err, ContactError::Frames { .. }),
+            "outside the interval" => matches!(err, ContactError::Frames { .. }),
+            "reversed" => matches!(err, ContactError::Reversed { .. }),
             "edited end" => matches!(err, ContactError::EditedEnd { .. }),
             "overlap" => matches!(err, ContactError::Overlap { a: 0, b: 1, .. }),
             "cycle" => matches!(err, ContactError::Cycle(ref c) if c == &[0, 1]),
@@ -455,4 +462,190 @@ fn a_session_commits_every_held_character_and_undoes_them_apart() {
     );
     assert!(session.undo(a).unwrap());
     assert_eq!(session.clip(a).unwrap(), &p.clip, "A as loaded");
+}
+
+/// The frame the pose tests pose at: inside the hands' contact.
+const POSE_FRAME: f32 = 220.0;
+
+/// A's pose at [`POSE_FRAME`] with its right elbow bent further (what a
+/// stroke on A's arm does), B's as animated.
+fn posed_pair(p: &Pair) -> Vec<Pose> {
+    let mut a = p.clip.sample(&p.a, POSE_FRAME);
+    let elbow = p.a.require("RightElbow").unwrap();
+    a.local[elbow].rotation = Quat::from_rotation_x(0.35) * a.local[elbow].rotation;
+    vec![a, p.clip.sample(&p.b, POSE_FRAME)]
+}
+
+fn hold_pose<R: Runner>(
+    runner: &mut R,
+    p: &Pair,
+    frame: f32,
+    contacts: &[Contact],
+) -> Result<PoseContacts, ContactError> {
+    let characters = characters(p);
+    hold_contacts_in_pose(runner, &characters, posed_pair(p), frame, contacts)
+}
+
+fn pose_world(rig: &Rig, pose: &Pose, name: &str) -> Vec3 {
+    pose.world_positions(rig)[rig.require(name).unwrap()]
+}
+
+/// B's left hand, held to A's bent right hand in a pose: within 1e-4 ×
+/// arm of A's hand plus the grip, carried there, B's bones kept.
+fn assert_pose_held(label: &str, p: &Pair, done: &PoseContacts) {
+    let arm = arm(&p.b, &p.clip);
+    let grip = world(&p.b, &p.clip, "LeftWrist", FIRST) - world(&p.a, &p.clip, "RightWrist", FIRST);
+    let want = pose_world(&p.a, &done.poses[0], "RightWrist") + grip;
+    let got = pose_world(&p.b, &done.poses[1], "LeftWrist");
+    let was = p.clip.sample(&p.b, POSE_FRAME);
+    let carried = got.distance(pose_world(&p.b, &was, "LeftWrist"));
+    let mut bones = 0.0f32;
+    for pair in [["LeftShoulder", "LeftElbow"], ["LeftElbow", "LeftWrist"]] {
+        let len =
+            |pose: &Pose| pose_world(&p.b, pose, pair[0]).distance(pose_world(&p.b, pose, pair[1]));
+        bones = bones.max((len(&done.poses[1]) - len(&was)).abs() / arm);
+    }
+    let error = done.contact_error[0].expect("on at the frame");
+    eprintln!(
+        "{label}: held hand {:.2e} × arm from A's hand + grip (reported {:.2e}), carried {:.3} × arm, \
+         bones within {bones:.1e} × arm",
+        got.distance(want) / arm,
+        error / arm,
+        carried / arm
+    );
+    assert!(got.distance(want) <= 1e-4 * arm, "{label}: held");
+    assert!(
+        (error - got.distance(want)).abs() <= 1e-6 * arm,
+        "{label}: reported error"
+    );
+    assert!(carried >= 0.05 * arm, "{label}: carried {carried}");
+    assert!(bones <= 1e-5, "{label}: bone lengths kept ({bones})");
+    assert!(done.moved[1], "{label}: B moved");
+    assert!(done.out_of_reach.is_empty(), "{label}: within reach");
+}
+
+#[test]
+fn a_posed_hand_drags_the_hand_it_holds() {
+    let Some(p) = pair() else { return };
+    let contact = [hands(&p, ContactMode::Follow)];
+    let cpu = hold_pose(&mut CpuRunner::Fast, &p, POSE_FRAME, &contact).unwrap();
+    assert_pose_held("pose follow, cpu", &p, &cpu);
+    assert_eq!(cpu.moved, [false, true], "A leads and keeps its pose");
+    assert!(cpu.poses[0] == posed_pair(&p)[0], "A as posed");
+    // Switched off at the frame: B keeps the pose it had.
+    let off = hold_pose(&mut CpuRunner::Fast, &p, OFF_AFTER as f32 + 1.0, &contact).unwrap();
+    assert_eq!(off.moved, [false, false]);
+    assert_eq!(off.contact_error, [None]);
+    assert!(off.poses == posed_pair(&p), "nothing held, nothing moved");
+    // A point beyond the arm: reached as nearly as it stretches, and said.
+    let far = Contact {
+        to: ContactTo::Point(Vec3::new(1e3, 0.0, 0.0)),
+        ..contact[0]
+    };
+    let stretched = hold_pose(&mut CpuRunner::Fast, &p, POSE_FRAME, &[far]).unwrap();
+    assert_eq!(stretched.out_of_reach, [(1, far.controller)]);
+    assert!(stretched.contact_error[0].unwrap() > arm(&p.b, &p.clip));
+    let Some(mut engine) = gpu_engine() else {
+        return;
+    };
+    let gpu = hold_pose(&mut engine, &p, POSE_FRAME, &contact).unwrap();
+    assert_pose_held("pose follow, vulkan", &p, &gpu);
+    let arm = arm(&p.b, &p.clip);
+    let apart = pose_world(&p.b, &cpu.poses[1], "LeftWrist").distance(pose_world(
+        &p.b,
+        &gpu.poses[1],
+        "LeftWrist",
+    ));
+    eprintln!(
+        "pose contacts: cpu vs vulkan held hand {:.2e} × arm",
+        apart / arm
+    );
+    assert!(apart <= 1e-4 * arm, "backends agree: {apart}");
+    assert_no_validation_messages(&engine);
+}
+
+#[test]
+fn posed_halfway_hands_meet_between_the_two_hands() {
+    let Some(p) = pair() else { return };
+    let done = hold_pose(
+        &mut CpuRunner::Fast,
+        &p,
+        POSE_FRAME,
+        &[hands(&p, ContactMode::Halfway)],
+    )
+    .unwrap();
+    assert_eq!(done.moved, [true, true], "both hands move");
+    assert_pose_held("pose halfway, cpu", &p, &done);
+    let posed = posed_pair(&p);
+    let grip = world(&p.b, &p.clip, "LeftWrist", FIRST) - world(&p.a, &p.clip, "RightWrist", FIRST);
+    let meet = (pose_world(&p.a, &posed[0], "RightWrist")
+        + pose_world(&p.b, &posed[1], "LeftWrist")
+        - grip)
+        * 0.5;
+    let arm = arm(&p.b, &p.clip);
+    let off = pose_world(&p.a, &done.poses[0], "RightWrist").distance(meet);
+    eprintln!(
+        "pose halfway: A's hand {:.2e} × arm from the midpoint",
+        off / arm
+    );
+    assert!(off <= 1e-4 * arm, "A meets B halfway: {off}");
+}
+
+#[test]
+fn pose_contacts_that_cannot_be_held_are_typed_errors() {
+    let Some(p) = pair() else { return };
+    let base = hands(&p, ContactMode::Follow);
+    let reversed = Contact {
+        first: 230,
+        last: 220,
+        ..base
+    };
+    let err = hold_pose(&mut CpuRunner::Seq, &p, POSE_FRAME, &[reversed]).unwrap_err();
+    assert!(
+        matches!(err, ContactError::Reversed { contact: 0, .. }),
+        "{err:?}"
+    );
+    let back = Contact {
+        character: 0,
+        controller: p.a.require("LeftWrist").unwrap(),
+        to: ContactTo::Controller {
+            character: 1,
+            controller: p.b.require("LeftWrist").unwrap(),
+        },
+        ..base
+    };
+    let err = hold_pose(&mut CpuRunner::Seq, &p, POSE_FRAME, &[base, back]).unwrap_err();
+    assert!(
+        matches!(err, ContactError::Cycle(ref c) if c == &[0, 1]),
+        "{err:?}"
+    );
+    // Off at the frame, the circle holds nothing and is no error.
+    let later = Contact {
+        first: 250,
+        last: 259,
+        ..back
+    };
+    hold_pose(&mut CpuRunner::Seq, &p, POSE_FRAME, &[base, later]).unwrap();
+    let characters = [Character {
+        rig: &p.a,
+        clip: &p.clip,
+    }];
+    let err = hold_contacts_in_pose(
+        &mut CpuRunner::Seq,
+        &characters,
+        posed_pair(&p),
+        POSE_FRAME,
+        &[],
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ContactError::PoseCount {
+                poses: 2,
+                characters: 1
+            }
+        ),
+        "{err:?}"
+    );
 }

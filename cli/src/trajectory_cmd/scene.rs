@@ -7,16 +7,13 @@
 use super::{edit_error, edited_of, spec_of, TrajectoryArgs};
 use crate::pictures::{project, EditPicture, Paint};
 use crate::pose_cmd::write_clip;
+use crate::scene_contacts::{character_index, characters, contacts_of, describe};
 use crate::select_cmd::load_scene;
 use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::batch::spec::{read_files, EditSpec};
 use croquis_engine::model::stroke::StrokeSample;
-use croquis_engine::tools::contact::{
-    edit_with_contacts, Character, Contact, ContactMode, ContactTo,
-};
-use croquis_engine::tools::contact_spec::ContactSpec;
-use croquis_engine::tools::select::Scene;
+use croquis_engine::tools::contact::edit_with_contacts;
 use croquis_engine::Engine;
 use glam::Vec2;
 use std::path::{Path, PathBuf};
@@ -50,12 +47,7 @@ pub(super) fn run(
         .request(rig, clip, &files)
         .map_err(|e| CliError::Usage(format!("trajectory edit: {e}")))?;
     let follow = follow.unwrap_or_default();
-    let contacts = json
-        .contacts
-        .iter()
-        .enumerate()
-        .map(|(i, c)| contact_of(&scene, i, c))
-        .collect::<Result<Vec<_>, _>>()?;
+    let contacts = contacts_of(&scene, &json.contacts)?;
 
     let mut moved = vec![edited];
     moved.extend(contacts.iter().map(|c| c.character));
@@ -90,15 +82,7 @@ pub(super) fn run(
     }
     check_new(&outputs)?;
 
-    let characters: Vec<Character<'_>> = scene
-        .characters
-        .iter()
-        .zip(&sources)
-        .map(|(c, s)| Character {
-            rig: &c.rig,
-            clip: &s.imported.clips[s.clip],
-        })
-        .collect();
+    let characters = characters(&scene, &sources);
     let done = crate::progress::step("solving the edit and its contacts", || {
         edit_with_contacts(engine, &characters, edited, &request, &follow, &contacts)
     })
@@ -137,16 +121,8 @@ pub(super) fn run(
     }
     for (i, (k, error)) in contacts.iter().zip(&done.contact_error).enumerate() {
         out!(
-            "contact {i}: {} {} holds {} over frames {}..={} ({}): at most {error:.3e} away",
-            scene.characters[k.character].name,
-            characters[k.character].rig.name(k.controller),
-            describe_to(&scene, &characters, k.to),
-            k.first,
-            k.last,
-            match k.mode {
-                ContactMode::Follow => "follow",
-                ContactMode::Halfway => "halfway",
-            }
+            "contact {i}: {}: at most {error:.3e} away",
+            describe(&scene, k)
         );
     }
     let current = request.current_frame;
@@ -211,43 +187,4 @@ pub(super) fn run(
     picture.write(&svg_path, args.png)?;
     out!("wrote {} and {}", camera_path.display(), svg_path.display());
     Ok(true)
-}
-
-/// The index of the scene character called `name`.
-fn character_index(scene: &Scene, name: &str) -> Result<usize, CliError> {
-    scene
-        .characters
-        .iter()
-        .position(|c| c.name == name)
-        .ok_or_else(|| {
-            let names: Vec<&str> = scene.characters.iter().map(|c| c.name.as_str()).collect();
-            CliError::Usage(format!(
-                "character `{name}` is not in the scene (it has: {})",
-                names.join(", ")
-            ))
-        })
-}
-
-/// A scene file's contact, its names resolved.
-fn contact_of(scene: &Scene, i: usize, c: &ContactSpec<String>) -> Result<Contact, CliError> {
-    c.resolve(
-        |name| character_index(scene, name).map_err(|e| e.to_string()),
-        |index| scene.characters.get(index).map(|c| &c.rig),
-    )
-    .map_err(|what| CliError::Usage(format!("contact {i}: {what}")))
-}
-
-/// `character controller` or `point [x, y, z]`, for the report.
-fn describe_to(scene: &Scene, characters: &[Character<'_>], to: ContactTo) -> String {
-    match to {
-        ContactTo::Controller {
-            character,
-            controller,
-        } => format!(
-            "{} {}",
-            scene.characters[character].name,
-            characters[character].rig.name(controller)
-        ),
-        ContactTo::Point(p) => format!("point {p}"),
-    }
 }

@@ -134,7 +134,17 @@ pub enum ContactError {
         /// The controller.
         name: String,
     },
-    /// The frame range is reversed or leaves the edit interval.
+    /// The frame range ends before it starts.
+    #[error("contact {contact}: frames {first}..={last} end before they start")]
+    Reversed {
+        /// Index of the contact.
+        contact: usize,
+        /// First frame asked for.
+        first: i32,
+        /// Last frame asked for.
+        last: i32,
+    },
+    /// The frame range leaves the edit interval.
     #[error("contact {contact}: frames {first}..={last} must lie inside the edit interval {interval_first}..={interval_last}")]
     Frames {
         /// Index of the contact.
@@ -176,7 +186,7 @@ pub enum ContactError {
     },
     /// Halfway with a leader that is not the edited controller.
     #[error(
-        "contact {contact}: halfway meets the stroke, so its leader must be the edited controller"
+        "contact {contact}: halfway meets the leader's new place, so its leader must be a controller (in an edit, the edited one)"
     )]
     HalfwayLeader {
         /// Index of the contact.
@@ -187,6 +197,14 @@ pub enum ContactError {
     NonFinitePoint {
         /// Index of the contact.
         contact: usize,
+    },
+    /// A pose per character was expected.
+    #[error("{poses} poses for {characters} characters")]
+    PoseCount {
+        /// Poses given.
+        poses: usize,
+        /// Characters in the scene.
+        characters: usize,
     },
     /// Characters follow each other in a circle.
     #[error("contacts form a cycle between characters {0:?}: one of them must lead")]
@@ -219,8 +237,15 @@ pub fn edit_with_contacts<R: Runner>(
         edit.first_frame + edit.frame_count() as i32 - 1,
     );
     let edited_ends: Vec<usize> = edit.controllers.iter().map(|c| c.controller).collect();
-    check(characters, edited, &edited_ends, interval, contacts)?;
-    let order = solve_order(characters.len(), edited, contacts)?;
+    check(
+        characters,
+        Some((edited, &edited_ends)),
+        Some(interval),
+        contacts,
+    )?;
+    let mut moved = vec![false; characters.len()];
+    moved[edited] = true;
+    let order = solve_order(moved, contacts)?;
 
     let mut solved: Vec<Option<FollowResult>> = vec![None; characters.len()];
     for &c in &order {
@@ -288,14 +313,18 @@ pub fn edit_with_contacts<R: Runner>(
     })
 }
 
-/// Refuses what cannot be solved, before any kernel runs.
-fn check(
+/// Refuses what cannot be solved, before any kernel runs. `edit` is the
+/// edited character and its stroke-driven controllers (`None` for a pose,
+/// where a halfway contact may lead from any controller); `interval` the
+/// frames a contact must lie in (`None`: any frames, in order).
+pub(crate) fn check(
     characters: &[Character<'_>],
-    edited: usize,
-    edited_ends: &[usize],
-    interval: (i32, i32),
+    edit: Option<(usize, &[usize])>,
+    interval: Option<(i32, i32)>,
     contacts: &[Contact],
 ) -> Result<(), ContactError> {
+    let (edited, edited_ends) = edit.unwrap_or((usize::MAX, &[]));
+    let (lo, hi) = interval.unwrap_or((i32::MIN, i32::MAX));
     let missing = |contact: usize, what: String| ContactError::NotInScene { contact, what };
     for (i, k) in contacts.iter().enumerate() {
         let ch = characters
@@ -316,13 +345,20 @@ fn check(
                 name: ch.rig.name(k.controller).into(),
             });
         }
-        if k.first > k.last || k.first < interval.0 || k.last > interval.1 {
+        if k.first > k.last {
+            return Err(ContactError::Reversed {
+                contact: i,
+                first: k.first,
+                last: k.last,
+            });
+        }
+        if k.first < lo || k.last > hi {
             return Err(ContactError::Frames {
                 contact: i,
                 first: k.first,
                 last: k.last,
-                interval_first: interval.0,
-                interval_last: interval.1,
+                interval_first: lo,
+                interval_last: hi,
             });
         }
         match k.to {
@@ -347,7 +383,7 @@ fn check(
                     return Err(ContactError::SameCharacter { contact: i });
                 }
                 let leads_the_edit = character == edited && edited_ends.contains(&controller);
-                if k.mode == ContactMode::Halfway && !leads_the_edit {
+                if k.mode == ContactMode::Halfway && edit.is_some() && !leads_the_edit {
                     return Err(ContactError::HalfwayLeader { contact: i });
                 }
             }
@@ -366,16 +402,14 @@ fn check(
     Ok(())
 }
 
-/// The characters to solve, each after the characters it follows: the
-/// edited one and every follower (a character that only leads keeps its
-/// animation and is not solved).
-fn solve_order(
-    count: usize,
-    edited: usize,
+/// The characters to solve, each after the characters it follows: those
+/// `moved` marks (the edited one) and every follower (a character that
+/// only leads keeps its animation and is not solved).
+pub(crate) fn solve_order(
+    mut moved: Vec<bool>,
     contacts: &[Contact],
 ) -> Result<Vec<usize>, ContactError> {
-    let mut moved = vec![false; count];
-    moved[edited] = true;
+    let count = moved.len();
     for k in contacts {
         moved[k.character] = true;
     }
@@ -424,7 +458,12 @@ fn path(rig: &Rig, clip: &Clip, controller: usize, interval: (i32, i32)) -> Vec<
 
 /// The follower's offset from the leader's `controller` at the contact's
 /// first frame, in the animations before the edit.
-fn grip(characters: &[Character<'_>], k: &Contact, leader: usize, controller: usize) -> Vec3 {
+pub(crate) fn grip(
+    characters: &[Character<'_>],
+    k: &Contact,
+    leader: usize,
+    controller: usize,
+) -> Vec3 {
     let (l, f) = (characters[leader], characters[k.character]);
     position(f.rig, f.clip, k.controller, k.first) - position(l.rig, l.clip, controller, k.first)
 }

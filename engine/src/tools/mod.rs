@@ -12,12 +12,14 @@
 //!   clip's bodyline by [`surface_pose`];
 //! - trajectories: [`trajectory`] (§5), with [`chain`] and [`fabrik`]
 //!   carrying an FK end's chain along (§5.5), and [`contact`] holding
-//!   characters together while one is redrawn (§3.3).
+//!   characters together while one is redrawn (§3.3), or posed
+//!   ([`contact_pose`]).
 
 pub mod angle_length;
 pub mod bodyline;
 pub mod chain;
 pub mod contact;
+pub mod contact_pose;
 pub mod contact_spec;
 pub mod fabrik;
 pub mod ghost;

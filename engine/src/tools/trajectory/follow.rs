@@ -198,7 +198,7 @@ impl<'a> FollowPlan<'a> {
 
 /// Summed bone lengths from joint `j` up to its tree root (bones keep
 /// their lengths, so any frame's solved positions give the same sum).
-fn chain_reach(tree: &ChainTree, solved: &[Vec3], mut j: usize) -> f32 {
+pub(crate) fn chain_reach(tree: &ChainTree, solved: &[Vec3], mut j: usize) -> f32 {
     let mut reach = 0.0;
     while let Some(p) = tree.parents()[j] {
         reach += solved[j].distance(solved[p]);
