@@ -194,6 +194,31 @@ CroquisStatus croquis_pose_at(struct CroquisSession *session,
 // `session` is a live handle; `character` is NULL or writable.
 CroquisStatus croquis_commit(struct CroquisSession *session, uint32_t *character);
 
+// Solves the edit set up, with the stroke of the last `croquis_preview`,
+// while `contacts` hold other characters to it (docs/contacts.md), and
+// commits every character it moved, each with its own undo entry.
+// `contacts`: a JSON list of `{"character", "controller", "to":
+// {"character", "controller"} or {"point": [x, y, z]}, "frames": [first,
+// last], "mode": "follow" or "halfway"}`, characters by handle. Writes the
+// handles moved (the edited one first) to `moved[0..*moved_count]` and
+// each contact's largest distance between its held end and where it is
+// held to `contact_error`. `moved` (with `moved_len` at least the
+// characters loaded), `moved_count` and `contact_error` (with
+// `error_len` the number of contacts) may each be NULL. Buffers are
+// checked before anything is solved; on failure nothing is committed.
+//
+// # Safety
+// `session` is a live handle; `contacts` a NUL-terminated string; each
+// non-null buffer points to its length of writable elements,
+// `moved_count` is NULL or writable, and no two of them overlap.
+CroquisStatus croquis_commit_with_contacts(struct CroquisSession *session,
+                                           const char *contacts,
+                                           uint32_t *moved,
+                                           size_t moved_len,
+                                           size_t *moved_count,
+                                           float *contact_error,
+                                           size_t error_len);
+
 // Takes back a character's last edit; `*changed` (may be NULL) says
 // whether there was one.
 //

@@ -90,6 +90,22 @@ pub(crate) unsafe fn slice_mut<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
 }
 
+/// [`slice_mut`] of an optional buffer: `None` for a null pointer.
+///
+/// # Safety
+/// As [`slice_mut`] for a non-null `ptr`.
+pub(crate) unsafe fn optional_mut<'a, T>(
+    ptr: *mut T,
+    len: usize,
+    what: &str,
+) -> Result<Option<&'a mut [T]>, Failure> {
+    if ptr.is_null() {
+        return Ok(None);
+    }
+    // SAFETY: non-null; the rest per the caller.
+    unsafe { slice_mut(ptr, len, what) }.map(Some)
+}
+
 /// A UTF-8 string from a NUL-terminated C string.
 ///
 /// # Safety

@@ -6,8 +6,9 @@
 //! once (`croquis_edit_setup`, the batch manifest's JSON) and sends the
 //! stroke on every pen move (`croquis_preview`); `croquis_pose_at` writes
 //! every controller's world matrix into the host's buffer on every
-//! scrubbed frame; `croquis_commit`, `croquis_undo`, `croquis_redo` and
-//! `croquis_export` finish the edit.
+//! scrubbed frame; `croquis_commit` (or `croquis_commit_with_contacts`,
+//! holding other characters to the edit), `croquis_undo`, `croquis_redo`
+//! and `croquis_export` finish the edit.
 //!
 //! Every call returns a [`CroquisStatus`]; on failure the message is in
 //! [`croquis_last_error`] (per thread). No panic crosses the boundary: a
@@ -21,7 +22,7 @@ mod status;
 
 pub use status::{croquis_last_error, CroquisStatus};
 
-use args::{by_mut, by_ref, slice, slice_mut, text};
+use args::{by_mut, by_ref, optional_mut, slice, slice_mut, text};
 use croquis_engine::batch::spec::TrajectorySpec;
 use croquis_engine::export::{AnimationSlot, ExportOptions, Format};
 use croquis_engine::model::stroke::StrokeSample;
@@ -398,6 +399,81 @@ pub unsafe extern "C" fn croquis_commit(
         if !character.is_null() {
             // SAFETY: non-null, writable per the contract.
             *unsafe { by_mut(character, "character") }? = handle(c)?;
+        }
+        Ok(())
+    })
+}
+
+/// Solves the edit set up, with the stroke of the last `croquis_preview`,
+/// while `contacts` hold other characters to it (docs/contacts.md), and
+/// commits every character it moved, each with its own undo entry.
+/// `contacts`: a JSON list of `{"character", "controller", "to":
+/// {"character", "controller"} or {"point": [x, y, z]}, "frames": [first,
+/// last], "mode": "follow" or "halfway"}`, characters by handle. Writes the
+/// handles moved (the edited one first) to `moved[0..*moved_count]` and
+/// each contact's largest distance between its held end and where it is
+/// held to `contact_error`. `moved` (with `moved_len` at least the
+/// characters loaded), `moved_count` and `contact_error` (with
+/// `error_len` the number of contacts) may each be NULL. Buffers are
+/// checked before anything is solved; on failure nothing is committed.
+///
+/// # Safety
+/// `session` is a live handle; `contacts` a NUL-terminated string; each
+/// non-null buffer points to its length of writable elements,
+/// `moved_count` is NULL or writable, and no two of them overlap.
+#[no_mangle]
+pub unsafe extern "C" fn croquis_commit_with_contacts(
+    session: *mut CroquisSession,
+    contacts: *const c_char,
+    moved: *mut u32,
+    moved_len: usize,
+    moved_count: *mut usize,
+    contact_error: *mut f32,
+    error_len: usize,
+) -> CroquisStatus {
+    guard(|| {
+        // SAFETY: per this function's contract.
+        let (s, json) = unsafe { (by_mut(session, "session")?, text(contacts, "contacts")?) };
+        let held = s.session.contacts_from_json(json)?;
+        let characters = s.session.len();
+        // SAFETY: each non-null buffer per the contract.
+        let moved = unsafe { optional_mut(moved, moved_len, "moved") }?;
+        if moved.as_ref().is_some_and(|m| m.len() < characters) {
+            return Err(Failure::invalid(format!(
+                "moved holds {moved_len} handles; {characters} characters are loaded"
+            )));
+        }
+        // SAFETY: as above.
+        let errors = unsafe { optional_mut(contact_error, error_len, "contact_error") }?;
+        if errors.as_ref().is_some_and(|e| e.len() != held.len()) {
+            return Err(Failure::invalid(format!(
+                "contact_error holds {error_len} floats; there are {} contacts",
+                held.len()
+            )));
+        }
+        let count = if moved_count.is_null() {
+            None
+        } else {
+            // SAFETY: non-null, writable per the contract.
+            Some(unsafe { by_mut(moved_count, "moved_count") }?)
+        };
+        let Some((character, edit)) = s.edit.as_ref() else {
+            return Err(Failure(
+                CroquisStatus::CroquisEdit,
+                "no edit set up (croquis_edit_setup)".into(),
+            ));
+        };
+        let done = s.session.commit_with_contacts(*character, edit, &held)?;
+        if let Some(out) = moved {
+            for (dst, &c) in out.iter_mut().zip(&done.moved) {
+                *dst = handle(c)?;
+            }
+        }
+        if let Some(out) = errors {
+            out.copy_from_slice(&done.contact_error);
+        }
+        if let Some(out) = count {
+            *out = done.moved.len();
         }
         Ok(())
     })

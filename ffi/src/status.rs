@@ -62,6 +62,7 @@ impl From<SessionError> for Failure {
             SessionError::UnknownCharacter { .. } => CroquisStatus::CroquisUnknownCharacter,
             SessionError::BufferSize { .. }
             | SessionError::Frame(_)
+            | SessionError::ContactSpec(_)
             | SessionError::UnknownController { .. } => CroquisStatus::CroquisInvalidArgument,
             SessionError::NothingToCommit => CroquisStatus::CroquisNothingToCommit,
             SessionError::Export(_) => CroquisStatus::CroquisExport,

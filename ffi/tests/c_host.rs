@@ -1,6 +1,7 @@
 //! The C host `tests/c/scrub.c`, compiled with the system `cc` against
 //! this crate's shared library: 1000 previews of a moving stroke, 10000
-//! `pose_at` calls, commit, undo/redo and the bad calls. Its output must
+//! `pose_at` calls, commit, undo/redo, the bad calls, and a second
+//! character held by a contact (`croquis_commit_with_contacts`). Its output must
 //! equal the Rust API's for the same calls, and it must run clean under
 //! `valgrind --leak-check=full --error-exitcode=1`.
 //!
@@ -87,9 +88,9 @@ fn expected(clip: &Path) -> String {
     }
     let mut out = String::new();
     writeln!(out, "checksum {}", value(sum)).unwrap();
-    let mut frames = |session: &mut Session, label: &str, out: &mut String| {
+    let mut frames = |session: &mut Session, c: usize, label: &str, out: &mut String| {
         for frame in [200.0f32, 260.0, 319.0] {
-            session.pose_at(ch, frame, &mut world).unwrap();
+            session.pose_at(c, frame, &mut world).unwrap();
             write!(out, "{label} {frame}").unwrap();
             for v in world.iter().flat_map(|m| m.to_cols_array()) {
                 write!(out, " {}", value(v)).unwrap();
@@ -97,11 +98,43 @@ fn expected(clip: &Path) -> String {
             writeln!(out).unwrap();
         }
     };
-    frames(&mut session, "preview", &mut out);
+    frames(&mut session, ch, "preview", &mut out);
     session.commit().unwrap();
-    frames(&mut session, "commit", &mut out);
-    frames(&mut session, "redo", &mut out);
+    frames(&mut session, ch, "commit", &mut out);
+    frames(&mut session, ch, "redo", &mut out);
     out.push_str("bad calls ok\n");
+    // The contact part of scrub.c: b's right hand holds ch's left hand.
+    let b = session.load_path(clip, 0).unwrap();
+    let contacts = session
+        .contacts_from_json(&format!(
+            r#"[{{"character": {b}, "controller": "RightWrist", "to": {{"character": {ch}, "controller": "LeftWrist"}}, "frames": [200, 260]}}]"#
+        ))
+        .unwrap();
+    // Set up again, as scrub.c does: on the committed clip.
+    let mut edit = session.trajectory_edit(ch, &spec, None).unwrap();
+    edit.request.stroke = stroke(PREVIEWS / 2);
+    let done = session.commit_with_contacts(ch, &edit, &contacts).unwrap();
+    let rig = session.rig(b).unwrap().clone();
+    let mut pose = vec![Mat4::IDENTITY; rig.len()];
+    session.pose_at(b, 200.0, &mut pose).unwrap();
+    let at = |name: &str| pose[rig.require(name).unwrap()].w_axis.truncate();
+    let arm = at("RightShoulder").distance(at("RightElbow"))
+        + at("RightElbow").distance(at("RightWrist"));
+    assert!(
+        done.contact_error[0] <= 1e-4 * arm,
+        "held within 1e-4 x arm: {} (arm {arm})",
+        done.contact_error[0]
+    );
+    writeln!(
+        out,
+        "contacts moved {} {} {} error {}",
+        done.moved.len(),
+        done.moved[0],
+        done.moved[1],
+        value(done.contact_error[0])
+    )
+    .unwrap();
+    frames(&mut session, b, "held", &mut out);
     out
 }
 
@@ -122,7 +155,18 @@ fn normalise(text: &str) -> String {
                 let v: f64 = words.next().unwrap().parse().unwrap();
                 writeln!(out, "checksum {}", value(v)).unwrap();
             }
-            "preview" | "commit" | "redo" => {
+            "contacts" => {
+                let words: Vec<&str> = words.collect();
+                let error: f32 = words[5].parse().unwrap();
+                writeln!(
+                    out,
+                    "contacts {} error {}",
+                    words[..4].join(" "),
+                    value(error)
+                )
+                .unwrap();
+            }
+            "preview" | "commit" | "redo" | "held" => {
                 let frame: f32 = words.next().unwrap().parse().unwrap();
                 write!(out, "{head} {frame}").unwrap();
                 for w in words {

@@ -1,8 +1,10 @@
 /* A C host of the Croquis session ABI (include/croquis.h), as a DCC
  * plugin would drive it: load a clip, redraw a wrist trajectory on 1000
- * pen moves, scrub 10000 frames, commit, undo/redo, and check that bad
- * calls get their error codes. Writes a checksum of the scrubbed poses
- * and the matrices of a few frames to argv[2]; the Rust test that
+ * pen moves, scrub 10000 frames, commit, undo/redo, check that bad calls
+ * get their error codes, then load a second character whose right hand
+ * holds the first one's left hand while that wrist is redrawn again
+ * (croquis_commit_with_contacts). Writes a checksum of the scrubbed
+ * poses and the matrices of a few frames to argv[2]; the Rust test that
  * compiles this file compares them with the Rust API's.
  *
  * usage: scrub CLIP.bvh OUT.txt [PREVIEWS POSES]  (default 1000 10000) */
@@ -135,6 +137,34 @@ int main(int argc, char **argv) {
   if (!changed) return 1;
   if (write_frames(out, s, ch, world, n, "redo")) return 1;
   fprintf(out, "bad calls ok\n");
+
+  /* Contacts: b (the same clip) holds ch's left hand with its right one. */
+  uint32_t b = 0;
+  CHECK(croquis_load_path(s, argv[1], 0, &b));
+  char contacts[256];
+  snprintf(contacts, sizeof contacts,
+           "[{\"character\": %u, \"controller\": \"RightWrist\", \"to\": {\"character\": %u, "
+           "\"controller\": \"LeftWrist\"}, \"frames\": [200, 260]}]",
+           (unsigned)b, (unsigned)ch);
+  CHECK(croquis_edit_setup(s, ch, EDIT));
+  stroke(samples, previews / 2);
+  CHECK(croquis_preview(s, samples, SAMPLES, NULL));
+  uint32_t moved[2] = {0, 0};
+  size_t moved_count = 0;
+  float contact_error = -1.0f;
+  EXPECT(croquis_commit_with_contacts(s, "[{\"character\": 0}]", moved, 2, &moved_count,
+                                      &contact_error, 1),
+         CROQUIS_INVALID_ARGUMENT);
+  EXPECT(croquis_commit_with_contacts(s, contacts, moved, 1, &moved_count, &contact_error, 1),
+         CROQUIS_INVALID_ARGUMENT);
+  EXPECT(croquis_commit_with_contacts(s, contacts, moved, 2, &moved_count, &contact_error, 2),
+         CROQUIS_INVALID_ARGUMENT);
+  EXPECT(croquis_commit_with_contacts(s, NULL, moved, 2, &moved_count, &contact_error, 1),
+         CROQUIS_NULL_ARGUMENT);
+  CHECK(croquis_commit_with_contacts(s, contacts, moved, 2, &moved_count, &contact_error, 1));
+  fprintf(out, "contacts moved %zu %u %u error %.9g\n", moved_count, (unsigned)moved[0],
+          (unsigned)moved[1], (double)contact_error);
+  if (write_frames(out, s, b, world, n, "held")) return 1;
   fclose(out);
 
   croquis_session_free(s);

@@ -3,6 +3,7 @@
 
 use super::{Session, SessionError, TrajectoryEdit};
 use crate::tools::contact::{edit_with_contacts, Character, Contact};
+use crate::tools::contact_spec::ContactSpec;
 use croquis_reference::kernel::Runner;
 
 /// What [`Session::commit_with_contacts`] did.
@@ -17,6 +18,22 @@ pub struct ContactCommit {
 }
 
 impl<R: Runner> Session<R> {
+    /// Contacts as a host writes them (docs/contacts.md): a JSON list of
+    /// `{"character", "controller", "to", "frames", "mode"}` objects,
+    /// characters by session handle, controllers by name.
+    pub fn contacts_from_json(&self, json: &str) -> Result<Vec<Contact>, SessionError> {
+        let specs: Vec<ContactSpec<usize>> =
+            serde_json::from_str(json).map_err(|e| SessionError::ContactSpec(e.to_string()))?;
+        specs
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                spec.resolve(|&c| Ok(c), |c| self.rig(c).ok())
+                    .map_err(|what| SessionError::ContactSpec(format!("contact {i}: {what}")))
+            })
+            .collect()
+    }
+
     /// Solves `edit` on `character` with `contacts` held (their character
     /// indices are the session's handles, their rigs placed as loaded) and
     /// commits the clip of every character it moved: the clips

@@ -45,6 +45,10 @@ pub enum SessionError {
     /// stroke, interval outside the clip, kernel error, ...).
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    /// Contacts as a host wrote them could not be read: not a JSON list of
+    /// contacts, an unknown key, character or controller.
+    #[error("contacts: {0}")]
+    ContactSpec(String),
     /// Contacts could not be held (docs/contacts.md).
     #[error(transparent)]
     Contact(#[from] crate::tools::contact::ContactError),

@@ -56,6 +56,7 @@ pub(crate) fn session(e: SessionError) -> PyErr {
         SessionError::UnknownCharacter { .. }
         | SessionError::UnknownController { .. }
         | SessionError::BufferSize { .. }
+        | SessionError::ContactSpec(_)
         | SessionError::Frame(_) => ArgumentError::new_err(text),
         SessionError::Export(_) => ExportError::new_err(text),
         _ => EditError::new_err(text),

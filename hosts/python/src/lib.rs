@@ -6,7 +6,6 @@
 
 mod arrays;
 mod camera;
-mod contacts;
 mod errors;
 mod session;
 

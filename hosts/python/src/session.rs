@@ -416,7 +416,10 @@ impl Session {
         let edit = &mut *edit;
         edit.inner.request.stroke = samples;
         let inner = self.inner()?;
-        let contacts = crate::contacts::parse(&inner.session, &json)?;
+        let contacts = inner
+            .session
+            .contacts_from_json(&json)
+            .map_err(session_error)?;
         let done = py
             .detach(|| {
                 inner
