@@ -47,7 +47,15 @@ impl std::str::FromStr for BackendChoice {
 /// Work items below which a run stays on the CPU when the engine routes by
 /// size: a GPU round trip costs ~120 µs on lavapipe, which a small batch
 /// finishes on the CPU long before. Override with `CROQUIS_GPU_MIN_WORKS`.
+/// On a CPU-type device the default is [`CPU_DEVICE_MIN_WORKS`].
 pub const DEFAULT_GPU_MIN_WORKS: usize = 4096;
+
+/// The routing threshold by default on a CPU-type Vulkan device
+/// (lavapipe): none, every batch stays on the CPU route. Such a device
+/// computes on the same cores after a copy in and out, and was slower than
+/// the CPU route for every kernel at every size measured (docs/batches.md);
+/// an explicit threshold still sends batches to it.
+pub const CPU_DEVICE_MIN_WORKS: usize = usize::MAX;
 
 /// How to open an engine.
 #[derive(Clone, Debug, Default)]
@@ -59,7 +67,8 @@ pub struct EngineOptions {
     /// Substring of the device name to pick (`CROQUIS_DEVICE`).
     pub device_filter: Option<String>,
     /// Routing threshold (see [`DEFAULT_GPU_MIN_WORKS`]); 0 sends everything
-    /// to the device.
+    /// to the device. `None`: the default for the device opened
+    /// ([`CPU_DEVICE_MIN_WORKS`] on a CPU-type one).
     pub gpu_min_works: Option<usize>,
     /// Caps the bytes one dispatch binds per buffer below the device's
     /// `maxStorageBufferRange` (bounds per-dispatch memory; tests use it to
@@ -208,11 +217,16 @@ impl Engine {
         } else {
             (None, None)
         };
+        let on_cpu_device = vulkan.as_ref().is_some_and(|v| v.device().info().is_cpu);
+        let default_threshold = match on_cpu_device {
+            true => CPU_DEVICE_MIN_WORKS,
+            false => DEFAULT_GPU_MIN_WORKS,
+        };
         Ok(Self {
             choice: options.backend,
             vulkan,
             fallback,
-            gpu_min_works: options.gpu_min_works.unwrap_or(DEFAULT_GPU_MIN_WORKS),
+            gpu_min_works: options.gpu_min_works.unwrap_or(default_threshold),
             resident: HashMap::new(),
             table_uploads: 0,
             steps: Vec::with_capacity(MAX_STEPS),

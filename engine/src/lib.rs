@@ -29,7 +29,8 @@ mod vulkan;
 pub use croquis_reference::kernel::{CpuRunner, Kernel, Ran, RunError, Runner};
 pub use croquis_reference::{kernel, kernels, layout};
 pub use engine::{
-    BackendChoice, Engine, EngineOptions, KernelSession, RunReport, Step, DEFAULT_GPU_MIN_WORKS,
+    BackendChoice, Engine, EngineOptions, KernelSession, RunReport, Step, CPU_DEVICE_MIN_WORKS,
+    DEFAULT_GPU_MIN_WORKS,
 };
 pub use error::EngineError;
 pub use vulkan::device::{DeviceInfo, Validation};

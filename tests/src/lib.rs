@@ -47,6 +47,20 @@ pub fn gpu_engine_with(options: EngineOptions) -> Option<Engine> {
     }
 }
 
+/// An [`BackendChoice::Auto`] engine under validation with the routing
+/// threshold `gpu_min_works` (`None`: the engine's default for its
+/// device); call [`gpu_engine`] first so a missing device is reported.
+pub fn routing_engine(gpu_min_works: Option<usize>) -> Engine {
+    Engine::new(&EngineOptions {
+        backend: BackendChoice::Auto,
+        validation: Validation::Required,
+        device_filter: std::env::var("CROQUIS_DEVICE").ok(),
+        gpu_min_works,
+        ..EngineOptions::default()
+    })
+    .expect("the Auto engine opens")
+}
+
 /// Fails the test if the validation layer reported anything.
 pub fn assert_no_validation_messages(engine: &Engine) {
     let messages = engine.take_validation_messages();

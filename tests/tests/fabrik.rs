@@ -8,14 +8,16 @@ use croquis_engine::import::bvh;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
-use croquis_engine::{BackendChoice, Engine, EngineOptions, Ran, Validation};
+use croquis_engine::{
+    BackendChoice, Engine, EngineOptions, Ran, CPU_DEVICE_MIN_WORKS, DEFAULT_GPU_MIN_WORKS,
+};
 use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, fabrik_simd_in, Fabrik, SimdBuild};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_ROOT, LINK_EFFECTOR,
     LINK_POLE,
 };
-use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
+use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, routing_engine, Pcg32};
 use glam::{Quat, Vec3};
 
 /// One batch of random simple chains sharing a joint count.
@@ -788,18 +790,15 @@ fn unchanged_targets_leave_the_rotations_alone() {
     }
 }
 
+/// The engine's default routing: a frame of 64 chains stays on the CPU;
+/// a batch at the threshold goes to a GPU, but not to a CPU-type device
+/// (lavapipe), which only gets batches under an explicit threshold.
 #[test]
 fn a_single_frame_of_64_chains_stays_on_the_cpu() {
     let Some(probe) = gpu_engine() else { return };
     drop(probe);
-    let engine = Engine::new(&EngineOptions {
-        backend: BackendChoice::Auto,
-        validation: Validation::Required,
-        device_filter: std::env::var("CROQUIS_DEVICE").ok(),
-        gpu_min_works: None,
-        ..EngineOptions::default()
-    })
-    .unwrap();
+    let engine = routing_engine(None);
+    let cpu_device = engine.device_info().expect("a device").is_cpu;
     let params = FabrikParams {
         joints: 0,
         max_iterations: 10,
@@ -815,15 +814,30 @@ fn a_single_frame_of_64_chains_stays_on_the_cpu() {
         Ran::Cpu,
         "64 chains must not pay a GPU round trip"
     );
-    let big = random_batch(4, engine.gpu_min_works(), 10, params);
+    let big = random_batch(4, DEFAULT_GPU_MIN_WORKS, 10, params);
     let mut out = vec![FabrikOut::default(); big.items.len()];
+    let report = session.run(&big.params, &big.items, &mut out).unwrap();
+    let (want, threshold) = match cpu_device {
+        true => (Ran::Cpu, CPU_DEVICE_MIN_WORKS),
+        false => (Ran::Vulkan, DEFAULT_GPU_MIN_WORKS),
+    };
+    assert_eq!(engine.gpu_min_works(), threshold);
+    assert_eq!(
+        report.ran,
+        want,
+        "a batch at the crossover, device {:?}",
+        engine.device_info()
+    );
+    assert_no_validation_messages(&engine);
+    let explicit = routing_engine(Some(DEFAULT_GPU_MIN_WORKS));
+    let mut session = explicit.session::<Fabrik>(&big.links).unwrap();
     let report = session.run(&big.params, &big.items, &mut out).unwrap();
     assert_eq!(
         report.ran,
         Ran::Vulkan,
-        "a batch at the crossover goes to the device"
+        "an explicit threshold routes to any device"
     );
-    assert_no_validation_messages(&engine);
+    assert_no_validation_messages(&explicit);
 }
 
 /// The engine's CPU route (what every tool runs through) is the SIMD

@@ -12,11 +12,11 @@ use croquis_engine::model::stroke::{Stroke, StrokeError};
 use croquis_engine::tools::bodyline::{self, Direction, EndSet, SelectError};
 use croquis_engine::tools::ghost::ScreenSpaceOffset;
 use croquis_engine::tools::select::{self, Scene, ScoreBatch};
-use croquis_engine::{BackendChoice, Engine, EngineOptions, KernelSession, Ran, Validation};
+use croquis_engine::{KernelSession, Ran, DEFAULT_GPU_MIN_WORKS};
 use croquis_reference::kernel::{CpuRunner, Kernel, Runner};
 use croquis_reference::kernels::score::{best_of, Score, EMPTY_OUT};
 use croquis_reference::layout::{ScoreCandidate, ScoreItem, ScoreOut, ScoreParams, SCORE_SKIP};
-use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
+use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, routing_engine, Pcg32};
 use glam::{Vec2, Vec3};
 
 /// Stated tolerance between backends on scores (pixels).
@@ -631,17 +631,9 @@ fn one_character_stays_on_the_cpu() {
     // The engine's own routing (default threshold), under validation.
     let Some(gpu) = gpu_engine() else { return };
     drop(gpu);
-    let engine = Engine::new(&EngineOptions {
-        backend: BackendChoice::Auto,
-        validation: Validation::Required,
-        device_filter: std::env::var("CROQUIS_DEVICE").ok(),
-        gpu_min_works: None,
-        ..EngineOptions::default()
-    })
-    .unwrap();
+    let mut engine = routing_engine(None);
     let scene = croquis_engine::demo::scene(1, 1.0, 0.0, &[], ScreenSpaceOffset::default());
     let stroke = Stroke::from_points(&[px(&scene, 0, "FootL"), px(&scene, 0, "HandR")]).unwrap();
-    let mut engine = engine;
     let p = select::pick(&mut engine, &scene, &stroke, EndSet::Maximal).unwrap();
     let steps = engine.take_steps();
     assert_eq!(steps.len(), 1, "one kernel run: {steps:?}");
@@ -655,8 +647,9 @@ fn one_character_stays_on_the_cpu() {
         scene.characters[0].rig.require("HandR").unwrap(),
         "selected"
     );
-    // A batch at the threshold goes to the device.
-    let works = engine.gpu_min_works();
+    // A batch at the threshold goes to a GPU; a CPU-type device (lavapipe)
+    // gets it only under an explicit threshold.
+    let works = DEFAULT_GPU_MIN_WORKS;
     let table = vec![ScoreCandidate::default(); works];
     let items: Vec<ScoreItem> = (0..works as u32)
         .map(|c| ScoreItem {
@@ -673,11 +666,28 @@ fn one_character_stays_on_the_cpu() {
         pad: [0; 3],
     };
     let mut out = vec![ScoreOut::default(); works];
+    let cpu_device = engine.device_info().expect("a device").is_cpu;
     let ran = engine
         .run::<Score>(&params, &table, &items, &mut out)
         .unwrap();
-    assert_eq!(ran, Ran::Vulkan, "{works} candidates go to the device");
+    let want = if cpu_device { Ran::Cpu } else { Ran::Vulkan };
+    assert_eq!(
+        ran,
+        want,
+        "{works} candidates, device {:?}",
+        engine.device_info()
+    );
     assert_no_validation_messages(&engine);
+    let mut explicit = routing_engine(Some(works));
+    let ran = explicit
+        .run::<Score>(&params, &table, &items, &mut out)
+        .unwrap();
+    assert_eq!(
+        ran,
+        Ran::Vulkan,
+        "an explicit threshold routes to any device"
+    );
+    assert_no_validation_messages(&explicit);
 }
 
 /// Degenerate cameras (zero field of view, zero viewport, near past far)

@@ -25,6 +25,9 @@ pub struct DeviceInfo {
     pub name: String,
     /// Device type (`CPU` for lavapipe).
     pub device_type: String,
+    /// Whether the device is a CPU implementation (lavapipe, SwiftShader):
+    /// it computes on the cores the CPU route uses.
+    pub is_cpu: bool,
     /// Vulkan API version as `major.minor.patch`.
     pub api_version: String,
     /// Driver version as the driver reports it.
@@ -417,6 +420,7 @@ fn describe(
             .map(|c| c.to_string_lossy().into_owned())
             .unwrap_or_default(),
         device_type: format!("{:?}", props.device_type),
+        is_cpu: props.device_type == vk::PhysicalDeviceType::CPU,
         api_version: format!(
             "{}.{}.{}",
             vk::api_version_major(v),
