@@ -7,7 +7,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty
 class CroquisSettings(bpy.types.PropertyGroup):
     backend: EnumProperty(name="Backend", items=[
         ("cpu", "CPU", "Croquis's fastest CPU drivers"),
-        ("auto", "Auto", "Vulkan when a device opens, else the CPU"),
+        ("auto", "Auto", "Large batches to a Vulkan GPU when one opens, the rest on the CPU"),
         ("vulkan", "Vulkan", "The Vulkan compute backend only"),
     ], default="cpu")
     timing: EnumProperty(name="Timing", items=[
