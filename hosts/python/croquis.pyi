@@ -91,6 +91,10 @@ class Session:
         """frames (k,), locals (k, 10), translation_slopes / scale_slopes (k, 2, 3)."""
     def pose_by_stroke(self, character: int, frame: float, camera: Camera, stroke: _Floats,
                        fit: bool = False, stretch: bool = False, in_place: bool = False) -> int: ...
+    def pose_with_contacts(self, character: int, frame: float, camera: Camera, stroke: _Floats,
+                           contacts: Sequence[dict[str, Any]], fit: bool = False,
+                           stretch: bool = False, in_place: bool = False) -> dict[str, Any]:
+        """moved [int], contact_error [float | None], out_of_reach [(int, int)]."""
     def select(self, frame: float, camera: Camera, stroke: _Floats, ends: str = "maximal",
                ghosts: Sequence[float] = ..., offset: tuple[float, float] = (4.0, 0.0)) -> dict[str, Any]: ...
     def export(self, character: int, path: str | PathLike[str]) -> list[str]: ...

@@ -649,3 +649,104 @@ fn pose_contacts_that_cannot_be_held_are_typed_errors() {
         "{err:?}"
     );
 }
+
+/// The host session's pose with contacts: a line bends demo character A;
+/// B, placed hand in hand with it, keeps holding A's hand; both keyed at
+/// the frame, each undone apart; a refused call commits nothing.
+#[test]
+fn a_session_pose_drags_the_held_hand_and_undoes_apart() {
+    use croquis_engine::demo;
+    use croquis_engine::import::ImportedScene;
+    use croquis_engine::tools::hold::Holds;
+    use croquis_engine::tools::sketch_pose::SketchOptions;
+    let (rig, clip) = demo::character();
+    let world = clip.sample(&rig, 0.0).world_positions(&rig);
+    let at = |name: &str| world[rig.require(name).unwrap()];
+    let mut b_rig = rig.clone();
+    b_rig.set_root_parent(Mat4::from_translation(at("HandR") - at("HandL")) * b_rig.root_parent());
+    let arm = at("ShoulderL").distance(at("ElbowL")) + at("ElbowL").distance(at("HandL"));
+    let mut session = Session::new(CpuRunner::Fast);
+    let a = session
+        .add(ImportedScene::generated(rig.clone(), vec![clip.clone()]), 0)
+        .unwrap();
+    let b = session
+        .add(
+            ImportedScene::generated(b_rig.clone(), vec![clip.clone()]),
+            0,
+        )
+        .unwrap();
+    let camera = demo::camera();
+    let px = |name: &str| glam::Vec2::from(camera.world_to_screen(at(name)).pixel);
+    let (foot, head) = (px("FootL"), px("Head"));
+    let line: Vec<glam::Vec2> = (0..=20)
+        .map(|i| {
+            let t = i as f32 / 20.0;
+            foot.lerp(head, t) - (head - foot).perp() * 0.3 * t * (1.0 - t)
+        })
+        .collect();
+    let contact = Contact {
+        character: b,
+        controller: b_rig.require("HandL").unwrap(),
+        to: ContactTo::Controller {
+            character: a,
+            controller: rig.require("HandR").unwrap(),
+        },
+        first: 0,
+        last: 10,
+        mode: ContactMode::Follow,
+    };
+    let pose = |session: &mut Session<CpuRunner>, contacts: &[Contact]| {
+        session.pose_line_with_contacts(
+            a,
+            0.0,
+            &camera,
+            &line,
+            &SketchOptions::default(),
+            &Holds::default(),
+            contacts,
+        )
+    };
+    let stray = Contact {
+        character: 5,
+        ..contact
+    };
+    let err = pose(&mut session, &[stray]).unwrap_err();
+    assert!(
+        matches!(err, SessionError::Contact(ContactError::NotInScene { .. })),
+        "{err}"
+    );
+    assert!(
+        !session.undo(a).unwrap() && !session.undo(b).unwrap(),
+        "a refused call commits nothing"
+    );
+    let done = pose(&mut session, &[contact]).unwrap();
+    assert_eq!(done.moved, [a, b], "the posed character, then the held one");
+    assert!(done.out_of_reach.is_empty(), "within reach");
+    let hand = |session: &Session<CpuRunner>, c: usize, rig: &Rig, name: &str| {
+        session
+            .clip(c)
+            .unwrap()
+            .sample(rig, 0.0)
+            .world_positions(rig)[rig.require(name).unwrap()]
+    };
+    let apart = hand(&session, a, &rig, "HandR").distance(hand(&session, b, &b_rig, "HandL"));
+    let posed = hand(&session, a, &rig, "HandR").distance(at("HandR"));
+    eprintln!(
+        "session pose: A's hand moved {:.3} × arm, hands {:.2e} × arm apart (reported {:?})",
+        posed / arm,
+        apart / arm,
+        done.contact_error
+    );
+    assert!(posed >= 0.05 * arm, "A was posed");
+    assert!(apart <= 1e-4 * arm, "B holds on: {apart}");
+    assert!(session.undo(b).unwrap(), "B undone alone");
+    let after_undo = hand(&session, b, &b_rig, "HandL");
+    assert!(
+        after_undo.distance(at("HandR")) <= 1e-5 * arm,
+        "B back as animated"
+    );
+    assert!(
+        hand(&session, a, &rig, "HandR").distance(at("HandR")) >= 0.05 * arm,
+        "A still posed"
+    );
+}

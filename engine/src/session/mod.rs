@@ -41,7 +41,7 @@ mod error;
 mod keys;
 pub mod preview;
 
-pub use contacts::ContactCommit;
+pub use contacts::{ContactCommit, PoseContactCommit};
 pub use error::SessionError;
 pub use keys::{Channel, EditedChannels, LocalKeys};
 pub use preview::PreviewInfo;

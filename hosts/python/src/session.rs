@@ -16,6 +16,7 @@ use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::session::{self, Channel, SceneFormat, TrajectoryEdit};
 use croquis_engine::tools::bodyline::EndSet;
 use croquis_engine::tools::ghost::ScreenSpaceOffset;
+use croquis_engine::tools::hold::Holds;
 use croquis_engine::EngineOptions;
 use glam::{Mat4, Vec2};
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -408,18 +409,11 @@ impl Session {
         stroke: Floats<'py>,
         contacts: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let json = py
-            .import("json")?
-            .call_method1("dumps", (contacts,))?
-            .extract::<String>()?;
         let samples = stroke_samples(&stroke)?;
         let edit = &mut *edit;
         edit.inner.request.stroke = samples;
         let inner = self.inner()?;
-        let contacts = inner
-            .session
-            .contacts_from_json(&json)
-            .map_err(session_error)?;
+        let contacts = read_contacts(py, &inner.session, contacts)?;
         let done = py
             .detach(|| {
                 inner
@@ -545,21 +539,60 @@ impl Session {
         in_place: bool,
     ) -> PyResult<usize> {
         let stroke = points(&stroke, "stroke")?;
-        let spec = PoseSpec {
-            frame,
-            stroke: stroke.iter().map(|p| p.to_array()).collect(),
-            camera: None,
-            fit,
-            stretch,
-            in_place,
-        };
+        let options = pose_options(frame, &stroke, fit, stretch, in_place);
         let inner = self.inner()?;
         py.detach(|| {
             inner
                 .session
-                .pose_by_stroke(character, frame, &camera.inner, &stroke, &spec.options())
+                .pose_by_stroke(character, frame, &camera.inner, &stroke, &options)
         })
         .map_err(session_error)
+    }
+
+    /// [`pose_by_stroke`](Self::pose_by_stroke) while `contacts` (the
+    /// dicts of `commit_with_contacts`) that are on at `frame` hold other
+    /// characters to the posed one (docs/contacts.md): every character the
+    /// line or a contact moved is keyed at `frame`, each undone apart.
+    /// Returns `{moved, contact_error, out_of_reach}`: the handles keyed
+    /// (the posed one first), per contact the distance between its held
+    /// end and where it is held (None when off at `frame`), and the
+    /// `(character, controller)` ends their chains could not bring there.
+    #[pyo3(signature = (character, frame, camera, stroke, contacts, fit = false, stretch = false, in_place = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn pose_with_contacts<'py>(
+        &mut self,
+        py: Python<'py>,
+        character: usize,
+        frame: f32,
+        camera: Camera,
+        stroke: Floats<'py>,
+        contacts: &Bound<'py, PyAny>,
+        fit: bool,
+        stretch: bool,
+        in_place: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let stroke = points(&stroke, "stroke")?;
+        let options = pose_options(frame, &stroke, fit, stretch, in_place);
+        let inner = self.inner()?;
+        let contacts = read_contacts(py, &inner.session, contacts)?;
+        let done = py
+            .detach(|| {
+                inner.session.pose_line_with_contacts(
+                    character,
+                    frame,
+                    &camera.inner,
+                    &stroke,
+                    &options,
+                    &Holds::default(),
+                    &contacts,
+                )
+            })
+            .map_err(session_error)?;
+        let out = PyDict::new(py);
+        out.set_item("moved", done.moved)?;
+        out.set_item("contact_error", done.contact_error)?;
+        out.set_item("out_of_reach", done.out_of_reach)?;
+        Ok(out)
     }
 
     /// Which character, ghost and bodyline a stroke drawn at `frame`
@@ -668,4 +701,37 @@ fn export_options(path: &std::path::Path) -> PyResult<ExportOptions> {
         source_clip: 0,
         slot: AnimationSlot::Replace,
     })
+}
+
+/// Contact dicts (docs/contacts.md) as `json.dumps` writes them, read by
+/// the engine's one reader.
+fn read_contacts(
+    py: Python<'_>,
+    session: &session::Session,
+    contacts: &Bound<'_, PyAny>,
+) -> PyResult<Vec<croquis_engine::tools::contact::Contact>> {
+    let json = py
+        .import("json")?
+        .call_method1("dumps", (contacts,))?
+        .extract::<String>()?;
+    session.contacts_from_json(&json).map_err(session_error)
+}
+
+/// The sketch options of a pose call, as a batch pose spec reads them.
+fn pose_options(
+    frame: f32,
+    stroke: &[Vec2],
+    fit: bool,
+    stretch: bool,
+    in_place: bool,
+) -> croquis_engine::tools::sketch_pose::SketchOptions {
+    PoseSpec {
+        frame,
+        stroke: stroke.iter().map(|p| p.to_array()).collect(),
+        camera: None,
+        fit,
+        stretch,
+        in_place,
+    }
+    .options()
 }

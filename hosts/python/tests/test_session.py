@@ -294,3 +294,32 @@ def test_the_stubs_name_what_the_module_has():
             stubbed = {i.name for i in node.body if isinstance(i, ast.FunctionDef)}
             public = {n for n in vars(cls) if not n.startswith("_")}
             assert public <= stubbed, f"{node.name}: {sorted(public - stubbed)} lack stubs"
+
+
+def test_a_pose_drags_the_hand_held_to_it(session):
+    # B stands where A does, B's left hand on A's left hand; a line of
+    # action poses A's spine and right leg: B's hand follows A's.
+    a, b = session.load_path(BVH), session.load_path(BVH)
+    camera = session.framing_camera(a, 100, 100)
+    names = session.controllers(a)
+    lw = names.index("LeftWrist")
+    world = session.pose_at(a, 100.0)
+    ends = camera.project(world[[names.index("Head_end"), names.index("RightToe_end")], :3, 3])
+    stroke = np.linspace(ends[0], ends[1], 20) + np.array([30.0, 0.0], dtype=np.float32)
+    held = [{"character": b, "controller": "LeftWrist",
+             "to": {"character": a, "controller": "LeftWrist"}, "frames": [90, 110]}]
+    with pytest.raises(croquis.ArgumentError):
+        session.pose_with_contacts(a, 100.0, camera, stroke, [{**held[0], "controller": "Tail"}])
+    assert not session.undo(a), "a refused call commits nothing"
+    done = session.pose_with_contacts(a, 100.0, camera, stroke, held)
+    assert done["moved"] == [a, b] and done["out_of_reach"] == []
+    moved = np.linalg.norm(session.pose_at(a, 100.0)[lw, :3, 3] - world[lw, :3, 3])
+    apart = np.linalg.norm(session.pose_at(a, 100.0)[lw, :3, 3] - session.pose_at(b, 100.0)[lw, :3, 3])
+    arm = sum(np.linalg.norm(world[names.index(x), :3, 3] - world[names.index(y), :3, 3])
+              for x, y in (("LeftShoulder", "LeftElbow"), ("LeftElbow", "LeftWrist")))
+    print(f"pose with contacts: A's hand moved {moved / arm:.3f} x arm, hands {apart / arm:.1e} x arm apart")
+    assert moved >= 0.05 * arm, "A's hand moved with the pose"
+    assert apart <= 1e-4 * arm and done["contact_error"][0] <= 1e-4 * arm
+    off = session.pose_with_contacts(a, 100.0, camera, stroke, [{**held[0], "frames": [0, 10]}])
+    assert off["moved"] == [a] and off["contact_error"] == [None], off
+    assert session.undo(b) and not session.undo(b), "B's one edit undone alone"
