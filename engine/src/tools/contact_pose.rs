@@ -35,6 +35,11 @@ use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::layout::FabrikOut;
 use glam::Vec3;
 
+/// A held end further than this × its chain's reach from its target is
+/// reported out of reach: a hundred times the solve's tolerance, so an end
+/// the solve stopped short of by rounding or the iteration cap is not.
+pub const OUT_OF_REACH: f32 = 1e-4;
+
 /// The poses once the contacts hold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PoseContacts {
@@ -111,7 +116,7 @@ pub fn hold_contacts_in_pose<R: Runner>(
                 continue;
             };
             let reach = chain_reach(&problem.tree, positions, j);
-            if positions[j].distance(t.targets[0]) > options.tolerance * reach {
+            if positions[j].distance(t.targets[0]) > OUT_OF_REACH * reach {
                 out_of_reach.push((c, t.controller));
             }
         }
