@@ -219,6 +219,29 @@ CroquisStatus croquis_commit_with_contacts(struct CroquisSession *session,
                                            float *contact_error,
                                            size_t error_len);
 
+// Poses a character at `frame` with a line of action and keys the pose
+// there (report §2: the stroke's ends choose the bodyline):
+// `xy[0..2 × count]` are the stroke's pixels as x, y pairs, seen by the
+// camera JSON file `camera_path` (NULL: a camera framing the character at
+// `frame`, as `croquis_edit_setup` frames an edit). `contacts` (NULL for
+// none) are held at `frame` as `croquis_commit_with_contacts` reads
+// them: every character the line or a contact moved is keyed, each on
+// its own undo stack. Writes how many characters were keyed to
+// `*moved_count` (may be NULL). On failure nothing changes.
+//
+// # Safety
+// `session` is a live handle; `camera_path` and `contacts` are NULL or
+// NUL-terminated strings; `xy` points to `2 × count` floats;
+// `moved_count` is NULL or writable.
+CroquisStatus croquis_pose_by_stroke(struct CroquisSession *session,
+                                     uint32_t character,
+                                     float frame,
+                                     const char *camera_path,
+                                     const float *xy,
+                                     size_t count,
+                                     const char *contacts,
+                                     size_t *moved_count);
+
 // Takes back a character's last edit; `*changed` (may be NULL) says
 // whether there was one.
 //

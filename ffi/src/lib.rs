@@ -8,7 +8,8 @@
 //! every controller's world matrix into the host's buffer on every
 //! scrubbed frame; `croquis_commit` (or `croquis_commit_with_contacts`,
 //! holding other characters to the edit), `croquis_undo`, `croquis_redo`
-//! and `croquis_export` finish the edit.
+//! and `croquis_export` finish the edit. `croquis_pose_by_stroke` poses a
+//! character with a line of action.
 //!
 //! Every call returns a [`CroquisStatus`]; on failure the message is in
 //! [`croquis_last_error`] (per thread). No panic crosses the boundary: a
@@ -23,12 +24,15 @@ mod status;
 pub use status::{croquis_last_error, CroquisStatus};
 
 use args::{by_mut, by_ref, optional_mut, slice, slice_mut, text};
-use croquis_engine::batch::spec::TrajectorySpec;
+use croquis_engine::batch::spec::{TrajectorySpec, VIEWPORT};
 use croquis_engine::export::{AnimationSlot, ExportOptions, Format};
+use croquis_engine::model::camera::framing_camera;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::session::{SceneFormat, Session, TrajectoryEdit};
+use croquis_engine::tools::hold::Holds;
+use croquis_engine::tools::sketch_pose::SketchOptions;
 use croquis_engine::{Engine, EngineOptions};
-use glam::Mat4;
+use glam::{Mat4, Vec2};
 use status::{guard, Failure};
 use std::ffi::c_char;
 use std::path::Path;
@@ -474,6 +478,72 @@ pub unsafe extern "C" fn croquis_commit_with_contacts(
         }
         if let Some(out) = count {
             *out = done.moved.len();
+        }
+        Ok(())
+    })
+}
+
+/// Poses a character at `frame` with a line of action and keys the pose
+/// there (report §2: the stroke's ends choose the bodyline):
+/// `xy[0..2 × count]` are the stroke's pixels as x, y pairs, seen by the
+/// camera JSON file `camera_path` (NULL: a camera framing the character at
+/// `frame`, as `croquis_edit_setup` frames an edit). `contacts` (NULL for
+/// none) are held at `frame` as `croquis_commit_with_contacts` reads
+/// them: every character the line or a contact moved is keyed, each on
+/// its own undo stack. Writes how many characters were keyed to
+/// `*moved_count` (may be NULL). On failure nothing changes.
+///
+/// # Safety
+/// `session` is a live handle; `camera_path` and `contacts` are NULL or
+/// NUL-terminated strings; `xy` points to `2 × count` floats;
+/// `moved_count` is NULL or writable.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn croquis_pose_by_stroke(
+    session: *mut CroquisSession,
+    character: u32,
+    frame: f32,
+    camera_path: *const c_char,
+    xy: *const f32,
+    count: usize,
+    contacts: *const c_char,
+    moved_count: *mut usize,
+) -> CroquisStatus {
+    guard(|| {
+        let floats = count
+            .checked_mul(2)
+            .ok_or_else(|| Failure::invalid("count is too large"))?;
+        // SAFETY: per this function's contract.
+        let (s, xy) = unsafe { (by_mut(session, "session")?, slice(xy, floats, "xy")?) };
+        let held = if contacts.is_null() {
+            Vec::new()
+        } else {
+            // SAFETY: non-null, NUL-terminated per the contract.
+            s.session
+                .contacts_from_json(unsafe { text(contacts, "contacts") }?)?
+        };
+        let c = character as usize;
+        let camera = if camera_path.is_null() {
+            let (rig, clip) = (s.session.rig(c)?, s.session.clip(c)?);
+            let f = frame.round() as i32;
+            framing_camera(rig, clip, (f, f), VIEWPORT)
+        } else {
+            // SAFETY: non-null, NUL-terminated per the contract.
+            read_camera(Path::new(unsafe { text(camera_path, "camera_path") }?))?
+        };
+        let points: Vec<Vec2> = xy.chunks_exact(2).map(|p| Vec2::new(p[0], p[1])).collect();
+        let done = s.session.pose_line_with_contacts(
+            c,
+            frame,
+            &camera,
+            &points,
+            &SketchOptions::default(),
+            &Holds::default(),
+            &held,
+        )?;
+        if !moved_count.is_null() {
+            // SAFETY: non-null, writable per the contract.
+            *unsafe { by_mut(moved_count, "moved_count") }? = done.moved.len();
         }
         Ok(())
     })

@@ -1,7 +1,9 @@
 //! The C host `tests/c/scrub.c`, compiled with the system `cc` against
 //! this crate's shared library: 1000 previews of a moving stroke, 10000
-//! `pose_at` calls, commit, undo/redo, the bad calls, and a second
-//! character held by a contact (`croquis_commit_with_contacts`). Its output must
+//! `pose_at` calls, commit, undo/redo, the bad calls, a second character
+//! held by a contact (`croquis_commit_with_contacts`), and a line of
+//! action posing the first while the second holds on
+//! (`croquis_pose_by_stroke`). Its output must
 //! equal the Rust API's for the same calls, and it must run clean under
 //! `valgrind --leak-check=full --error-exitcode=1`.
 //!
@@ -11,12 +13,15 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use croquis_engine::batch::spec::TrajectorySpec;
+use croquis_engine::batch::spec::{TrajectorySpec, VIEWPORT};
+use croquis_engine::model::camera::framing_camera;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::session::Session;
+use croquis_engine::tools::hold::Holds;
+use croquis_engine::tools::sketch_pose::SketchOptions;
 use croquis_engine::{BackendChoice, EngineOptions};
 use croquis_tests::{data_dir, scratch_dir};
-use glam::Mat4;
+use glam::{Mat4, Vec2};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -65,7 +70,7 @@ fn stroke(p: i32) -> Vec<StrokeSample> {
 }
 
 /// What scrub.c writes, computed through the Rust API.
-fn expected(clip: &Path) -> String {
+fn expected(clip: &Path, line: [f32; 4]) -> String {
     let mut session = Session::open(&EngineOptions {
         backend: BackendChoice::Cpu,
         ..Default::default()
@@ -135,7 +140,74 @@ fn expected(clip: &Path) -> String {
     )
     .unwrap();
     frames(&mut session, b, "held", &mut out);
+    // The pose part: the line of action from `line` (20 points, 30 px
+    // right, as scrub.c builds it) poses ch while b's left hand holds ch's.
+    let camera = framing_camera(
+        session.rig(ch).unwrap(),
+        session.clip(ch).unwrap(),
+        (100, 100),
+        VIEWPORT,
+    );
+    let points: Vec<Vec2> = (0..20)
+        .map(|i| {
+            let t = i as f32 / 19.0;
+            Vec2::new(
+                line[0] + (line[2] - line[0]) * t + 30.0,
+                line[1] + (line[3] - line[1]) * t,
+            )
+        })
+        .collect();
+    let hands = session
+        .contacts_from_json(&format!(
+            r#"[{{"character": {b}, "controller": "LeftWrist", "to": {{"character": {ch}, "controller": "LeftWrist"}}, "frames": [90, 110]}}]"#
+        ))
+        .unwrap();
+    let done = session
+        .pose_line_with_contacts(
+            ch,
+            100.0,
+            &camera,
+            &points,
+            &SketchOptions::default(),
+            &Holds::default(),
+            &hands,
+        )
+        .unwrap();
+    assert!(done.out_of_reach.is_empty(), "b's hand reaches ch's");
+    assert_eq!(
+        done.moved,
+        [ch, b],
+        "the line poses ch, the contact moves b"
+    );
+    let error = done.contact_error[0].expect("on at frame 100");
+    assert!(error <= 1e-4 * arm, "held within 1e-4 x arm: {error}");
+    writeln!(out, "posed {}", done.moved.len()).unwrap();
+    for c in [ch, b] {
+        session.pose_at(c, 100.0, &mut world).unwrap();
+        write!(out, "pose 100").unwrap();
+        for v in world.iter().flat_map(|m| m.to_cols_array()) {
+            write!(out, " {}", value(v)).unwrap();
+        }
+        writeln!(out).unwrap();
+    }
     out
+}
+
+/// The head's and the right toe's pixels as the framing camera sees them
+/// at frame 100: the ends of scrub.c's line of action.
+fn line_ends(clip: &Path) -> [f32; 4] {
+    let mut session = Session::new(croquis_engine::CpuRunner::Fast);
+    let ch = session.load_path(clip, 0).unwrap();
+    let (rig, anim) = (session.rig(ch).unwrap(), session.clip(ch).unwrap());
+    let camera = framing_camera(rig, anim, (100, 100), VIEWPORT);
+    let world = anim.sample(rig, 100.0).world_positions(rig);
+    let px = |name: &str| {
+        camera
+            .world_to_screen(world[rig.require(name).unwrap()])
+            .pixel
+    };
+    let (head, toe) = (px("Head_end"), px("RightToe_end"));
+    [head[0], head[1], toe[0], toe[1]]
 }
 
 /// A value as both sides write it: scrub.c's `%.17g` / `%.9g` read back
@@ -166,7 +238,7 @@ fn normalise(text: &str) -> String {
                 )
                 .unwrap();
             }
-            "preview" | "commit" | "redo" | "held" => {
+            "preview" | "commit" | "redo" | "held" | "pose" => {
                 let frame: f32 = words.next().unwrap().parse().unwrap();
                 write!(out, "{head} {frame}").unwrap();
                 for w in words {
@@ -243,10 +315,17 @@ fn the_c_host_matches_the_rust_api_and_runs_clean_under_valgrind() {
         "cc failed:\n{}",
         String::from_utf8_lossy(&built.stderr)
     );
-    let want = expected(&clip);
+    let line = line_ends(&clip);
+    let ends: Vec<String> = line.iter().map(|v| format!("{v:.9e}")).collect();
+    let want = expected(&clip, line);
 
     let out = dir.join("plain.txt");
-    let ran = clean(&exe).arg(&clip).arg(&out).output().unwrap();
+    let ran = clean(&exe)
+        .arg(&clip)
+        .arg(&out)
+        .args(&ends)
+        .output()
+        .unwrap();
     assert!(
         ran.status.success(),
         "scrub failed:\n{}",
@@ -273,6 +352,7 @@ fn the_c_host_matches_the_rust_api_and_runs_clean_under_valgrind() {
         .arg(&exe)
         .arg(&clip)
         .arg(&out)
+        .args(&ends)
         .output()
         .unwrap();
     let report = String::from_utf8_lossy(&checked.stderr);

@@ -7,7 +7,12 @@
  * poses and the matrices of a few frames to argv[2]; the Rust test that
  * compiles this file compares them with the Rust API's.
  *
- * usage: scrub CLIP.bvh OUT.txt [PREVIEWS POSES]  (default 1000 10000) */
+ * Last, a line of action from pixel (X0, Y0) to (X1, Y1) (the head and a
+ * toe as the framing camera sees them at frame 100, given by the test)
+ * poses the first character while the second holds its hand
+ * (croquis_pose_by_stroke).
+ *
+ * usage: scrub CLIP.bvh OUT.txt X0 Y0 X1 Y1 [PREVIEWS POSES]  (default 1000 10000) */
 
 #include "croquis.h"
 
@@ -49,25 +54,33 @@ static void stroke(CroquisSample *s, int p) {
   }
 }
 
+static int write_frame(FILE *out, CroquisSession *s, uint32_t ch, float *world, size_t n,
+                       const char *label, float frame) {
+  CHECK(croquis_pose_at(s, ch, frame, world, 16 * n));
+  fprintf(out, "%s %g", label, (double)frame);
+  for (size_t j = 0; j < 16 * n; j++) fprintf(out, " %.9g", (double)world[j]);
+  fprintf(out, "\n");
+  return 0;
+}
+
 static int write_frames(FILE *out, CroquisSession *s, uint32_t ch, float *world, size_t n,
                         const char *label) {
   const float frames[3] = {200.0f, 260.0f, 319.0f};
   for (int f = 0; f < 3; f++) {
-    CHECK(croquis_pose_at(s, ch, frames[f], world, 16 * n));
-    fprintf(out, "%s %g", label, (double)frames[f]);
-    for (size_t j = 0; j < 16 * n; j++) fprintf(out, " %.9g", (double)world[j]);
-    fprintf(out, "\n");
+    if (write_frame(out, s, ch, world, n, label, frames[f])) return 1;
   }
   return 0;
 }
 
 int main(int argc, char **argv) {
-  if (argc != 3 && argc != 5) {
-    fprintf(stderr, "usage: scrub CLIP.bvh OUT.txt [PREVIEWS POSES]\n");
+  if (argc != 7 && argc != 9) {
+    fprintf(stderr, "usage: scrub CLIP.bvh OUT.txt X0 Y0 X1 Y1 [PREVIEWS POSES]\n");
     return 2;
   }
-  const int previews = argc == 5 ? atoi(argv[3]) : 1000;
-  const int poses = argc == 5 ? atoi(argv[4]) : 10000;
+  const float line_ends[4] = {(float)atof(argv[3]), (float)atof(argv[4]), (float)atof(argv[5]),
+                              (float)atof(argv[6])};
+  const int previews = argc == 9 ? atoi(argv[7]) : 1000;
+  const int poses = argc == 9 ? atoi(argv[8]) : 10000;
   if (previews < 1 || poses < 0) return 2;
   CroquisSession *s = NULL;
   CHECK(croquis_session_new("cpu", &s));
@@ -165,6 +178,27 @@ int main(int argc, char **argv) {
   fprintf(out, "contacts moved %zu %u %u error %.9g\n", moved_count, (unsigned)moved[0],
           (unsigned)moved[1], (double)contact_error);
   if (write_frames(out, s, b, world, n, "held")) return 1;
+
+  /* A line of action poses ch at frame 100; b's left hand holds ch's. */
+  enum { LINE = 20 };
+  float xy[2 * LINE];
+  for (int i = 0; i < LINE; i++) {
+    float t = (float)i / (float)(LINE - 1);
+    xy[2 * i] = line_ends[0] + (line_ends[2] - line_ends[0]) * t + 30.0f;
+    xy[2 * i + 1] = line_ends[1] + (line_ends[3] - line_ends[1]) * t;
+  }
+  char hands[256];
+  snprintf(hands, sizeof hands,
+           "[{\"character\": %u, \"controller\": \"LeftWrist\", \"to\": {\"character\": %u, "
+           "\"controller\": \"LeftWrist\"}, \"frames\": [90, 110]}]",
+           (unsigned)b, (unsigned)ch);
+  EXPECT(croquis_pose_by_stroke(s, ch, 100.0f, NULL, xy, 1, NULL, &moved_count), CROQUIS_EDIT);
+  EXPECT(croquis_pose_by_stroke(s, ch, 100.0f, NULL, NULL, LINE, NULL, &moved_count),
+         CROQUIS_NULL_ARGUMENT);
+  CHECK(croquis_pose_by_stroke(s, ch, 100.0f, NULL, xy, LINE, hands, &moved_count));
+  fprintf(out, "posed %zu\n", moved_count);
+  if (write_frame(out, s, ch, world, n, "pose", 100.0f)) return 1;
+  if (write_frame(out, s, b, world, n, "pose", 100.0f)) return 1;
   fclose(out);
 
   croquis_session_free(s);
