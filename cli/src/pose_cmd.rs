@@ -446,6 +446,10 @@ fn claim_outputs(args: &PoseArgs, clips: &[&Path], camera: &Camera) -> Result<Pa
             .flat_map(|f| [f.to_path_buf(), f.with_extension("bin")]),
     );
     check_new(&all)?;
+    // The picture's folder may be new, as `trajectory --out` may.
+    if let Some(dir) = args.svg.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| CliError::Io(dir.display().to_string(), e))?;
+    }
     write_new(
         &camera_path,
         &serde_json::to_string_pretty(camera).unwrap_or_default(),

@@ -1208,7 +1208,7 @@ fn a_scene_pose_holds_the_scene_contacts() {
             .args(["--mode", "sync", "--stroke-file"])
             .arg(&stroke)
             .arg("--svg")
-            .arg(dir.join(format!("{label}.svg")))
+            .arg(dir.join("out").join(format!("{label}.svg")))
             .output()
             .unwrap();
         let text = String::from_utf8_lossy(&out.stdout).to_string();
@@ -1218,7 +1218,7 @@ fn a_scene_pose_holds_the_scene_contacts() {
             String::from_utf8_lossy(&out.stderr)
         );
         let load = |name: &str| {
-            let file = dir.join(format!("{label}_{name}.json"));
+            let file = dir.join("out").join(format!("{label}_{name}.json"));
             croquis_engine::import::load(&file, &Default::default()).unwrap()
         };
         let (d0, d1) = (load("d0"), load("d1"));

@@ -90,6 +90,21 @@ pub(crate) unsafe fn slice_mut<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
 }
 
+/// [`by_mut`] of an optional output: `None` for a null pointer.
+///
+/// # Safety
+/// As [`by_mut`] for a non-null `ptr`.
+pub(crate) unsafe fn optional_out<'a, T>(
+    ptr: *mut T,
+    what: &str,
+) -> Result<Option<&'a mut T>, Failure> {
+    if ptr.is_null() {
+        return Ok(None);
+    }
+    // SAFETY: non-null; the rest per the caller.
+    unsafe { by_mut(ptr, what) }.map(Some)
+}
+
 /// [`slice_mut`] of an optional buffer: `None` for a null pointer.
 ///
 /// # Safety

@@ -23,7 +23,7 @@ mod status;
 
 pub use status::{croquis_last_error, CroquisStatus};
 
-use args::{by_mut, by_ref, optional_mut, slice, slice_mut, text};
+use args::{by_mut, by_ref, optional_mut, optional_out, slice, slice_mut, text};
 use croquis_engine::batch::spec::{TrajectorySpec, VIEWPORT};
 use croquis_engine::export::{AnimationSlot, ExportOptions, Format};
 use croquis_engine::model::camera::framing_camera;
@@ -293,6 +293,14 @@ pub unsafe extern "C" fn croquis_edit_setup(
     })
 }
 
+/// A preview or commit before `croquis_edit_setup`.
+fn no_edit() -> Failure {
+    Failure(
+        CroquisStatus::CroquisEdit,
+        "no edit set up (croquis_edit_setup)".into(),
+    )
+}
+
 fn read_camera(path: &Path) -> Result<croquis_engine::model::camera::Camera, Failure> {
     croquis_engine::model::camera::Camera::from_file(path)
         .map_err(|e| Failure(CroquisStatus::CroquisEdit, e))
@@ -321,17 +329,10 @@ pub unsafe extern "C" fn croquis_preview(
                 slice(samples, count, "samples")?,
             )
         };
-        let out = if info.is_null() {
-            None
-        } else {
-            // SAFETY: non-null, writable per the contract.
-            Some(unsafe { by_mut(info, "info") }?)
-        };
+        // SAFETY: NULL or writable per the contract.
+        let out = unsafe { optional_out(info, "info") }?;
         let Some((character, edit)) = s.edit.as_mut() else {
-            return Err(Failure(
-                CroquisStatus::CroquisEdit,
-                "no edit set up (croquis_edit_setup)".into(),
-            ));
+            return Err(no_edit());
         };
         let stroke = &mut edit.request.stroke;
         stroke.clear();
@@ -400,9 +401,9 @@ pub unsafe extern "C" fn croquis_commit(
         // SAFETY: per this function's contract.
         let s = unsafe { by_mut(session, "session") }?;
         let c = s.session.commit()?;
-        if !character.is_null() {
-            // SAFETY: non-null, writable per the contract.
-            *unsafe { by_mut(character, "character") }? = handle(c)?;
+        // SAFETY: NULL or writable per the contract.
+        if let Some(out) = unsafe { optional_out(character, "character") }? {
+            *out = handle(c)?;
         }
         Ok(())
     })
@@ -455,17 +456,10 @@ pub unsafe extern "C" fn croquis_commit_with_contacts(
                 held.len()
             )));
         }
-        let count = if moved_count.is_null() {
-            None
-        } else {
-            // SAFETY: non-null, writable per the contract.
-            Some(unsafe { by_mut(moved_count, "moved_count") }?)
-        };
+        // SAFETY: NULL or writable per the contract.
+        let count = unsafe { optional_out(moved_count, "moved_count") }?;
         let Some((character, edit)) = s.edit.as_ref() else {
-            return Err(Failure(
-                CroquisStatus::CroquisEdit,
-                "no edit set up (croquis_edit_setup)".into(),
-            ));
+            return Err(no_edit());
         };
         let done = s.session.commit_with_contacts(*character, edit, &held)?;
         if let Some(out) = moved {
@@ -541,9 +535,9 @@ pub unsafe extern "C" fn croquis_pose_by_stroke(
             &Holds::default(),
             &held,
         )?;
-        if !moved_count.is_null() {
-            // SAFETY: non-null, writable per the contract.
-            *unsafe { by_mut(moved_count, "moved_count") }? = done.moved.len();
+        // SAFETY: NULL or writable per the contract.
+        if let Some(out) = unsafe { optional_out(moved_count, "moved_count") }? {
+            *out = done.moved.len();
         }
         Ok(())
     })
@@ -596,9 +590,9 @@ unsafe fn step(
         } else {
             s.session.redo(c)?
         };
-        if !changed.is_null() {
-            // SAFETY: non-null, writable per the contract.
-            *unsafe { by_mut(changed, "changed") }? = done;
+        // SAFETY: NULL or writable per the contract.
+        if let Some(out) = unsafe { optional_out(changed, "changed") }? {
+            *out = done;
         }
         Ok(())
     })
