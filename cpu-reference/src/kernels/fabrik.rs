@@ -5,10 +5,11 @@
 //!
 //! The solver is written once, generic over a *lane* type: `f32` gives the
 //! per-item function behind [`Kernel::eval`] (and so `run_seq`/`run_par`),
-//! and an 8-wide `[f32; 8]` lane gives [`fabrik_simd`], a blocked
+//! and register groups of lanes give [`fabrik_simd`], a blocked
 //! structure-of-arrays driver with lanes across chains. Both run the same
 //! operations in the same order without fused multiply-adds, and a lane
-//! that has converged is frozen, so the two agree bit for bit.
+//! that has converged is written out as it stops (the block iterates on
+//! while any lane does), so the two agree bit for bit.
 //!
 //! Per iteration, for a tree (the paper's multiple end effectors):
 //! - forward (leaves → roots): each effector goes to its target; each other
@@ -649,10 +650,18 @@ fn converged<L: Lane, S: Shape, const N: usize>(t: &S, w: &Work<L, N>, tol2: L) 
     ok
 }
 
-/// Solves the item(s) held in `w.p*` / `w.t*` in place; returns the
-/// iterations each lane ran.
+/// Solves the item(s) held in `w.p*` / `w.t*`, writing each lane to `rows`
+/// once, when it stops. The passes run on every lane of a block, those
+/// that stopped too: a select that keeps a stopped lane's stored value
+/// compiles to a masked store (`vmaskmovps`), which AMD cores run in microcode (the
+/// SIMD driver ran 1.3–1.8× slower with it).
 #[inline(always)]
-fn solve<L: Lane, S: Shape, const N: usize>(t: &S, params: &FabrikParams, w: &mut Work<L, N>) -> L {
+fn solve<L: Lane, S: Shape, const N: usize>(
+    t: &S,
+    params: &FabrikParams,
+    w: &mut Work<L, N>,
+    rows: &mut impl Rows<L, N>,
+) {
     let j = t.joints();
     let zero = L::splat(0.0);
     let one = L::splat(1.0);
@@ -675,42 +684,122 @@ fn solve<L: Lane, S: Shape, const N: usize>(t: &S, params: &FabrikParams, w: &mu
         let (dx, dy, dz) = (w.tx[e] - w.px[0], w.ty[e] - w.py[0], w.tz[e] - w.pz[0]);
         let dist = length(dx, dy, dz);
         straight = dist.gt(reach);
-        let s = one / L::select(straight, dist, one);
-        let (ux, uy, uz) = (dx * s, dy * s, dz * s);
-        for i in 1..j {
-            let d = w.len[i];
-            w.px[i] = L::select(straight, w.px[i - 1] + ux * d, w.px[i]);
-            w.py[i] = L::select(straight, w.py[i - 1] + uy * d, w.py[i]);
-            w.pz[i] = L::select(straight, w.pz[i - 1] + uz * d, w.pz[i]);
+        // Skipped when no lane is straight: a select stored back in place
+        // compiles to a masked store (see `solve`).
+        if L::any(straight) {
+            let s = one / L::select(straight, dist, one);
+            let (ux, uy, uz) = (dx * s, dy * s, dz * s);
+            for i in 1..j {
+                let d = w.len[i];
+                w.px[i] = L::select(straight, w.px[i - 1] + ux * d, w.px[i]);
+                w.py[i] = L::select(straight, w.py[i - 1] + uy * d, w.py[i]);
+                w.pz[i] = L::select(straight, w.pz[i - 1] + uz * d, w.pz[i]);
+            }
         }
     }
 
     let mut iters = zero;
     let mut active = L::and(L::not(straight), L::not(converged(t, w, tol2)));
+    if !L::all(active) {
+        rows.stopped(w, L::not(active), iters);
+    }
     for _ in 0..params.max_iterations {
         if !L::any(active) {
             break;
         }
-        match (L::all(active), params.flags & FABRIK_FAST != 0) {
-            (true, false) => pass::<L, S, N, true, false>(t, w, active),
-            (false, false) => pass::<L, S, N, false, false>(t, w, active),
-            (true, true) => pass::<L, S, N, true, true>(t, w, active),
-            (false, true) => pass::<L, S, N, false, true>(t, w, active),
+        if params.flags & FABRIK_FAST != 0 {
+            pass::<L, S, N, true>(t, w);
+        } else {
+            pass::<L, S, N, false>(t, w);
         }
-        iters = iters + L::select(active, one, zero);
-        active = L::and(active, L::not(converged(t, w, tol2)));
+        iters = iters + one;
+        let still = L::and(active, L::not(converged(t, w, tol2)));
+        if !L::all(still) {
+            let done = L::and(active, L::not(still));
+            if L::any(done) {
+                rows.stopped(w, done, iters);
+            }
+        }
+        active = still;
     }
-    iters
+    if L::any(active) {
+        rows.write(w, active, iters);
+    }
 }
 
-/// `new` in the active lanes, `old` in the others; `ALL`: every lane is
-/// active, so no select is issued (the common case until lanes converge).
-#[inline(always)]
-fn keep<L: Lane, const ALL: bool>(active: L::Mask, new: L, old: L) -> L {
-    if ALL {
-        new
-    } else {
-        L::select(active, new, old)
+/// Where [`solve`] writes its lanes, each once, when it stops iterating.
+trait Rows<L: Lane, const N: usize> {
+    /// Writes the lanes set in `lanes`, solved in `iterations`, at the end.
+    fn write(&mut self, w: &Work<L, N>, lanes: L::Mask, iterations: L);
+    /// The same for lanes that stop before the others.
+    fn stopped(&mut self, w: &Work<L, N>, lanes: L::Mask, iterations: L) {
+        self.write(w, lanes, iterations);
+    }
+}
+
+/// One item's output rows.
+impl<const N: usize> Rows<f32, N> for &mut [FabrikOut] {
+    #[inline(always)]
+    fn write(&mut self, w: &Work<f32, N>, _: bool, iterations: f32) {
+        for (i, o) in self.iter_mut().enumerate() {
+            *o = FabrikOut {
+                position: [w.px[i], w.py[i], w.pz[i]],
+                iterations: iterations as u32,
+            };
+        }
+    }
+}
+
+/// A block's output rows: `chains` chains of `joints` rows (fewer than the
+/// block's lanes in a short last block).
+struct BlockRows<'a> {
+    out: &'a mut [FabrikOut],
+    chains: usize,
+    joints: usize,
+}
+
+impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRows<'_> {
+    /// Lane by lane, out of line: most blocks have few lanes that stop
+    /// early, and the solver's loop stays small without this code.
+    #[inline(never)]
+    fn stopped(&mut self, w: &Work<Block<G, K>, N>, lanes: [G::Mask; K], iterations: Block<G, K>) {
+        let lanes = Block::<G, K>::bits(lanes);
+        let j = self.joints;
+        for l in (0..self.chains).filter(|l| lanes >> l & 1 != 0) {
+            let count = iterations.lane(l) as u32;
+            for (i, o) in self.out[l * j..(l + 1) * j].iter_mut().enumerate() {
+                *o = FabrikOut {
+                    position: [w.px[i].lane(l), w.py[i].lane(l), w.pz[i].lane(l)],
+                    iterations: count,
+                };
+            }
+        }
+    }
+
+    /// A register group at a time, transposed into rows: a method, not a
+    /// closure, so that it is inlined into the SIMD build and its
+    /// intrinsics with it.
+    #[inline(always)]
+    fn write(&mut self, w: &Work<Block<G, K>, N>, lanes: [G::Mask; K], iterations: Block<G, K>) {
+        let lanes = Block::<G, K>::bits(lanes);
+        let (n, j) = (self.chains, self.joints);
+        for g in (0..K).take_while(|g| g * G::WIDTH < n) {
+            let counts = iterations.groups()[g].count_bits();
+            for i in 0..j {
+                let regs = [
+                    w.px[i].groups()[g],
+                    w.py[i].groups()[g],
+                    w.pz[i].groups()[g],
+                    counts,
+                ];
+                G::lanes_to_rows(regs, |l, r| {
+                    let c = g * G::WIDTH + l;
+                    if c < n && lanes >> c & 1 != 0 {
+                        self.out[c * j + i] = bytemuck::cast(r);
+                    }
+                });
+            }
+        }
     }
 }
 
@@ -719,11 +808,7 @@ fn keep<L: Lane, const ALL: bool>(active: L::Mask, new: L, old: L) -> L {
 /// children's proposals) then the backward pass (roots stay, every other
 /// joint follows its parent at its bone length).
 #[inline(always)]
-fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
-    t: &S,
-    w: &mut Work<L, N>,
-    active: L::Mask,
-) {
+fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work<L, N>) {
     let j = t.joints();
     let zero = L::splat(0.0);
     // Children have larger indices, so a joint's pulls are all in before it
@@ -741,9 +826,9 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
             continue;
         }
         if t.effector(i) {
-            w.px[i] = keep::<L, ALL>(active, w.tx[i], w.px[i]);
-            w.py[i] = keep::<L, ALL>(active, w.ty[i], w.py[i]);
-            w.pz[i] = keep::<L, ALL>(active, w.tz[i], w.pz[i]);
+            w.px[i] = w.tx[i];
+            w.py[i] = w.ty[i];
+            w.pz[i] = w.tz[i];
         } else if t.pulls(i) > 0 {
             let (qx, qy, qz) = if t.pulls(i) == 1 {
                 (w.ax[i], w.ay[i], w.az[i])
@@ -751,9 +836,9 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
                 let n = L::splat(t.pulls(i) as f32);
                 (w.ax[i] / n, w.ay[i] / n, w.az[i] / n)
             };
-            w.px[i] = keep::<L, ALL>(active, qx, w.px[i]);
-            w.py[i] = keep::<L, ALL>(active, qy, w.py[i]);
-            w.pz[i] = keep::<L, ALL>(active, qz, w.pz[i]);
+            w.px[i] = qx;
+            w.py[i] = qy;
+            w.pz[i] = qz;
         }
         if t.contributes(i) && t.parent(p) != NONE {
             let pi = (w.px[i], w.py[i], w.pz[i]);
@@ -779,11 +864,11 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
             w.len[i],
         );
         c = t.limit_child(w, p, c);
-        w.px[i] = keep::<L, ALL>(active, c.0, w.px[i]);
-        w.py[i] = keep::<L, ALL>(active, c.1, w.py[i]);
-        w.pz[i] = keep::<L, ALL>(active, c.2, w.pz[i]);
+        w.px[i] = c.0;
+        w.py[i] = c.1;
+        w.pz[i] = c.2;
         if t.pole_child(p) == i {
-            bend_plane(t, w, p, active);
+            bend_plane(t, w, p);
         }
     }
 }
@@ -792,12 +877,7 @@ fn pass<L: Lane, S: Shape, const N: usize, const ALL: bool, const FAST: bool>(
 /// pole point (`w.t*[k]`); both bone lengths are kept. Run once the child
 /// has been placed by the backward pass.
 #[inline(always)]
-fn bend_plane<L: Lane, S: Shape, const N: usize>(
-    t: &S,
-    w: &mut Work<L, N>,
-    k: usize,
-    active: L::Mask,
-) {
+fn bend_plane<L: Lane, S: Shape, const N: usize>(t: &S, w: &mut Work<L, N>, k: usize) {
     let (p, c) = (t.parent(k), t.pole_child(k));
     let (ax, ay, az) = (w.px[c] - w.px[p], w.py[c] - w.py[p], w.pz[c] - w.pz[p]);
     let a2 = ax * ax + ay * ay + az * az;
@@ -814,7 +894,7 @@ fn bend_plane<L: Lane, S: Shape, const N: usize>(
     let lv = length(vpx, vpy, vpz);
     let ok = L::and(L::and(good_axis, lu.gt(min)), lv.gt(min));
     let s = lu / L::select(ok, lv, L::splat(1.0));
-    let m = L::and(active, ok);
+    let m = ok;
     w.px[k] = L::select(m, w.px[p] + ax * ku + vpx * s, w.px[k]);
     w.py[k] = L::select(m, w.py[p] + ay * ku + vpy * s, w.py[k]);
     w.pz[k] = L::select(m, w.pz[p] + az * ku + vpz * s, w.pz[k]);
@@ -978,13 +1058,8 @@ impl Kernel for Fabrik {
             [w.px[i], w.py[i], w.pz[i]] = row.position;
             [w.tx[i], w.ty[i], w.tz[i]] = row.target;
         }
-        let iterations = solve(&t, params, &mut w) as u32;
-        for (i, o) in out.iter_mut().take(t.joints).enumerate() {
-            *o = FabrikOut {
-                position: [w.px[i], w.py[i], w.pz[i]],
-                iterations,
-            };
-        }
+        let rows = out.len().min(t.joints);
+        solve(&t, params, &mut w, &mut &mut out[..rows]);
     }
 }
 
@@ -1011,29 +1086,45 @@ unsafe fn simd_blocks<S: Shape, const N: usize, G: Group, const K: usize>(
         if n == 0 {
             continue;
         }
-        // Joint by joint, lane by lane: each lane of a register is written
-        // in place, then the register is read whole.
-        let row = |l: usize, i: usize| &ib[l.min(n - 1) * j + i];
+        // Joint by joint, a register group at a time; a short block
+        // repeats its last chain.
         for i in 0..j {
-            w.px[i].fill(|l| row(l, i).position[0]);
-            w.py[i].fill(|l| row(l, i).position[1]);
-            w.pz[i].fill(|l| row(l, i).position[2]);
-            if t.reads_target(i) {
-                w.tx[i].fill(|l| row(l, i).target[0]);
-                w.ty[i].fill(|l| row(l, i).target[1]);
-                w.tz[i].fill(|l| row(l, i).target[2]);
-            }
-        }
-        let iters = solve(t, params, &mut w);
-        for (l, dst) in ob.chunks_exact_mut(j).enumerate() {
-            let iterations = iters.lane(l) as u32;
-            for (i, o) in dst.iter_mut().enumerate() {
-                *o = FabrikOut {
-                    position: [w.px[i].lane(l), w.py[i].lane(l), w.pz[i].lane(l)],
-                    iterations,
+            for g in 0..K {
+                let row = |l: usize| -> &[f32; 6] {
+                    bytemuck::cast_ref(&ib[(g * G::WIDTH + l).min(n - 1) * j + i])
                 };
+                load_group([&mut w.px[i], &mut w.py[i], &mut w.pz[i]], g, row, 0);
+                if t.reads_target(i) {
+                    load_group([&mut w.tx[i], &mut w.ty[i], &mut w.tz[i]], g, row, 3);
+                }
             }
         }
+        let mut rows = BlockRows {
+            out: ob,
+            chains: n,
+            joints: j,
+        };
+        solve(t, params, &mut w, &mut rows);
+    }
+}
+
+/// Sets register group `g` of `dst` to floats `at..at + 3` of the group's
+/// rows (a [`FabrikJoint`] is six floats: position, target), through one
+/// transposition of four floats per row, which stay inside the row.
+#[inline(always)]
+fn load_group<'a, G: Group, const K: usize>(
+    dst: [&mut Block<G, K>; 3],
+    g: usize,
+    row: impl Fn(usize) -> &'a [f32; 6],
+    at: usize,
+) {
+    let start = at.min(2);
+    let regs = G::rows_to_lanes(|l| {
+        let r = row(l);
+        [r[start], r[start + 1], r[start + 2], r[start + 3]]
+    });
+    for (k, d) in dst.into_iter().enumerate() {
+        d.groups_mut()[g] = regs[at - start + k];
     }
 }
 

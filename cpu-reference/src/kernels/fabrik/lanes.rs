@@ -320,6 +320,40 @@ pub(super) trait Group: Lane {
     const WIDTH: usize;
     fn lanes(&self) -> &[f32];
     fn lanes_mut(&mut self) -> &mut [f32];
+    /// Bit `l` set where lane `l` of `m` is set.
+    fn bits(m: Self::Mask) -> u64;
+
+    /// `WIDTH` rows of four floats turned into four registers: lane `l` of
+    /// register `k` is `row(l)[k]`.
+    #[inline(always)]
+    fn rows_to_lanes(row: impl Fn(usize) -> [f32; 4]) -> [Self; 4] {
+        let mut r = [Self::splat(0.0); 4];
+        for l in 0..Self::WIDTH {
+            let v = row(l);
+            for (k, reg) in r.iter_mut().enumerate() {
+                reg.lanes_mut()[l] = v[k];
+            }
+        }
+        r
+    }
+
+    /// The other way: `put(l, row)` with lane `l` of the four registers.
+    #[inline(always)]
+    fn lanes_to_rows(regs: [Self; 4], mut put: impl FnMut(usize, [f32; 4])) {
+        for l in 0..Self::WIDTH {
+            put(l, regs.map(|r| r.lanes()[l]));
+        }
+    }
+
+    /// Each lane, a whole number below 2^24, as the bits of that `u32`.
+    #[inline(always)]
+    fn count_bits(self) -> Self {
+        let mut r = self;
+        for x in r.lanes_mut() {
+            *x = f32::from_bits(*x as u32);
+        }
+        r
+    }
 }
 
 impl<const W: usize> Group for Lanes<W> {
@@ -332,6 +366,10 @@ impl<const W: usize> Group for Lanes<W> {
     fn lanes_mut(&mut self) -> &mut [f32] {
         &mut self.0
     }
+    #[inline(always)]
+    fn bits(m: Self::Mask) -> u64 {
+        m.iter().rev().fold(0, |b, &x| b << 1 | u64::from(x != 0))
+    }
 }
 
 /// A block of `K × G::WIDTH` chains: `K` register groups side by side.
@@ -341,20 +379,27 @@ impl<G: Group, const K: usize> Block<G, K> {
     /// Chains in the block.
     pub(super) const LANES: usize = K * G::WIDTH;
 
+    /// The block's register groups.
+    #[inline(always)]
+    pub(super) fn groups(&self) -> &[G; K] {
+        &self.0
+    }
+
+    /// The block's register groups, to load.
+    #[inline(always)]
+    pub(super) fn groups_mut(&mut self) -> &mut [G; K] {
+        &mut self.0
+    }
+
     /// Lane `l` of the block.
     #[inline(always)]
     pub(super) fn lane(&self, l: usize) -> f32 {
         self.0[l / G::WIDTH].lanes()[l % G::WIDTH]
     }
 
-    /// Sets every lane `l` to `f(l)`, group by group, so each store goes
-    /// straight to its place.
+    /// Bit `l` set where lane `l` of `m` is set.
     #[inline(always)]
-    pub(super) fn fill(&mut self, f: impl Fn(usize) -> f32) {
-        for (k, g) in self.0.iter_mut().enumerate() {
-            for (v, x) in g.lanes_mut().iter_mut().enumerate() {
-                *x = f(k * G::WIDTH + v);
-            }
-        }
+    pub(super) fn bits(m: [G::Mask; K]) -> u64 {
+        m.iter().rev().fold(0, |b, &g| b << G::WIDTH | G::bits(g))
     }
 }

@@ -50,9 +50,10 @@ macro_rules! arithmetic {
 arithmetic!(Avx8: Add add _mm256_add_ps, Sub sub _mm256_sub_ps, Mul mul _mm256_mul_ps, Div div _mm256_div_ps);
 arithmetic!(Avx16: Add add _mm512_add_ps, Sub sub _mm512_sub_ps, Mul mul _mm512_mul_ps, Div div _mm512_div_ps);
 
-/// [`Group`] for `$ty`, a `repr(transparent)` vector of `$w` `f32`.
+/// [`Group`] for `$ty`, a `repr(transparent)` vector of `$w` `f32`, with
+/// the methods `$more` of its own.
 macro_rules! group {
-    ($ty:ident, $w:literal) => {
+    ($ty:ident, $w:literal, { $($more:tt)* }) => {
         impl Group for $ty {
             const WIDTH: usize = $w;
             #[inline(always)]
@@ -67,11 +68,77 @@ macro_rules! group {
                 // SAFETY: as in `lanes`.
                 unsafe { &mut *(self as *mut Self).cast::<[f32; $w]>() }
             }
+            $($more)*
         }
     };
 }
-group!(Avx8, 8);
-group!(Avx16, 16);
+group!(Avx8, 8, {
+    #[inline(always)]
+    fn bits(m: __m256) -> u64 {
+        // SAFETY: AVX (the module's soundness note).
+        u64::from(unsafe { _mm256_movemask_ps(m) } as u32)
+    }
+    /// Two 4 × 4 transpositions side by side (row `l` and `l + 4` share a
+    /// register): eight 16-byte loads and eight shuffles.
+    #[inline(always)]
+    fn rows_to_lanes(row: impl Fn(usize) -> [f32; 4]) -> [Self; 4] {
+        let rows: [[f32; 4]; 8] = std::array::from_fn(row);
+        // SAFETY: AVX (the module's soundness note); each load reads the
+        // 16 bytes of one of `rows`' arrays.
+        unsafe {
+            let a0 = _mm256_loadu2_m128(rows[4].as_ptr(), rows[0].as_ptr());
+            let a1 = _mm256_loadu2_m128(rows[5].as_ptr(), rows[1].as_ptr());
+            let a2 = _mm256_loadu2_m128(rows[6].as_ptr(), rows[2].as_ptr());
+            let a3 = _mm256_loadu2_m128(rows[7].as_ptr(), rows[3].as_ptr());
+            let (t0, t1) = (_mm256_unpacklo_ps(a0, a1), _mm256_unpackhi_ps(a0, a1));
+            let (t2, t3) = (_mm256_unpacklo_ps(a2, a3), _mm256_unpackhi_ps(a2, a3));
+            [
+                Avx8(_mm256_shuffle_ps::<0x44>(t0, t2)),
+                Avx8(_mm256_shuffle_ps::<0xee>(t0, t2)),
+                Avx8(_mm256_shuffle_ps::<0x44>(t1, t3)),
+                Avx8(_mm256_shuffle_ps::<0xee>(t1, t3)),
+            ]
+        }
+    }
+    /// The inverse transposition, then one 16-byte row per lane.
+    #[inline(always)]
+    fn lanes_to_rows(regs: [Self; 4], mut put: impl FnMut(usize, [f32; 4])) {
+        let [Avx8(x), Avx8(y), Avx8(z), Avx8(w)] = regs;
+        // SAFETY: AVX (the module's soundness note); `__m128` and
+        // `[f32; 4]` are the same 16 bytes, any bit pattern valid.
+        unsafe {
+            let (t0, t1) = (_mm256_unpacklo_ps(x, y), _mm256_unpackhi_ps(x, y));
+            let (t2, t3) = (_mm256_unpacklo_ps(z, w), _mm256_unpackhi_ps(z, w));
+            let pairs = [
+                _mm256_shuffle_ps::<0x44>(t0, t2),
+                _mm256_shuffle_ps::<0xee>(t0, t2),
+                _mm256_shuffle_ps::<0x44>(t1, t3),
+                _mm256_shuffle_ps::<0xee>(t1, t3),
+            ];
+            for (l, r) in pairs.into_iter().enumerate() {
+                put(
+                    l,
+                    std::mem::transmute::<__m128, [f32; 4]>(_mm256_castps256_ps128(r)),
+                );
+                put(
+                    l + 4,
+                    std::mem::transmute::<__m128, [f32; 4]>(_mm256_extractf128_ps::<1>(r)),
+                );
+            }
+        }
+    }
+    #[inline(always)]
+    fn count_bits(self) -> Self {
+        // SAFETY: AVX (the module's soundness note).
+        Avx8(unsafe { _mm256_castsi256_ps(_mm256_cvttps_epi32(self.0)) })
+    }
+});
+group!(Avx16, 16, {
+    #[inline(always)]
+    fn bits(m: __mmask16) -> u64 {
+        u64::from(m)
+    }
+});
 
 // SAFETY (every block in both impls): see the module's soundness note.
 impl Lane for Avx8 {
