@@ -324,7 +324,7 @@ fn every_simd_build_equals_the_scalar_reference_bit_for_bit() {
 /// Fast mode (`FABRIK_FAST`) on the 100 006-chain set, 10 fixed
 /// iterations: every backend within 1e-4 × reach of the exact solve; the
 /// CPU drivers agree bit for bit with each other (the same `rsqrtps` per
-/// lane, no fused multiply-add); bone lengths within 1e-4.
+/// lane, the same fused multiply-adds); bone lengths within 1e-4.
 #[test]
 fn fast_mode_stays_within_its_bound_of_exact_on_every_backend() {
     let Some(engine) = gpu_engine() else { return };

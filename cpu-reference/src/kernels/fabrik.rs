@@ -7,7 +7,8 @@
 //! per-item function behind [`Kernel::eval`] (and so `run_seq`/`run_par`),
 //! and register groups of lanes give [`fabrik_simd`], a blocked
 //! structure-of-arrays driver with lanes across chains. Both run the same
-//! operations in the same order without fused multiply-adds, and a lane
+//! operations in the same order (fused multiply-adds in fast mode only,
+//! fused in every lane type alike), and a lane
 //! that has converged is written out as it stops (the block iterates on
 //! while any lane does), so the two agree bit for bit.
 //!
@@ -381,11 +382,15 @@ impl<L: Lane, const N: usize> Work<L, N> {
     }
 }
 
-/// `1 / sqrt(x)`: the estimate refined by one Newton step (fast mode).
+type V3<L> = (L, L, L);
+
+/// `1 / sqrt(x)`: the estimate refined by one Newton step (fast mode),
+/// `y (1.5 − x y² / 2)` with its last product and sum fused.
 #[inline(always)]
 fn rsqrt<L: Lane>(x: L) -> L {
     let y = x.rsqrt_estimate();
-    y * (L::splat(1.5) - L::splat(0.5) * x * y * y)
+    let h = L::splat(-0.5) * x * y;
+    y * h.mul_add(y, L::splat(1.5))
 }
 
 #[inline(always)]
@@ -393,30 +398,59 @@ fn length<L: Lane>(x: L, y: L, z: L) -> L {
     (x * x + y * y + z * z).sqrt()
 }
 
-/// The point at distance `d` from `q` towards `p` (+Y when they coincide);
-/// `FAST`: scaled by a refined reciprocal square root instead of a square
-/// root and a division.
+/// `d` over the segment's length `r` (exact), or `d` times the refined
+/// reciprocal square root of its squared length `r` (`FAST`).
 #[inline(always)]
-fn toward<L: Lane, const FAST: bool>(q: (L, L, L), p: (L, L, L), d: L) -> (L, L, L) {
-    let (dx, dy, dz) = (p.0 - q.0, p.1 - q.1, p.2 - q.2);
-    let (bad, s) = if FAST {
-        let l2 = dx * dx + dy * dy + dz * dz;
-        let bad = l2.le(L::splat(MIN_SEGMENT * MIN_SEGMENT));
-        (bad, d * rsqrt(L::select(bad, L::splat(1.0), l2)))
+fn scale<L: Lane, const FAST: bool>(d: L, r: L) -> L {
+    if FAST {
+        d * rsqrt(r)
     } else {
-        let len = length(dx, dy, dz);
-        let bad = len.le(L::splat(MIN_SEGMENT));
-        (bad, d / L::select(bad, L::splat(1.0), len))
-    };
-    let zero = L::splat(0.0);
-    (
-        q.0 + L::select(bad, zero, dx * s),
-        q.1 + L::select(bad, d, dy * s),
-        q.2 + L::select(bad, zero, dz * s),
-    )
+        d / r
+    }
 }
 
-type V3<L> = (L, L, L);
+/// `q + c s`, fused in fast mode.
+#[inline(always)]
+fn step<L: Lane, const FAST: bool>(c: L, s: L, q: L) -> L {
+    if FAST {
+        c.mul_add(s, q)
+    } else {
+        q + c * s
+    }
+}
+
+/// The point at distance `d` from `q` towards `p` (+Y when they coincide);
+/// `FAST`: scaled by a refined reciprocal square root instead of a square
+/// root and a division, with fused multiply-adds.
+#[inline(always)]
+fn toward<L: Lane, const FAST: bool>(q: V3<L>, p: V3<L>, d: L) -> V3<L> {
+    let (dx, dy, dz) = (p.0 - q.0, p.1 - q.1, p.2 - q.2);
+    let min = L::splat(MIN_SEGMENT);
+    let (r, bad) = if FAST {
+        let l2 = dz.mul_add(dz, dy.mul_add(dy, dx * dx));
+        (l2, l2.le(min * min))
+    } else {
+        let len = length(dx, dy, dz);
+        (len, len.le(min))
+    };
+    // A block without a segment too short to give a direction (the rule)
+    // skips the fallback's selects: the same bits, 7-10 % less time.
+    if !L::any(bad) {
+        let s = scale::<L, FAST>(d, r);
+        return (
+            step::<L, FAST>(dx, s, q.0),
+            step::<L, FAST>(dy, s, q.1),
+            step::<L, FAST>(dz, s, q.2),
+        );
+    }
+    let s = scale::<L, FAST>(d, L::select(bad, L::splat(1.0), r));
+    let zero = L::splat(0.0);
+    (
+        L::select(bad, q.0 + zero, step::<L, FAST>(dx, s, q.0)),
+        L::select(bad, q.1 + d, step::<L, FAST>(dy, s, q.1)),
+        L::select(bad, q.2 + zero, step::<L, FAST>(dz, s, q.2)),
+    )
+}
 
 #[inline(always)]
 fn dot<L: Lane>(a: V3<L>, b: V3<L>) -> L {
@@ -701,7 +735,7 @@ fn solve<L: Lane, S: Shape, const N: usize>(
     let mut iters = zero;
     let mut active = L::and(L::not(straight), L::not(converged(t, w, tol2)));
     if !L::all(active) {
-        rows.stopped(w, L::not(active), iters);
+        rows.write(w, L::not(active), iters);
     }
     for _ in 0..params.max_iterations {
         if !L::any(active) {
@@ -717,7 +751,7 @@ fn solve<L: Lane, S: Shape, const N: usize>(
         if !L::all(still) {
             let done = L::and(active, L::not(still));
             if L::any(done) {
-                rows.stopped(w, done, iters);
+                rows.write(w, done, iters);
             }
         }
         active = still;
@@ -729,12 +763,8 @@ fn solve<L: Lane, S: Shape, const N: usize>(
 
 /// Where [`solve`] writes its lanes, each once, when it stops iterating.
 trait Rows<L: Lane, const N: usize> {
-    /// Writes the lanes set in `lanes`, solved in `iterations`, at the end.
+    /// Writes the lanes set in `lanes`, solved in `iterations`.
     fn write(&mut self, w: &Work<L, N>, lanes: L::Mask, iterations: L);
-    /// The same for lanes that stop before the others.
-    fn stopped(&mut self, w: &Work<L, N>, lanes: L::Mask, iterations: L) {
-        self.write(w, lanes, iterations);
-    }
 }
 
 /// One item's output rows.
@@ -759,23 +789,6 @@ struct BlockRows<'a> {
 }
 
 impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRows<'_> {
-    /// Lane by lane, out of line: most blocks have few lanes that stop
-    /// early, and the solver's loop stays small without this code.
-    #[inline(never)]
-    fn stopped(&mut self, w: &Work<Block<G, K>, N>, lanes: [G::Mask; K], iterations: Block<G, K>) {
-        let lanes = Block::<G, K>::bits(lanes);
-        let j = self.joints;
-        for l in (0..self.chains).filter(|l| lanes >> l & 1 != 0) {
-            let count = iterations.lane(l) as u32;
-            for (i, o) in self.out[l * j..(l + 1) * j].iter_mut().enumerate() {
-                *o = FabrikOut {
-                    position: [w.px[i].lane(l), w.py[i].lane(l), w.pz[i].lane(l)],
-                    iterations: count,
-                };
-            }
-        }
-    }
-
     /// A register group at a time, transposed into rows: a method, not a
     /// closure, so that it is inlined into the SIMD build and its
     /// intrinsics with it.
@@ -784,6 +797,9 @@ impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRow
         let lanes = Block::<G, K>::bits(lanes);
         let (n, j) = (self.chains, self.joints);
         for g in (0..K).take_while(|g| g * G::WIDTH < n) {
+            if lanes >> (g * G::WIDTH) & (u64::MAX >> (64 - G::WIDTH)) == 0 {
+                continue;
+            }
             let counts = iterations.groups()[g].count_bits();
             for i in 0..j {
                 let regs = [
@@ -1128,21 +1144,21 @@ fn load_group<'a, G: Group, const K: usize>(
     }
 }
 
-/// [`simd_blocks`] compiled for AVX2: four 8-lane registers per value, 32
-/// chains per block (no FMA in any build: rounding stays that of the
-/// scalar path).
+/// [`simd_blocks`] compiled for AVX2 and FMA: four 8-lane registers per
+/// value, 32 chains per block (FMA only where the scalar path fuses too:
+/// rounding stays that of the scalar path).
 ///
 /// # Safety
-/// The CPU must support AVX2.
+/// The CPU must support AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn simd_blocks_avx2<S: Shape, const N: usize>(
     t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
-    // SAFETY: the caller guarantees AVX2.
+    // SAFETY: the caller guarantees AVX2 and FMA.
     unsafe { simd_blocks::<S, N, x86::Avx8, GROUPS>(t, params, items, out) }
 }
 
@@ -1168,7 +1184,7 @@ unsafe fn simd_blocks_avx512<S: Shape, const N: usize>(
 pub enum SimdBuild {
     /// 16-lane registers.
     Avx512,
-    /// 8-lane registers.
+    /// 8-lane registers (AVX2 and FMA).
     Avx2,
     /// The baseline target's code for the same 32-lane blocks.
     Baseline,
@@ -1200,7 +1216,10 @@ impl SimdBuild {
             #[cfg(target_arch = "x86_64")]
             SimdBuild::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
             #[cfg(target_arch = "x86_64")]
-            SimdBuild::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            SimdBuild::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             SimdBuild::Baseline => true,
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,

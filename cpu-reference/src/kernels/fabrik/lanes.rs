@@ -11,14 +11,17 @@ use std::ops::{Add, Div, Mul, Sub};
 /// the probe and here: one group runs at about half the speed).
 pub(super) const GROUPS: usize = 4;
 
-/// What the solver needs of a lane: IEEE arithmetic (no fused multiply-add,
-/// so every lane type rounds alike), comparisons and selects.
+/// What the solver needs of a lane: IEEE arithmetic (a multiply-add is
+/// fused in every lane type or in none, so every lane type rounds alike),
+/// comparisons and selects.
 pub(super) trait Lane:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
 {
     type Mask: Copy;
     fn splat(v: f32) -> Self;
     fn sqrt(self) -> Self;
+    /// `self × b + c`, rounded once (fast mode).
+    fn mul_add(self, b: Self, c: Self) -> Self;
     /// The hardware estimate of `1 / sqrt(self)` (fast mode), lane by
     /// lane the same instruction for every lane type.
     fn rsqrt_estimate(self) -> Self;
@@ -43,6 +46,10 @@ impl Lane for f32 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        f32::mul_add(self, b, c)
     }
     #[inline(always)]
     fn rsqrt_estimate(self) -> Self {
@@ -131,6 +138,14 @@ impl<const W: usize> Lane for Lanes<W> {
         let mut r = self;
         for l in 0..W {
             r.0[l] = self.0[l].sqrt();
+        }
+        r
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        let mut r = self;
+        for l in 0..W {
+            r.0[l] = self.0[l].mul_add(b.0[l], c.0[l]);
         }
         r
     }
@@ -225,6 +240,14 @@ impl<L: Lane, const K: usize> Lane for Multi<L, K> {
         let mut r = self;
         for k in 0..K {
             r.0[k] = self.0[k].sqrt();
+        }
+        r
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        let mut r = self;
+        for k in 0..K {
+            r.0[k] = self.0[k].mul_add(b.0[k], c.0[k]);
         }
         r
     }
@@ -389,12 +412,6 @@ impl<G: Group, const K: usize> Block<G, K> {
     #[inline(always)]
     pub(super) fn groups_mut(&mut self) -> &mut [G; K] {
         &mut self.0
-    }
-
-    /// Lane `l` of the block.
-    #[inline(always)]
-    pub(super) fn lane(&self, l: usize) -> f32 {
-        self.0[l / G::WIDTH].lanes()[l % G::WIDTH]
     }
 
     /// Bit `l` set where lane `l` of `m` is set.

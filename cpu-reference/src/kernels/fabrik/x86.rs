@@ -5,16 +5,17 @@
 //! memory (partial stores, then full-width loads), which cost more than the
 //! arithmetic; here every value stays a register.
 //!
-//! IEEE operations only, no fused multiply-add, so every lane rounds as the
-//! scalar `f32` solver does; `rsqrt_estimate` is `rsqrtps` on 8 lanes at a
+//! IEEE operations, and a fused multiply-add only where the scalar `f32`
+//! solver fuses (`f32::mul_add`, fast mode), so every lane rounds as it
+//! does; `rsqrt_estimate` is `rsqrtps` on 8 lanes at a
 //! time, the instruction [`rsqrt_estimate4`] issues on 4 (AVX-512's own
 //! `rsqrt14` gives other bits).
 //!
 //! # Soundness
-//! Every method runs AVX (or AVX-512F) instructions. Values of these types
-//! are only made inside `simd_blocks` instantiated for them, which only
-//! `simd_blocks_avx2` / `simd_blocks_avx512` call, each `unsafe` and called
-//! only once the CPU was found to support AVX2 / AVX-512F
+//! Every method runs AVX and FMA (or AVX-512F) instructions. Values of
+//! these types are only made inside `simd_blocks` instantiated for them,
+//! which only `simd_blocks_avx2` / `simd_blocks_avx512` call, each `unsafe`
+//! and called only once the CPU was found to support AVX2 and FMA / AVX-512F
 //! ([`super::SimdBuild::supported`]). That is the safety argument of every
 //! `unsafe` block below.
 
@@ -152,6 +153,10 @@ impl Lane for Avx8 {
         Avx8(unsafe { _mm256_sqrt_ps(self.0) })
     }
     #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        Avx8(unsafe { _mm256_fmadd_ps(self.0, b.0, c.0) })
+    }
+    #[inline(always)]
     fn rsqrt_estimate(self) -> Self {
         Avx8(unsafe { _mm256_rsqrt_ps(self.0) })
     }
@@ -198,6 +203,10 @@ impl Lane for Avx16 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         Avx16(unsafe { _mm512_sqrt_ps(self.0) })
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        Avx16(unsafe { _mm512_fmadd_ps(self.0, b.0, c.0) })
     }
     #[inline(always)]
     fn rsqrt_estimate(self) -> Self {
