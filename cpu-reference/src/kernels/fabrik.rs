@@ -910,10 +910,20 @@ fn bend_plane<L: Lane, S: Shape, const N: usize>(t: &S, w: &mut Work<L, N>, k: u
     let lv = length(vpx, vpy, vpz);
     let ok = L::and(L::and(good_axis, lu.gt(min)), lv.gt(min));
     let s = lu / L::select(ok, lv, L::splat(1.0));
-    let m = ok;
-    w.px[k] = L::select(m, w.px[p] + ax * ku + vpx * s, w.px[k]);
-    w.py[k] = L::select(m, w.py[p] + ay * ku + vpy * s, w.py[k]);
-    w.pz[k] = L::select(m, w.pz[p] + az * ku + vpz * s, w.pz[k]);
+    let turned = (
+        w.px[p] + ax * ku + vpx * s,
+        w.py[p] + ay * ku + vpy * s,
+        w.pz[p] + az * ku + vpz * s,
+    );
+    // Every lane turns in the rule; a select stored back in place would be
+    // a masked store (see `solve`), so it is kept for blocks that need it.
+    if L::all(ok) {
+        (w.px[k], w.py[k], w.pz[k]) = turned;
+    } else {
+        w.px[k] = L::select(ok, turned.0, w.px[k]);
+        w.py[k] = L::select(ok, turned.1, w.py[k]);
+        w.pz[k] = L::select(ok, turned.2, w.pz[k]);
+    }
 }
 
 /// Copies positions through and marks the item [`FABRIK_BAD_BATCH`].
