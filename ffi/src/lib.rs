@@ -400,9 +400,11 @@ pub unsafe extern "C" fn croquis_commit(
     guard(|| {
         // SAFETY: per this function's contract.
         let s = unsafe { by_mut(session, "session") }?;
-        let c = s.session.commit()?;
+        // Checked before the commit: on failure nothing changes.
         // SAFETY: NULL or writable per the contract.
-        if let Some(out) = unsafe { optional_out(character, "character") }? {
+        let out = unsafe { optional_out(character, "character") }?;
+        let c = s.session.commit()?;
+        if let Some(out) = out {
             *out = handle(c)?;
         }
         Ok(())
@@ -526,6 +528,8 @@ pub unsafe extern "C" fn croquis_pose_by_stroke(
             read_camera(Path::new(unsafe { text(camera_path, "camera_path") }?))?
         };
         let points: Vec<Vec2> = xy.chunks_exact(2).map(|p| Vec2::new(p[0], p[1])).collect();
+        // SAFETY: NULL or writable per the contract.
+        let out = unsafe { optional_out(moved_count, "moved_count") }?;
         let done = s.session.pose_line_with_contacts(
             c,
             frame,
@@ -535,8 +539,7 @@ pub unsafe extern "C" fn croquis_pose_by_stroke(
             &Holds::default(),
             &held,
         )?;
-        // SAFETY: NULL or writable per the contract.
-        if let Some(out) = unsafe { optional_out(moved_count, "moved_count") }? {
+        if let Some(out) = out {
             *out = done.moved.len();
         }
         Ok(())
@@ -584,14 +587,15 @@ unsafe fn step(
     guard(|| {
         // SAFETY: per the callers' contract.
         let s = unsafe { by_mut(session, "session") }?;
+        // SAFETY: NULL or writable per the contract.
+        let out = unsafe { optional_out(changed, "changed") }?;
         let c = character as usize;
         let done = if back {
             s.session.undo(c)?
         } else {
             s.session.redo(c)?
         };
-        // SAFETY: NULL or writable per the contract.
-        if let Some(out) = unsafe { optional_out(changed, "changed") }? {
+        if let Some(out) = out {
             *out = done;
         }
         Ok(())
