@@ -4,10 +4,11 @@
 //! own message.
 //!
 //! A shader may declare compile-time variants with a line
-//! `// croquis:variants NAME=v,a..=b,…` (unsigned values): besides its
-//! plain entry it is then compiled once per value with `#define NAME v`,
-//! as entries named `<stem>@NAME=v` (so a kernel can pick, say, a fully
-//! unrolled shader for its joint count). A line
+//! `// croquis:variants NAME=v,a..=b,… [NAME2=…]` (unsigned values):
+//! besides its plain entry it is then compiled once per name and value
+//! with `#define NAME v`, as entries named `<stem>@NAME=v` (so a kernel can
+//! pick, say, a fully unrolled shader for its joint count, or another
+//! for a limited chain of that count). A line
 //! `// croquis:works_per_invocation N` makes each variant invocation handle
 //! `N` consecutive work items (compiled with `#define WORKS_PER_INVOCATION N`,
 //! recorded in the table so the engine dispatches `N` times fewer
@@ -49,9 +50,7 @@ fn run() -> Result<(), String> {
             std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let works = works_per_invocation(&source).map_err(|e| format!("{stem}.comp: {e}"))?;
         let mut builds = vec![(stem.to_string(), None)];
-        if let Some((define, values)) =
-            variants(&source).map_err(|e| format!("{stem}.comp: {e}"))?
-        {
+        for (define, values) in variants(&source).map_err(|e| format!("{stem}.comp: {e}"))? {
             for v in values {
                 builds.push((format!("{stem}@{define}={v}"), Some((define.clone(), v))));
             }
@@ -81,33 +80,40 @@ fn env(key: &str) -> Result<String, String> {
     std::env::var(key).map_err(|_| format!("{key} is not set"))
 }
 
-/// The `// croquis:variants NAME=v,a..=b` line of a shader, if any.
-fn variants(source: &str) -> Result<Option<(String, Vec<u32>)>, String> {
+/// The `NAME=v,a..=b` groups of a shader's `// croquis:variants` line
+/// (none without one).
+fn variants(source: &str) -> Result<Vec<(String, Vec<u32>)>, String> {
     let Some(spec) = source
         .lines()
         .find_map(|l| l.trim().strip_prefix("// croquis:variants "))
     else {
-        return Ok(None);
+        return Ok(Vec::new());
     };
-    let (define, list) = spec
-        .trim()
-        .split_once('=')
-        .ok_or(format!("variants `{spec}`: expected NAME=values"))?;
-    let bad = |v: &str| format!("variants `{spec}`: `{v}` is not a value or a..=b range");
-    let mut values = Vec::new();
-    for item in list.split(',').map(str::trim) {
-        match item.split_once("..=") {
-            Some((a, b)) => {
-                let a: u32 = a.parse().map_err(|_| bad(item))?;
-                let b: u32 = b.parse().map_err(|_| bad(item))?;
-                values.extend(a..=b);
-            }
-            None => values.push(item.parse().map_err(|_| bad(item))?),
+    let mut groups: Vec<(String, Vec<u32>)> = Vec::new();
+    for group in spec.split_whitespace() {
+        let (define, list) = group
+            .split_once('=')
+            .ok_or(format!("variants `{group}`: expected NAME=values"))?;
+        if groups.iter().any(|(d, _)| d == define) {
+            return Err(format!("variants: `{define}` named twice"));
         }
+        let bad = |v: &str| format!("variants `{group}`: `{v}` is not a value or a..=b range");
+        let mut values = Vec::new();
+        for item in list.split(',') {
+            match item.split_once("..=") {
+                Some((a, b)) => {
+                    let a: u32 = a.parse().map_err(|_| bad(item))?;
+                    let b: u32 = b.parse().map_err(|_| bad(item))?;
+                    values.extend(a..=b);
+                }
+                None => values.push(item.parse().map_err(|_| bad(item))?),
+            }
+        }
+        values.sort_unstable();
+        values.dedup();
+        groups.push((define.to_string(), values));
     }
-    values.sort_unstable();
-    values.dedup();
-    Ok(Some((define.trim().to_string(), values)))
+    Ok(groups)
 }
 
 /// The `// croquis:works_per_invocation N` line of a shader (1 without).

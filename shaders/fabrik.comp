@@ -1,7 +1,7 @@
 #version 450
-// croquis:variants JOINTS=2..=16
+// croquis:variants JOINTS=2..=16 LIMITED_JOINTS=2..=8
 // croquis:works_per_invocation 4
-#ifdef JOINTS
+#if defined(JOINTS) || defined(LIMITED_JOINTS)
 #extension GL_EXT_control_flow_attributes : require
 #endif
 // Batched FABRIK: one invocation = one chain (tree) at one frame, reading
@@ -11,7 +11,9 @@
 // simple chains only: Fabrik::variant) handle WORKS_PER_INVOCATION
 // consecutive chains per invocation through the unrolled
 // fabrik_solve_chains, and carry no general solver (lavapipe JITs each
-// variant; the general code would double that time).
+// variant; the general code would double that time). The LIMITED_JOINTS
+// variants do the same for such a chain with joint limits and its frame
+// rows after it (Fabrik::variant; the CPU's `LimitedChain`).
 #include "kernel.glsl"
 
 layout(local_size_x = WG_SIZE) in;
@@ -44,6 +46,33 @@ bool fabrik_variant_table_ok(uint j) {
     }
     return ok;
 }
+#elif defined(LIMITED_JOINTS)
+// Whether the table is a plain chain of LIMITED_JOINTS joints followed by
+// frame rows (roots without flags) only, every limited joint naming one of
+// them: what the engine sends this variant (the CPU's
+// `Topology::limited_chain_joints`; the seam checked each limit). Reads
+// the chain's limits and frame rows.
+bool fabrik_limited_table_ok(uint j, out uint kind[LIMITED_JOINTS], out vec4 lim[LIMITED_JOINTS],
+                             out uint frame[LIMITED_JOINTS]) {
+    uint rows = uint(links.length());
+    bool ok = j > uint(LIMITED_JOINTS) && j <= FABRIK_MAX_JOINTS && rows >= j;
+    [[unroll]] for (int i = 0; i < LIMITED_JOINTS; i++) {
+        FabrikLink l = links[min(uint(i), max(rows, 1u) - 1u)];
+        uint parent = i == 0 ? FABRIK_ROOT : uint(i - 1);
+        bool effector = (l.flags & LINK_EFFECTOR) != 0u;
+        kind[i] = l.flags & (LINK_HINGE | LINK_CONE);
+        lim[i] = vec4(l.limit[0], l.limit[1], l.limit[2], l.limit[3]);
+        frame[i] = l.frame;
+        bool frame_ok = kind[i] == 0u
+            || (i < LIMITED_JOINTS - 1 && l.frame >= uint(LIMITED_JOINTS) && l.frame < j);
+        ok = ok && l.parent == parent && effector == (i == LIMITED_JOINTS - 1)
+            && (l.flags & LINK_POLE) == 0u && frame_ok;
+    }
+    for (uint i = uint(LIMITED_JOINTS); ok && i < j; i++) {
+        ok = links[i].parent == FABRIK_ROOT && links[i].flags == 0u;
+    }
+    return ok;
+}
 #else
 // Reads the table and derives the shape; false when the batch is malformed.
 bool fabrik_read_shape(uint j) {
@@ -70,7 +99,7 @@ void fabrik_reject(uint work, uint j) {
     }
 }
 
-#ifndef JOINTS
+#if !defined(JOINTS) && !defined(LIMITED_JOINTS)
 // One work item through the general solver (or flagged when `ok` is false).
 void fabrik_general(uint work, uint j, bool ok) {
     uint base = work * j;
@@ -124,6 +153,55 @@ void main() {
         return;
     }
     // Not a table this variant serves (the engine never sends one here).
+    for (uint w = 0u; w < uint(FABRIK_WORKS); w++) {
+        if (first + w < count) {
+            fabrik_reject(first + w, j);
+        }
+    }
+#elif defined(LIMITED_JOINTS)
+    uint first = gl_GlobalInvocationID.x * uint(FABRIK_WORKS);
+    uint count = pc.dispatch.x;
+    if (first >= count) {
+        return;
+    }
+    uint frame[LIMITED_JOINTS];
+    if (fabrik_limited_table_ok(j, fc_kind, fc_lim, frame)) {
+        // Past the chunk's end a slot repeats the last item; it is not written.
+        vec3 cp[FABRIK_WORKS][LIMITED_JOINTS];
+        vec3 te[FABRIK_WORKS];
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            uint base = min(first + uint(w), count - 1u) * j;
+            [[unroll]] for (int i = 0; i < LIMITED_JOINTS; i++) {
+                FabrikJoint row = items[base + uint(i)];
+                cp[w][i] = vec3(row.position[0], row.position[1], row.position[2]);
+                if (fc_kind[i] != 0u) {
+                    FabrikJoint f = items[base + frame[i]];
+                    fc_r0[w][i] = vec3(f.position[0], f.position[1], f.position[2]);
+                    fc_h0[w][i] = vec3(f.target[0], f.target[1], f.target[2]);
+                }
+            }
+            FabrikJoint last = items[base + uint(LIMITED_JOINTS - 1)];
+            te[w] = vec3(last.target[0], last.target[1], last.target[2]);
+        }
+        uint iters[FABRIK_WORKS];
+        fabrik_solve_chains(cp, te, pc.params, iters);
+        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
+            uint work = first + uint(w);
+            if (work < count) {
+                uint base = work * j;
+                [[unroll]] for (int i = 0; i < LIMITED_JOINTS; i++) {
+                    outs[base + uint(i)] = FabrikOut(cp[w][i], iters[w]);
+                }
+                // The frame rows are roots: copied through.
+                for (uint i = uint(LIMITED_JOINTS); i < j; i++) {
+                    FabrikJoint row = items[base + i];
+                    outs[base + i] = FabrikOut(
+                        vec3(row.position[0], row.position[1], row.position[2]), iters[w]);
+                }
+            }
+        }
+        return;
+    }
     for (uint w = 0u; w < uint(FABRIK_WORKS); w++) {
         if (first + w < count) {
             fabrik_reject(first + w, j);

@@ -41,13 +41,13 @@ pub trait Kernel: Sized + 'static {
     }
 
     /// The compile-time variant of the shader this batch should run on
-    /// the resident `table`, if the shader declares variants
-    /// (`// croquis:variants NAME=…`, see `shaders/build.rs`): the GPU
-    /// backend then runs the build with `#define NAME value`, falling back
-    /// to the plain build when no such variant was compiled. `None` (the
-    /// default) runs the plain build. A variant may serve only the tables
-    /// this says it fits, so that it need not carry the general code.
-    fn variant(_params: &Self::Params, _table: &[Self::Table]) -> Option<u32> {
+    /// the resident `table`, as `(NAME, value)`, if the shader declares
+    /// variants (`// croquis:variants NAME=…`, see `shaders/build.rs`): the
+    /// GPU backend then runs the build with `#define NAME value`, falling
+    /// back to the plain build when no such variant was compiled. `None`
+    /// (the default) runs the plain build. A variant may serve only the
+    /// tables this says it fits, so that it need not carry the general code.
+    fn variant(_params: &Self::Params, _table: &[Self::Table]) -> Option<(&'static str, u32)> {
         None
     }
 

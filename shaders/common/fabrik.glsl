@@ -62,10 +62,14 @@ vec3 f_p[FABRIK_MAX_JOINTS];
 vec3 f_t[FABRIK_MAX_JOINTS];
 vec3 f_acc[FABRIK_MAX_JOINTS];
 float f_len[FABRIK_MAX_JOINTS];
-// Limited joints' frames: rest direction, axis, input bone into the joint.
+// Limited joints' frames: rest direction, axis, input bone into the joint,
+// and the frame turned as the last backward pass left the bone into the
+// joint (where the forward pass finds it).
 vec3 f_r[FABRIK_MAX_JOINTS];
 vec3 f_h[FABRIK_MAX_JOINTS];
 vec3 f_u[FABRIK_MAX_JOINTS];
+vec3 f_fr[FABRIK_MAX_JOINTS];
+vec3 f_fh[FABRIK_MAX_JOINTS];
 
 // Fast mode for the item being solved (set from FabrikParams.flags).
 bool f_fast;
@@ -114,28 +118,35 @@ vec3 fabrik_unit(vec3 v, float len, vec3 fallback) {
     return bad ? fallback : r;
 }
 
-// A limited joint's orthonormal frame from its frame row (rest r, axis h).
-void fabrik_frame_basis(uint k, vec3 r0, vec3 h0) {
-    vec3 r = fabrik_unit(r0, sqrt(fabrik_dot(r0, r0)), vec3(0.0, 1.0, 0.0));
+// A limited joint's orthonormal frame (rest r, axis h) from its frame row.
+void fabrik_frame_basis(vec3 r0, vec3 h0, out vec3 r, out vec3 h) {
+    r = fabrik_unit(r0, sqrt(fabrik_dot(r0, r0)), vec3(0.0, 1.0, 0.0));
     float k0 = fabrik_dot(h0, r);
-    precise vec3 h = h0 - r * k0;
+    precise vec3 hr = h0 - r * k0;
     bool mostly_x = 0.25 <= r.x * r.x;
     vec3 across = fabrik_cross(r, mostly_x ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0));
     across = fabrik_unit(across, sqrt(fabrik_dot(across, across)), vec3(0.0, 0.0, 1.0));
-    f_r[k] = r;
-    f_h[k] = fabrik_unit(h, sqrt(fabrik_dot(h, h)), across);
+    h = fabrik_unit(hr, sqrt(fabrik_dot(hr, hr)), across);
 }
 
-// x turned by the minimal rotation taking unit u onto unit v.
-vec3 fabrik_turn(vec3 u, vec3 v, vec3 x) {
+// x turned by the minimal rotation w = u x v, c = u . v (inv: 1 / (1 + c)).
+vec3 fabrik_turn_apply(vec3 w, float c, float inv, bool ok, vec3 x) {
+    precise float k = fabrik_dot(w, x) * inv;
+    vec3 wx = fabrik_cross(w, x);
+    precise vec3 t = x * c + wx + w * k;
+    return ok ? t : x;
+}
+
+// The frame (r, h) turned by the minimal rotation taking unit u onto unit
+// v (left as it is when v is nearly -u, where that rotation is undefined).
+void fabrik_turn_frame(vec3 u, vec3 v, inout vec3 r, inout vec3 h) {
     vec3 w = fabrik_cross(u, v);
     float c = fabrik_dot(u, v);
     precise float den = 1.0 + c;
     bool ok = den > 1e-6;
-    precise float k = fabrik_dot(w, x) / (ok ? den : 1.0);
-    vec3 wx = fabrik_cross(w, x);
-    precise vec3 t = x * c + wx + w * k;
-    return ok ? t : x;
+    precise float inv = 1.0 / (ok ? den : 1.0);
+    r = fabrik_turn_apply(w, c, inv, ok, r);
+    h = fabrik_turn_apply(w, c, inv, ok, h);
 }
 
 // Unit direction d brought onto a hinge's arc (lim: cos min, sin min,
@@ -157,9 +168,9 @@ vec3 fabrik_hinge(vec3 d, vec3 r, vec3 h, vec4 lim) {
     precise float dmax = x * lim.z + y * lim.w;
     precise float dmin = x * lim.x + y * lim.y;
     bool use_min = dmax <= dmin;
-    precise float n = sqrt(x * x + y * y);
-    precise float ic = x / n;
-    precise float is = y / n;
+    precise float inv = 1.0 / sqrt(x * x + y * y);
+    precise float ic = x * inv;
+    precise float is = y * inv;
     float c = inside ? ic : (use_min ? lim.x : lim.z);
     float s = inside ? is : (use_min ? lim.y : lim.w);
     precise vec3 e = r * c + b * s;
@@ -177,6 +188,36 @@ vec3 fabrik_cone(vec3 d, vec3 r, vec3 h, vec4 lim) {
     return inside ? d : e;
 }
 
+// Unit direction d of a bone brought inside its limit (kind, lim) in the
+// frame (r, h), made unit again (a frame turned near a half turn is not
+// quite orthonormal; the bone keeps its length whatever the frame).
+vec3 fabrik_bone_dir(uint kind, vec4 lim, vec3 d, vec3 r, vec3 h) {
+    vec3 e = kind == LINK_HINGE ? fabrik_hinge(d, r, h, lim) : fabrik_cone(d, r, h, lim);
+    return fabrik_unit(e, sqrt(fabrik_dot(e, e)), r);
+}
+
+// Backward pass: where the child at c of a limited joint at pk goes, at
+// the bone's length len in the direction of c brought inside the limit
+// (+Y when c is on pk).
+vec3 fabrik_limit_child_at(vec3 pk, vec3 c, float len, uint kind, vec4 lim, vec3 r, vec3 h) {
+    precise vec3 v = c - pk;
+    vec3 d = fabrik_unit(v, sqrt(fabrik_dot(v, v)), vec3(0.0, 1.0, 0.0));
+    vec3 e = fabrik_bone_dir(kind, lim, d, r, h);
+    precise vec3 placed = pk + e * len;
+    return placed;
+}
+
+// Forward pass: where a limited joint at pk goes, pulled by its placed
+// child at c: at the bone's length from c, the bone's direction brought
+// inside the limit (-Y when they coincide).
+vec3 fabrik_limit_parent_at(vec3 pk, vec3 c, float len, uint kind, vec4 lim, vec3 r, vec3 h) {
+    precise vec3 v = c - pk;
+    vec3 d = fabrik_unit(v, sqrt(fabrik_dot(v, v)), vec3(0.0, -1.0, 0.0));
+    vec3 e = fabrik_bone_dir(kind, lim, d, r, h);
+    precise vec3 placed = c - e * len;
+    return placed;
+}
+
 // The frame of limited joint k turned with the bone into k as it stands.
 void fabrik_limit_frame(uint k, out vec3 r, out vec3 h) {
     r = f_r[k];
@@ -184,49 +225,21 @@ void fabrik_limit_frame(uint k, out vec3 r, out vec3 h) {
     uint p = f_parent[k];
     if (p != FABRIK_NONE) {
         precise vec3 into = f_p[k] - f_p[p];
-        vec3 v = fabrik_unit(into, f_len[k], f_u[k]);
-        r = fabrik_turn(f_u[k], v, r);
-        h = fabrik_turn(f_u[k], v, h);
+        fabrik_turn_frame(f_u[k], fabrik_unit(into, sqrt(fabrik_dot(into, into)), f_u[k]), r, h);
     }
 }
 
-vec3 fabrik_limit_dir(uint k, vec3 d, vec3 r, vec3 h) {
-    return f_limit_kind[k] == LINK_HINGE ? fabrik_hinge(d, r, h, f_link_limit[k])
-                                         : fabrik_cone(d, r, h, f_link_limit[k]);
-}
-
-// fabrik_limit_dir made unit again (a frame turned near a half turn is not
-// quite orthonormal; the bone keeps its length whatever the frame).
-vec3 fabrik_bone_dir(uint k, vec3 d, vec3 r, vec3 h) {
-    vec3 e = fabrik_limit_dir(k, d, r, h);
-    return fabrik_unit(e, sqrt(fabrik_dot(e, e)), r);
-}
-
-// Backward pass: the child c of limited joint k once the bone k -> c (of
-// length len) is inside the limit.
+// Backward pass: the child at c of limited joint k (bone of length len);
+// keeps the frame for the next forward pass.
 vec3 fabrik_limit_child(uint k, vec3 c, float len) {
-    vec3 r;
-    vec3 h;
-    fabrik_limit_frame(k, r, h);
-    vec3 pk = f_p[k];
-    precise vec3 dc = c - pk;
-    vec3 d = fabrik_unit(dc, len, r);
-    vec3 e = fabrik_bone_dir(k, d, r, h);
-    precise vec3 placed = pk + e * len;
-    return len <= MIN_SEGMENT ? c : placed;
+    fabrik_limit_frame(k, f_fr[k], f_fh[k]);
+    return fabrik_limit_child_at(f_p[k], c, len, f_limit_kind[k], f_link_limit[k], f_fr[k], f_fh[k]);
 }
 
-// Forward pass: limited joint k proposed at q by its placed child c, once
-// the bone q -> c is inside the limit.
-vec3 fabrik_limit_parent(uint k, vec3 c, vec3 q, float len) {
-    vec3 r;
-    vec3 h;
-    fabrik_limit_frame(k, r, h);
-    precise vec3 dc = c - q;
-    vec3 d = fabrik_unit(dc, len, r);
-    vec3 e = fabrik_bone_dir(k, d, r, h);
-    precise vec3 placed = c - e * len;
-    return len <= MIN_SEGMENT ? q : placed;
+// Forward pass: limited joint k pulled by its placed child at c, in the
+// frame the last backward pass left (neither k nor its parent has moved).
+vec3 fabrik_limit_parent(uint k, vec3 c, float len) {
+    return fabrik_limit_parent_at(f_p[k], c, len, f_limit_kind[k], f_link_limit[k], f_fr[k], f_fh[k]);
 }
 
 bool fabrik_pole_flag(uint i) {
@@ -357,13 +370,14 @@ uint fabrik_solve(uint j, FabrikParams params) {
     for (uint k = 0u; k < j; k++) {
         if (f_limit_kind[k] != 0u) {
             uint f = f_link_frame[k];
-            fabrik_frame_basis(k, f_p[f], f_t[f]);
+            fabrik_frame_basis(f_p[f], f_t[f], f_r[k], f_h[k]);
             uint p = f_parent[k];
             f_u[k] = vec3(0.0, 1.0, 0.0);
             if (p != FABRIK_NONE) {
                 precise vec3 into = f_p[k] - f_p[p];
                 f_u[k] = fabrik_unit(into, f_len[k], vec3(0.0, 1.0, 0.0));
             }
+            fabrik_limit_frame(k, f_fr[k], f_fh[k]);
         }
     }
 
@@ -404,10 +418,8 @@ uint fabrik_solve(uint j, FabrikParams params) {
                 f_p[i] = q;
             }
             if (f_contributes[i] && f_parent[p] != FABRIK_NONE) {
-                vec3 c = fabrik_toward(f_p[i], f_p[p], f_len[i]);
-                if (f_limit_kind[p] != 0u) {
-                    c = fabrik_limit_parent(p, f_p[i], c, f_len[i]);
-                }
+                vec3 c = f_limit_kind[p] != 0u ? fabrik_limit_parent(p, f_p[i], f_len[i])
+                                               : fabrik_toward(f_p[i], f_p[p], f_len[i]);
                 precise vec3 s = f_acc[p] + c;
                 f_acc[p] = s;
             }
@@ -417,9 +429,11 @@ uint fabrik_solve(uint j, FabrikParams params) {
             if (p == FABRIK_NONE) {
                 continue;
             }
-            vec3 c = fabrik_toward(f_p[p], f_p[i], f_len[i]);
+            vec3 c;
             if (f_limit_kind[p] != 0u) {
-                c = fabrik_limit_child(p, c, f_len[i]);
+                c = fabrik_limit_child(p, f_p[i], f_len[i]);
+            } else {
+                c = fabrik_toward(f_p[p], f_p[i], f_len[i]);
             }
             f_p[i] = c;
             if (f_pole_child[p] == i) {
@@ -432,17 +446,24 @@ uint fabrik_solve(uint j, FabrikParams params) {
     return iters;
 }
 
-#ifdef JOINTS
+#if defined(JOINTS) || defined(LIMITED_JOINTS)
 // The plain simple chain (joint i's parent is i - 1, one effector at the
-// end, no bend plane) with its joint count JOINTS fixed at compile time,
+// end, no bend plane) with its joint count fixed at compile time (JOINTS,
+// or LIMITED_JOINTS for such a chain with limits on some joints),
 // WORKS_PER_INVOCATION chains at once: the same passes as fabrik_solve,
 // every loop unrolled so the state lives in registers (lavapipe moves
 // dynamically indexed arrays to memory), branch-free, the chains
 // interleaved so that their square root → division chains overlap, and a
 // converged chain frozen by a select. Reference twin: the `SimpleChain`
-// block kernel of cpu-reference/src/kernels/fabrik.rs. Needs
-// GL_EXT_control_flow_attributes (enabled by the entry point).
+// block kernel of cpu-reference/src/kernels/fabrik.rs (the table-driven
+// one with limits). Needs GL_EXT_control_flow_attributes (enabled by the
+// entry point).
 #define FABRIK_WORKS WORKS_PER_INVOCATION
+#ifdef JOINTS
+#define FABRIK_CHAIN JOINTS
+#else
+#define FABRIK_CHAIN LIMITED_JOINTS
+#endif
 
 // The point at distance d from q towards p (+Y when they coincide).
 vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
@@ -461,36 +482,111 @@ vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
     return r;
 }
 
+#ifdef LIMITED_JOINTS
+// The chain's limits (per joint, from the table, the same for every
+// chain) and, per chain, each limited joint's frame row (rest r0, axis
+// h0): set by the entry point before fabrik_solve_chains.
+uint fc_kind[FABRIK_CHAIN];
+vec4 fc_lim[FABRIK_CHAIN];
+vec3 fc_r0[FABRIK_WORKS][FABRIK_CHAIN];
+vec3 fc_h0[FABRIK_WORKS][FABRIK_CHAIN];
+// Per limited joint: its frame, the input direction of the bone into it,
+// and the frame turned as that bone stands (kept for the forward pass).
+vec3 fc_r[FABRIK_WORKS][FABRIK_CHAIN];
+vec3 fc_h[FABRIK_WORKS][FABRIK_CHAIN];
+vec3 fc_u[FABRIK_WORKS][FABRIK_CHAIN];
+vec3 fc_tr[FABRIK_WORKS][FABRIK_CHAIN];
+vec3 fc_th[FABRIK_WORKS][FABRIK_CHAIN];
+
+// Limited joint k of chain w: its frame turned with the bone into it
+// (from joint k - 1 at q to k at p).
+void fabrik_chain_frame(int w, int k, vec3 q, vec3 p) {
+    fc_tr[w][k] = fc_r[w][k];
+    fc_th[w][k] = fc_h[w][k];
+    if (k > 0) {
+        precise vec3 into = p - q;
+        vec3 v = fabrik_unit(into, sqrt(fabrik_dot(into, into)), fc_u[w][k]);
+        fabrik_turn_frame(fc_u[w][k], v, fc_tr[w][k], fc_th[w][k]);
+    }
+}
+#endif
+
+// Sets up chain w's limited joints (none for JOINTS); false when its
+// effector starts farther than its reach and the chain is laid straight
+// towards it instead (JOINTS only: limited chains are not simple chains).
+bool fabrik_chain_init(int w, inout vec3 cp[FABRIK_WORKS][FABRIK_CHAIN], vec3 te,
+                       float cl[FABRIK_WORKS][FABRIK_CHAIN], float reach) {
+#ifdef LIMITED_JOINTS
+    [[unroll]] for (int k = 0; k < FABRIK_CHAIN - 1; k++) {
+        if (fc_kind[k] != 0u) {
+            fabrik_frame_basis(fc_r0[w][k], fc_h0[w][k], fc_r[w][k], fc_h[w][k]);
+            if (k > 0) {
+                precise vec3 into = cp[w][k] - cp[w][k - 1];
+                fc_u[w][k] = fabrik_unit(into, cl[w][k], vec3(0.0, 1.0, 0.0));
+            }
+            fabrik_chain_frame(w, k, cp[w][max(k - 1, 0)], cp[w][k]);
+        }
+    }
+    return true;
+#else
+    precise vec3 d = te - cp[w][0];
+    float dist = fabrik_length(d);
+    bool straight = dist > reach;
+    precise float s = 1.0 / (straight ? dist : 1.0);
+    precise vec3 u = d * s;
+    [[unroll]] for (int i = 1; i < FABRIK_CHAIN; i++) {
+        precise vec3 r = cp[w][i - 1] + u * cl[w][i];
+        cp[w][i] = straight ? r : cp[w][i];
+    }
+    return !straight;
+#endif
+}
+
+// Forward pass: where joint k of chain w goes, pulled by its placed child
+// at c (bone of length len), from where it is at p.
+vec3 fabrik_chain_parent(int w, int k, vec3 p, vec3 c, float len) {
+#ifdef LIMITED_JOINTS
+    if (fc_kind[k] != 0u) {
+        return fabrik_limit_parent_at(p, c, len, fc_kind[k], fc_lim[k], fc_tr[w][k], fc_th[w][k]);
+    }
+#endif
+    return fabrik_toward_sel(c, p, len);
+}
+
+// Backward pass: where the child at c of joint k of chain w goes, k at p
+// placed (its parent at q; bone of length len).
+vec3 fabrik_chain_child(int w, int k, vec3 q, vec3 p, vec3 c, float len) {
+#ifdef LIMITED_JOINTS
+    if (fc_kind[k] != 0u) {
+        fabrik_chain_frame(w, k, q, p);
+        return fabrik_limit_child_at(p, c, len, fc_kind[k], fc_lim[k], fc_tr[w][k], fc_th[w][k]);
+    }
+#endif
+    return fabrik_toward_sel(p, c, len);
+}
+
 // Solves the chains held in cp (positions, in place) with effector
 // targets te; writes the iterations each ran.
-void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][JOINTS], vec3 te[FABRIK_WORKS],
+void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][FABRIK_CHAIN], vec3 te[FABRIK_WORKS],
                          FabrikParams params, out uint iters[FABRIK_WORKS]) {
     f_fast = (params.flags & FABRIK_FAST) != 0u;
-    float cl[FABRIK_WORKS][JOINTS];
+    float cl[FABRIK_WORKS][FABRIK_CHAIN];
     float tol2[FABRIK_WORKS];
     bool running[FABRIK_WORKS];
     [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
         cl[w][0] = 0.0;
         precise float reach = 0.0;
-        [[unroll]] for (int i = 1; i < JOINTS; i++) {
+        [[unroll]] for (int i = 1; i < FABRIK_CHAIN; i++) {
             cl[w][i] = fabrik_length(cp[w][i] - cp[w][i - 1]);
             reach = reach + cl[w][i];
         }
         precise float tol = params.tolerance * reach;
         precise float t2 = tol * tol;
         tol2[w] = t2;
-        precise vec3 d = te[w] - cp[w][0];
-        float dist = fabrik_length(d);
-        bool straight = dist > reach;
-        precise float s = 1.0 / (straight ? dist : 1.0);
-        precise vec3 u = d * s;
-        [[unroll]] for (int i = 1; i < JOINTS; i++) {
-            precise vec3 r = cp[w][i - 1] + u * cl[w][i];
-            cp[w][i] = straight ? r : cp[w][i];
-        }
-        precise vec3 m = cp[w][JOINTS - 1] - te[w];
+        bool bent = fabrik_chain_init(w, cp, te[w], cl, reach);
+        precise vec3 m = cp[w][FABRIK_CHAIN - 1] - te[w];
         precise float m2 = m.x * m.x + m.y * m.y + m.z * m.z;
-        running[w] = !straight && !(m2 <= t2);
+        running[w] = bent && !(m2 <= t2);
         iters[w] = 0u;
     }
     for (uint it = 0u; it < params.max_iterations; it++) {
@@ -502,29 +598,29 @@ void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][JOINTS], vec3 te[FABRIK_WOR
             break;
         }
         [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-            cp[w][JOINTS - 1] = running[w] ? te[w] : cp[w][JOINTS - 1];
+            cp[w][FABRIK_CHAIN - 1] = running[w] ? te[w] : cp[w][FABRIK_CHAIN - 1];
         }
-        [[unroll]] for (int i = JOINTS - 1; i >= 2; i--) {
+        [[unroll]] for (int i = FABRIK_CHAIN - 1; i >= 2; i--) {
             [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-                vec3 r = fabrik_toward_sel(cp[w][i], cp[w][i - 1], cl[w][i]);
+                vec3 r = fabrik_chain_parent(w, i - 1, cp[w][i - 1], cp[w][i], cl[w][i]);
                 cp[w][i - 1] = running[w] ? r : cp[w][i - 1];
             }
         }
-        [[unroll]] for (int i = 1; i < JOINTS; i++) {
+        [[unroll]] for (int i = 1; i < FABRIK_CHAIN; i++) {
             [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-                vec3 r = fabrik_toward_sel(cp[w][i - 1], cp[w][i], cl[w][i]);
+                vec3 q = cp[w][max(i - 2, 0)];
+                vec3 r = fabrik_chain_child(w, i - 1, q, cp[w][i - 1], cp[w][i], cl[w][i]);
                 cp[w][i] = running[w] ? r : cp[w][i];
             }
         }
         [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
             iters[w] += running[w] ? 1u : 0u;
-            precise vec3 e = cp[w][JOINTS - 1] - te[w];
+            precise vec3 e = cp[w][FABRIK_CHAIN - 1] - te[w];
             precise float e2 = e.x * e.x + e.y * e.y + e.z * e.z;
             running[w] = running[w] && !(e2 <= tol2[w]);
         }
     }
 }
-
 #endif
 
 #endif

@@ -76,10 +76,12 @@ pub fn shader(name: &str) -> Option<&'static Shader> {
     SHADERS.iter().find(|s| s.name == name)
 }
 
-/// The variant of shader `stem` compiled with its variant define set to
-/// `value`, if the shader declares one.
-pub fn shader_variant(stem: &str, value: u32) -> Option<&'static Shader> {
-    SHADERS
-        .iter()
-        .find(|s| s.stem == stem && s.variant.is_some_and(|v| v.value == value))
+/// The variant of shader `stem` compiled with `#define {define} {value}`,
+/// if the shader declares one.
+pub fn shader_variant(stem: &str, define: &str, value: u32) -> Option<&'static Shader> {
+    SHADERS.iter().find(|s| {
+        s.stem == stem
+            && s.variant
+                .is_some_and(|v| v.define == define && v.value == value)
+    })
 }

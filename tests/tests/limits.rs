@@ -17,7 +17,7 @@ use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
 use croquis_engine::tools::limits;
 use croquis_engine::Ran;
-use croquis_reference::kernel::{CpuRunner, Runner};
+use croquis_reference::kernel::{CpuRunner, Kernel, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR,
@@ -337,7 +337,8 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
 }
 
 /// The Vulkan comparison's shapes: each shape is a pipeline that
-/// llvmpipe compiles, so 3 shapes × 35 000 chains rather than 7.
+/// llvmpipe compiles, so 3 shapes × 35 000 chains rather than 7; 3 and 6
+/// run the limited-chain variant, 12 the general shader.
 const GPU_SHAPES: [usize; 3] = [3, 6, 12];
 
 #[test]
@@ -358,10 +359,13 @@ fn seq_simd_and_vulkan_agree_with_limits() {
         let mut simd = vec![FabrikOut::default(); n];
         fabrik_simd(&b.params, &b.links, &b.items, &mut simd).unwrap();
         assert!(seq == simd, "J={}: SIMD differs from seq with limits", b.j);
+        let variant = Fabrik::variant(&b.params, &b.links);
+        let expected = (b.j <= 8).then_some(("LIMITED_JOINTS", b.j as u32));
+        assert_eq!(variant, expected, "J={}: shader variant", b.j);
         let compile = std::time::Instant::now();
         let mut session = engine.session::<Fabrik>(&b.links).unwrap();
         eprintln!(
-            "J={}: session in {:.1} s",
+            "J={}: session in {:.1} s, shader {variant:?}",
             b.j,
             compile.elapsed().as_secs_f32()
         );

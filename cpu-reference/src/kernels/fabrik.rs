@@ -50,6 +50,11 @@ mod x86;
 
 const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
 
+/// Longest limited chain with a shader variant (`fabrik.comp`'s
+/// `LIMITED_JOINTS=2..=8`): a limb is 3 to 5 joints, and each variant is
+/// one more shader to compile at build time.
+const LIMITED_VARIANT_JOINTS: usize = 8;
+
 /// Largest coordinate magnitude a FABRIK batch may hold (checked at the
 /// seam): squared distances stay far inside f32.
 pub const FABRIK_MAX_COORD: f32 = 1e18;
@@ -196,26 +201,31 @@ trait Shape: Copy {
         true
     }
     /// Sets up the limited joints' frames before the first pass. The
-    /// limit hooks are methods, not branches in the solver, so that shapes
+    /// limit hooks are methods whose defaults do nothing, so that shapes
     /// without limits never instantiate (or inline) the limit code.
     fn init_limits<L: Lane, const N: usize>(&self, _w: &mut Work<L, N>) {}
-    /// Backward pass: the child `c` of joint `k` once its bone is inside
-    /// `k`'s limit ([`limit_child`]).
+    /// Whether joint `k` limits the bone out of it: the passes then place
+    /// that bone through the two hooks below instead of [`toward`].
     #[inline(always)]
-    fn limit_child<L: Lane, const N: usize>(&self, _w: &Work<L, N>, _k: usize, c: V3<L>) -> V3<L> {
+    fn limited(&self, _k: usize) -> bool {
+        false
+    }
+    /// Backward pass: where the child at `c` of limited joint `k` goes
+    /// ([`limit_child`]).
+    #[inline(always)]
+    fn limit_child<L: Lane, const N: usize>(
+        &self,
+        _w: &mut Work<L, N>,
+        _k: usize,
+        c: V3<L>,
+    ) -> V3<L> {
         c
     }
-    /// Forward pass: joint `k` proposed at `q` by its child `c`, once the
-    /// bone is inside `k`'s limit ([`limit_parent`]).
+    /// Forward pass: where limited joint `k` goes, pulled by its placed
+    /// child at `c` ([`limit_parent`]).
     #[inline(always)]
-    fn limit_parent<L: Lane, const N: usize>(
-        &self,
-        _w: &Work<L, N>,
-        _k: usize,
-        _c: V3<L>,
-        q: V3<L>,
-    ) -> V3<L> {
-        q
+    fn limit_parent<L: Lane, const N: usize>(&self, _w: &Work<L, N>, _k: usize, c: V3<L>) -> V3<L> {
+        c
     }
 }
 
@@ -253,25 +263,21 @@ impl Shape for Topology {
         init_limits(self, w);
     }
     #[inline(always)]
-    fn limit_child<L: Lane, const N: usize>(&self, w: &Work<L, N>, k: usize, c: V3<L>) -> V3<L> {
-        if self.limit_kind[k] == 0 {
-            return c;
-        }
-        // The bone is the one the backward pass just placed: k's only child.
+    fn limited(&self, k: usize) -> bool {
+        self.limit_kind[k] != 0
+    }
+    #[inline(always)]
+    fn limit_child<L: Lane, const N: usize>(
+        &self,
+        w: &mut Work<L, N>,
+        k: usize,
+        c: V3<L>,
+    ) -> V3<L> {
         limit_child(self, w, k, c)
     }
     #[inline(always)]
-    fn limit_parent<L: Lane, const N: usize>(
-        &self,
-        w: &Work<L, N>,
-        k: usize,
-        c: V3<L>,
-        q: V3<L>,
-    ) -> V3<L> {
-        if self.limit_kind[k] == 0 {
-            return q;
-        }
-        limit_parent(self, w, k, c, q)
+    fn limit_parent<L: Lane, const N: usize>(&self, w: &Work<L, N>, k: usize, c: V3<L>) -> V3<L> {
+        limit_parent(self, w, k, c)
     }
 }
 
@@ -281,6 +287,22 @@ impl Topology {
     /// for its joint count.
     fn is_plain_chain(&self) -> bool {
         self.simple && self.pole_child[..self.joints].iter().all(|&c| c == NONE)
+    }
+
+    /// The joint count `J` of a *limited chain*: rows `0..J` a chain
+    /// (parent `i − 1`) with its only effector at the end and no bend
+    /// plane, then only roots without flags or children (frame rows, which
+    /// the checked table's limited joints all name, as it allows no other
+    /// frame); `None` for any other shape. The shader has a variant for
+    /// them ([`Kernel::variant`]).
+    fn limited_chain_joints(&self) -> Option<usize> {
+        let j = (0..self.joints).find(|&i| self.effector[i])? + 1;
+        let chain = (1..j).all(|i| self.parent[i] == i - 1);
+        let frames = (j..self.joints)
+            .all(|i| self.parent[i] == NONE && !self.effector[i] && self.limit_kind[i] == 0);
+        let leaves = (j..self.joints).all(|i| !self.parent[..self.joints].contains(&i));
+        let no_pole = self.pole_child[..self.joints].iter().all(|&c| c == NONE);
+        (j >= 2 && j < self.joints && chain && frames && leaves && no_pole).then_some(j)
     }
 }
 
@@ -353,6 +375,11 @@ struct Limits<L, const N: usize> {
     r: [(L, L, L); N],
     h: [(L, L, L); N],
     u: [(L, L, L); N],
+    /// The frame `(r, h)` turned with the bone into the joint as the last
+    /// backward pass left it (the input at first), which is where the
+    /// forward pass finds that bone: computed once per iteration.
+    fr: [(L, L, L); N],
+    fh: [(L, L, L); N],
     /// Length of the bone out of the joint.
     child_len: [L; N],
 }
@@ -376,6 +403,8 @@ impl<L: Lane, const N: usize> Work<L, N> {
                 r: [(L::splat(0.0), L::splat(1.0), L::splat(0.0)); N],
                 h: [(L::splat(1.0), L::splat(0.0), L::splat(0.0)); N],
                 u: [(L::splat(0.0), L::splat(1.0), L::splat(0.0)); N],
+                fr: [(L::splat(0.0), L::splat(1.0), L::splat(0.0)); N],
+                fh: [(L::splat(1.0), L::splat(0.0), L::splat(0.0)); N],
                 child_len: z,
             },
         }
@@ -504,23 +533,44 @@ fn frame_basis<L: Lane>(r: V3<L>, h: V3<L>) -> (V3<L>, V3<L>) {
     (r, unit(h, dot(h, h).sqrt(), across))
 }
 
-/// `x` turned by the minimal rotation taking unit `u` onto unit `v`
-/// (Rodrigues with `w = u × v`, `c = u · v`); unchanged when `v` is
-/// nearly `−u`, where that rotation is undefined.
-#[inline(always)]
-fn turn<L: Lane>(u: V3<L>, v: V3<L>, x: V3<L>) -> V3<L> {
-    let w = cross(u, v);
-    let c = dot(u, v);
-    let den = L::splat(1.0) + c;
-    let ok = den.gt(L::splat(1e-6));
-    let k = dot(w, x) / L::select(ok, den, L::splat(1.0));
-    let wx = cross(w, x);
-    let t = (
-        x.0 * c + wx.0 + w.0 * k,
-        x.1 * c + wx.1 + w.1 * k,
-        x.2 * c + wx.2 + w.2 * k,
-    );
-    select3(ok, t, x)
+/// The minimal rotation taking unit `u` onto unit `v` (Rodrigues with
+/// `w = u × v`, `c = u · v`), set up once for the frame's two vectors;
+/// the identity when `v` is nearly `−u`, where it is undefined.
+struct Turn<L: Lane> {
+    w: V3<L>,
+    c: L,
+    inv: L,
+    ok: L::Mask,
+}
+
+impl<L: Lane> Turn<L> {
+    #[inline(always)]
+    fn new(u: V3<L>, v: V3<L>) -> Self {
+        let c = dot(u, v);
+        let den = L::splat(1.0) + c;
+        let ok = den.gt(L::splat(1e-6));
+        let inv = L::splat(1.0) / L::select(ok, den, L::splat(1.0));
+        Self {
+            w: cross(u, v),
+            c,
+            inv,
+            ok,
+        }
+    }
+
+    /// `x` turned.
+    #[inline(always)]
+    fn apply(&self, x: V3<L>) -> V3<L> {
+        let (w, c) = (self.w, self.c);
+        let k = dot(w, x) * self.inv;
+        let wx = cross(w, x);
+        let t = (
+            x.0 * c + wx.0 + w.0 * k,
+            x.1 * c + wx.1 + w.1 * k,
+            x.2 * c + wx.2 + w.2 * k,
+        );
+        select3(self.ok, t, x)
+    }
 }
 
 /// Unit direction `d` brought onto a hinge's arc: its part in the plane
@@ -545,9 +595,9 @@ fn hinge<L: Lane>(d: V3<L>, r: V3<L>, h: V3<L>, lim: [f32; 4]) -> V3<L> {
         L::and(in1, in2)
     };
     let use_min = (x * cmax + y * smax).le(x * cmin + y * smin);
-    let n = (x * x + y * y).sqrt();
-    let c = L::select(inside, x / n, L::select(use_min, cmin, cmax));
-    let s = L::select(inside, y / n, L::select(use_min, smin, smax));
+    let inv = one / (x * x + y * y).sqrt();
+    let c = L::select(inside, x * inv, L::select(use_min, cmin, cmax));
+    let s = L::select(inside, y * inv, L::select(use_min, smin, smax));
     (r.0 * c + b.0 * s, r.1 * c + b.1 * s, r.2 * c + b.2 * s)
 }
 
@@ -579,77 +629,79 @@ fn limit_frame<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize) 
         return (r, h);
     }
     let into = (w.px[k] - w.px[p], w.py[k] - w.py[p], w.pz[k] - w.pz[p]);
+    // Made unit by its own length, not the bone's: near a half turn the
+    // rotation is ill-conditioned, and the rounding of a length kept only
+    // to ~1e-7 showed as 0.1° of limit there.
     let u = w.limits.u[k];
-    let v = unit(into, w.len[k], u);
-    (turn(u, v, r), turn(u, v, h))
+    let turn = Turn::new(u, unit(into, dot(into, into).sqrt(), u));
+    (turn.apply(r), turn.apply(h))
 }
 
 /// Unit direction `d` of the bone out of limited joint `k` brought inside
-/// its limit, in the frame `(r, h)`.
+/// its limit, in the frame `(r, h)`, and made unit again: a frame turned
+/// near a half turn is not quite orthonormal, and the bone must keep its
+/// length whatever the frame.
 #[inline(always)]
-fn limit_dir<L: Lane>(t: &Topology, k: usize, d: V3<L>, r: V3<L>, h: V3<L>) -> V3<L> {
-    if t.limit_kind[k] == LINK_HINGE {
+fn bone_dir<L: Lane>(t: &Topology, k: usize, d: V3<L>, r: V3<L>, h: V3<L>) -> V3<L> {
+    let e = if t.limit_kind[k] == LINK_HINGE {
         hinge(d, r, h, t.limit[k])
     } else {
         cone(d, r, h, t.limit[k])
-    }
-}
-
-/// [`limit_dir`] made unit again: a frame turned near a half turn is not
-/// quite orthonormal, and the bone must keep its length whatever the frame.
-#[inline(always)]
-fn bone_dir<L: Lane>(t: &Topology, k: usize, d: V3<L>, r: V3<L>, h: V3<L>) -> V3<L> {
-    let e = limit_dir(t, k, d, r, h);
+    };
     unit(e, dot(e, e).sqrt(), r)
 }
 
-/// Backward pass: where the child `c` of limited joint `k` goes once the
-/// bone `k → c` is inside the limit. Inlined like every function over a
+/// Backward pass: where the child at `c` of limited joint `k` goes: at the
+/// bone's length from `k`, in the direction of `c` brought inside the
+/// limit (+Y when `c` is on `k`, as [`toward`] takes); keeps the frame it
+/// used for the next forward pass. Inlined like every function over a
 /// lane type: out of line it is compiled without the SIMD build's target
 /// features, and the AVX lane groups' instructions then become calls
 /// (measured: limited chains 7x slower than the scalar reference).
 #[inline(always)]
-fn limit_child<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize, c: V3<L>) -> V3<L> {
+fn limit_child<L: Lane, const N: usize>(
+    t: &Topology,
+    w: &mut Work<L, N>,
+    k: usize,
+    c: V3<L>,
+) -> V3<L> {
     let len = w.limits.child_len[k];
     let (r, h) = limit_frame(t, w, k);
+    (w.limits.fr[k], w.limits.fh[k]) = (r, h);
     let pk = (w.px[k], w.py[k], w.pz[k]);
-    let d = unit((c.0 - pk.0, c.1 - pk.1, c.2 - pk.2), len, r);
+    let v = (c.0 - pk.0, c.1 - pk.1, c.2 - pk.2);
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let d = unit(v, dot(v, v).sqrt(), (zero, one, zero));
     let e = bone_dir(t, k, d, r, h);
-    let short = len.le(L::splat(MIN_SEGMENT));
-    select3(
-        short,
-        c,
-        (pk.0 + e.0 * len, pk.1 + e.1 * len, pk.2 + e.2 * len),
-    )
+    (pk.0 + e.0 * len, pk.1 + e.1 * len, pk.2 + e.2 * len)
 }
 
-/// Forward pass: where limited joint `k` goes, proposed at `q` by its
-/// placed child `c` (bone of length `len`), once the bone `q → c` is
-/// inside the limit of the frame the bone into `k` gave it last pass.
-/// Inlined, like [`limit_child`].
+/// Forward pass: where limited joint `k` goes, pulled by its placed child
+/// at `c`: at the bone's length from `c`, the bone's direction (from
+/// where `k` is now to `c`; −Y when they coincide, as [`toward`] takes)
+/// brought inside the limit of the frame the bone into `k` gave it last
+/// pass (kept by [`limit_child`]: neither `k` nor its parent has moved
+/// since). Inlined, like [`limit_child`].
 #[inline(always)]
 fn limit_parent<L: Lane, const N: usize>(
     t: &Topology,
     w: &Work<L, N>,
     k: usize,
     c: V3<L>,
-    q: V3<L>,
 ) -> V3<L> {
     let len = w.limits.child_len[k];
-    let (r, h) = limit_frame(t, w, k);
-    let d = unit((c.0 - q.0, c.1 - q.1, c.2 - q.2), len, r);
+    let (r, h) = (w.limits.fr[k], w.limits.fh[k]);
+    let v = (c.0 - w.px[k], c.1 - w.py[k], c.2 - w.pz[k]);
+    let (zero, down) = (L::splat(0.0), L::splat(-1.0));
+    let d = unit(v, dot(v, v).sqrt(), (zero, down, zero));
     let e = bone_dir(t, k, d, r, h);
-    let short = len.le(L::splat(MIN_SEGMENT));
-    select3(
-        short,
-        q,
-        (c.0 - e.0 * len, c.1 - e.1 * len, c.2 - e.2 * len),
-    )
+    (c.0 - e.0 * len, c.1 - e.1 * len, c.2 - e.2 * len)
 }
 
 /// Frames of the limited joints from their frame rows, the input
-/// direction of the bone into each and the length of the bone out of it
-/// (bone lengths already measured).
+/// direction of the bone into each, the length of the bone out of it
+/// (bone lengths already measured) and the frame the first forward pass
+/// reads.
 #[inline(always)]
 fn init_limits<L: Lane, const N: usize>(t: &Topology, w: &mut Work<L, N>) {
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
@@ -668,6 +720,7 @@ fn init_limits<L: Lane, const N: usize>(t: &Topology, w: &mut Work<L, N>) {
         if let Some(c) = (k + 1..t.joints).find(|&c| t.parent[c] == k) {
             w.limits.child_len[k] = w.len[c];
         }
+        (w.limits.fr[k], w.limits.fh[k]) = limit_frame(t, w, k);
     }
 }
 
@@ -858,8 +911,11 @@ fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work
         }
         if t.contributes(i) && t.parent(p) != NONE {
             let pi = (w.px[i], w.py[i], w.pz[i]);
-            let c = toward::<L, FAST>(pi, (w.px[p], w.py[p], w.pz[p]), w.len[i]);
-            let c = t.limit_parent(w, p, pi, c);
+            let c = if t.limited(p) {
+                t.limit_parent(w, p, pi)
+            } else {
+                toward::<L, FAST>(pi, (w.px[p], w.py[p], w.pz[p]), w.len[i])
+            };
             if t.pulls(p) == 1 {
                 (w.ax[p], w.ay[p], w.az[p]) = c;
             } else {
@@ -874,12 +930,12 @@ fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work
         if p == NONE {
             continue;
         }
-        let mut c = toward::<L, FAST>(
-            (w.px[p], w.py[p], w.pz[p]),
-            (w.px[i], w.py[i], w.pz[i]),
-            w.len[i],
-        );
-        c = t.limit_child(w, p, c);
+        let pi = (w.px[i], w.py[i], w.pz[i]);
+        let c = if t.limited(p) {
+            t.limit_child(w, p, pi)
+        } else {
+            toward::<L, FAST>((w.px[p], w.py[p], w.pz[p]), pi, w.len[i])
+        };
         w.px[i] = c.0;
         w.py[i] = c.1;
         w.pz[i] = c.2;
@@ -1039,13 +1095,19 @@ impl Kernel for Fabrik {
     }
 
     /// `fabrik.comp` is built for joint counts `JOINTS` = 2…16: that build
-    /// solves plain simple chains fully unrolled, and only them (trees,
-    /// poles and limits run the plain build), which keeps each variant's
-    /// JIT on lavapipe to the unrolled solver.
-    fn variant(params: &FabrikParams, table: &[FabrikLink]) -> Option<u32> {
-        Topology::new(params, table)
-            .filter(Topology::is_plain_chain)
-            .map(|_| params.joints)
+    /// solves plain simple chains fully unrolled, and only them, which
+    /// keeps each variant's JIT on lavapipe to the unrolled solver; and
+    /// for `LIMITED_JOINTS` = 2…8, a limited chain of that many joints
+    /// ([`Topology::limited_chain_joints`], [`LIMITED_VARIANT_JOINTS`]). Trees,
+    /// poles and longer limited chains run the plain build.
+    fn variant(params: &FabrikParams, table: &[FabrikLink]) -> Option<(&'static str, u32)> {
+        let t = Topology::new(params, table)?;
+        if t.is_plain_chain() {
+            return Some(("JOINTS", params.joints));
+        }
+        t.limited_chain_joints()
+            .filter(|&j| j <= LIMITED_VARIANT_JOINTS)
+            .map(|j| ("LIMITED_JOINTS", j as u32))
     }
 
     /// Relative to the coordinates' magnitude (at least 1): floats carry a

@@ -32,7 +32,7 @@ pub(crate) struct VulkanSession<K: Kernel> {
     /// Where variant pipelines come from.
     cache: Arc<PipelineCache>,
     /// Variants this session has used (and warmed), by value.
-    variants: Vec<(u32, Arc<Pipeline>)>,
+    variants: Vec<((&'static str, u32), Arc<Pipeline>)>,
     table: Buffer,
     /// The resident table as uploaded (its rows bound, and read by
     /// [`Kernel::variant`]).
@@ -167,13 +167,13 @@ impl<K: Kernel> VulkanSession<K> {
     /// table has it (built, checked and warmed with an empty dispatch on
     /// first use), else the plain build.
     fn pipeline_for(&mut self, params: &K::Params) -> Result<Arc<Pipeline>, EngineError> {
-        let Some(value) = K::variant(params, &self.resident) else {
+        let Some(variant) = K::variant(params, &self.resident) else {
             return Ok(self.pipeline.clone());
         };
-        if let Some((_, p)) = self.variants.iter().find(|(v, _)| *v == value) {
+        if let Some((_, p)) = self.variants.iter().find(|(v, _)| *v == variant) {
             return Ok(p.clone());
         }
-        let Some(shader) = croquis_shaders::shader_variant(K::NAME, value) else {
+        let Some(shader) = croquis_shaders::shader_variant(K::NAME, variant.0, variant.1) else {
             return Ok(self.pipeline.clone());
         };
         check_kernel_layout::<K>(shader).map_err(|detail| EngineError::LayoutMismatch {
@@ -182,7 +182,7 @@ impl<K: Kernel> VulkanSession<K> {
         })?;
         let pipeline = self.cache.get(shader)?;
         self.dispatch(&pipeline, &[], &bytemuck::Zeroable::zeroed())?;
-        self.variants.push((value, pipeline.clone()));
+        self.variants.push((variant, pipeline.clone()));
         Ok(pipeline)
     }
 
