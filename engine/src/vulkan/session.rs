@@ -31,7 +31,7 @@ pub(crate) struct VulkanSession<K: Kernel> {
     pipeline: Arc<Pipeline>,
     /// Where variant pipelines come from.
     cache: Arc<PipelineCache>,
-    /// Variants this session has used (and warmed), by value.
+    /// Variants this session has used (and warmed), by define and value.
     variants: Vec<((&'static str, u32), Arc<Pipeline>)>,
     table: Buffer,
     /// The resident table as uploaded (its rows bound, and read by
