@@ -452,9 +452,10 @@ uint fabrik_solve(uint j, FabrikParams params) {
 // or LIMITED_JOINTS for such a chain with limits on some joints),
 // WORKS_PER_INVOCATION chains at once: the same passes as fabrik_solve,
 // every loop unrolled so the state lives in registers (lavapipe moves
-// dynamically indexed arrays to memory), branch-free, the chains
-// interleaved so that their square root → division chains overlap, and a
-// converged chain frozen by a select. Reference twin: the `SimpleChain`
+// dynamically indexed arrays to memory), branch-free but for the limit
+// kinds (uniform: the table's), the chains interleaved so that their
+// square root → division chains overlap, and a converged chain frozen by
+// a select. Reference twin: the `SimpleChain`
 // block kernel of cpu-reference/src/kernels/fabrik.rs (the table-driven
 // one with limits). Needs GL_EXT_control_flow_attributes (enabled by the
 // entry point).
