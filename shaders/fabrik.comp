@@ -13,7 +13,7 @@
 // fabrik_solve_chains, and carry no general solver (lavapipe JITs each
 // variant; the general code would double that time). The LIMITED_JOINTS
 // variants do the same for such a chain with joint limits and its frame
-// rows after it (Fabrik::variant; the CPU's `LimitedChain`).
+// rows after it (Fabrik::variant: Topology::limited_chain_joints).
 #include "kernel.glsl"
 
 layout(local_size_x = WG_SIZE) in;
@@ -48,7 +48,7 @@ bool fabrik_variant_table_ok(uint j) {
 }
 #elif defined(LIMITED_JOINTS)
 // Whether the table is a plain chain of LIMITED_JOINTS joints followed by
-// frame rows (roots without flags) only, every limited joint naming one of
+// frame rows (roots, no effector or limit) only, every limited joint naming one of
 // them: what the engine sends this variant (the CPU's
 // `Topology::limited_chain_joints`; the seam checked each limit). Reads
 // the chain's limits and frame rows.
@@ -65,11 +65,14 @@ bool fabrik_limited_table_ok(uint j, out uint kind[LIMITED_JOINTS], out vec4 lim
         frame[i] = l.frame;
         bool frame_ok = kind[i] == 0u
             || (i < LIMITED_JOINTS - 1 && l.frame >= uint(LIMITED_JOINTS) && l.frame < j);
+        bool inner = i > 0 && i < LIMITED_JOINTS - 1;
         ok = ok && l.parent == parent && effector == (i == LIMITED_JOINTS - 1)
-            && (l.flags & LINK_POLE) == 0u && frame_ok;
+            && !(inner && (l.flags & LINK_POLE) != 0u) && frame_ok;
     }
+    // A pole flag on a root is ignored, as the reference ignores it.
     for (uint i = uint(LIMITED_JOINTS); ok && i < j; i++) {
-        ok = links[i].parent == FABRIK_ROOT && links[i].flags == 0u;
+        ok = links[i].parent == FABRIK_ROOT
+            && (links[i].flags & (LINK_EFFECTOR | LINK_HINGE | LINK_CONE)) == 0u;
     }
     return ok;
 }
@@ -121,66 +124,39 @@ void fabrik_general(uint work, uint j, bool ok) {
 
 void main() {
     uint j = pc.params.joints;
+#if defined(JOINTS) || defined(LIMITED_JOINTS)
+    uint first = gl_GlobalInvocationID.x * uint(FABRIK_WORKS);
+    uint count = pc.dispatch.x;
+    if (first >= count) {
+        return;
+    }
 #ifdef JOINTS
-    uint first = gl_GlobalInvocationID.x * uint(FABRIK_WORKS);
-    uint count = pc.dispatch.x;
-    if (first >= count) {
-        return;
-    }
-    if (fabrik_variant_table_ok(j)) {
-        // Past the chunk's end a slot repeats the last item; it is not written.
-        vec3 cp[FABRIK_WORKS][JOINTS];
-        vec3 te[FABRIK_WORKS];
-        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-            uint base = min(first + uint(w), count - 1u) * uint(JOINTS);
-            [[unroll]] for (int i = 0; i < JOINTS; i++) {
-                FabrikJoint row = items[base + uint(i)];
-                cp[w][i] = vec3(row.position[0], row.position[1], row.position[2]);
-            }
-            FabrikJoint last = items[base + uint(JOINTS - 1)];
-            te[w] = vec3(last.target[0], last.target[1], last.target[2]);
-        }
-        uint iters[FABRIK_WORKS];
-        fabrik_solve_chains(cp, te, pc.params, iters);
-        [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-            uint work = first + uint(w);
-            if (work < count) {
-                [[unroll]] for (int i = 0; i < JOINTS; i++) {
-                    outs[work * uint(JOINTS) + uint(i)] = FabrikOut(cp[w][i], iters[w]);
-                }
-            }
-        }
-        return;
-    }
-    // Not a table this variant serves (the engine never sends one here).
-    for (uint w = 0u; w < uint(FABRIK_WORKS); w++) {
-        if (first + w < count) {
-            fabrik_reject(first + w, j);
-        }
-    }
-#elif defined(LIMITED_JOINTS)
-    uint first = gl_GlobalInvocationID.x * uint(FABRIK_WORKS);
-    uint count = pc.dispatch.x;
-    if (first >= count) {
-        return;
-    }
+    bool served = fabrik_variant_table_ok(j);
+    // Rows per item (the table check made j equal to it).
+    uint stride = uint(JOINTS);
+#else
     uint frame[LIMITED_JOINTS];
-    if (fabrik_limited_table_ok(j, fc_kind, fc_lim, frame)) {
+    bool served = fabrik_limited_table_ok(j, fc_kind, fc_lim, frame);
+    uint stride = j;
+#endif
+    if (served) {
         // Past the chunk's end a slot repeats the last item; it is not written.
-        vec3 cp[FABRIK_WORKS][LIMITED_JOINTS];
+        vec3 cp[FABRIK_WORKS][FABRIK_CHAIN];
         vec3 te[FABRIK_WORKS];
         [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-            uint base = min(first + uint(w), count - 1u) * j;
-            [[unroll]] for (int i = 0; i < LIMITED_JOINTS; i++) {
+            uint base = min(first + uint(w), count - 1u) * stride;
+            [[unroll]] for (int i = 0; i < FABRIK_CHAIN; i++) {
                 FabrikJoint row = items[base + uint(i)];
                 cp[w][i] = vec3(row.position[0], row.position[1], row.position[2]);
+#ifdef LIMITED_JOINTS
                 if (fc_kind[i] != 0u) {
                     FabrikJoint f = items[base + frame[i]];
                     fc_r0[w][i] = vec3(f.position[0], f.position[1], f.position[2]);
                     fc_h0[w][i] = vec3(f.target[0], f.target[1], f.target[2]);
                 }
+#endif
             }
-            FabrikJoint last = items[base + uint(LIMITED_JOINTS - 1)];
+            FabrikJoint last = items[base + uint(FABRIK_CHAIN - 1)];
             te[w] = vec3(last.target[0], last.target[1], last.target[2]);
         }
         uint iters[FABRIK_WORKS];
@@ -188,20 +164,23 @@ void main() {
         [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
             uint work = first + uint(w);
             if (work < count) {
-                uint base = work * j;
-                [[unroll]] for (int i = 0; i < LIMITED_JOINTS; i++) {
+                uint base = work * stride;
+                [[unroll]] for (int i = 0; i < FABRIK_CHAIN; i++) {
                     outs[base + uint(i)] = FabrikOut(cp[w][i], iters[w]);
                 }
+#ifdef LIMITED_JOINTS
                 // The frame rows are roots: copied through.
-                for (uint i = uint(LIMITED_JOINTS); i < j; i++) {
+                for (uint i = uint(FABRIK_CHAIN); i < j; i++) {
                     FabrikJoint row = items[base + i];
                     outs[base + i] = FabrikOut(
                         vec3(row.position[0], row.position[1], row.position[2]), iters[w]);
                 }
+#endif
             }
         }
         return;
     }
+    // Not a table this variant serves (the engine never sends one here).
     for (uint w = 0u; w < uint(FABRIK_WORKS); w++) {
         if (first + w < count) {
             fabrik_reject(first + w, j);

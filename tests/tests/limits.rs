@@ -20,8 +20,8 @@ use croquis_engine::Ran;
 use croquis_reference::kernel::{CpuRunner, Kernel, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR,
-    LINK_HINGE,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_ROOT, LINK_CONE,
+    LINK_EFFECTOR, LINK_HINGE, LINK_POLE,
 };
 use croquis_tests::{assert_no_validation_messages, data_dir, gpu_engine, Pcg32};
 use glam::{Quat, Vec3};
@@ -334,6 +334,41 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
         "only {:.2} % of reachable targets reached",
         100.0 * rate
     );
+}
+
+/// Pole flags where the reference ignores them (on the root and on
+/// extra roots after the chain) leave a limited chain one: the same
+/// shader variant, the same results as the CPU, not a rejected batch.
+/// Joints 0 and 1 lose their limits (a pole may not touch a limited
+/// bone), so their frame rows become plain extra roots.
+#[test]
+fn ignored_pole_flags_keep_the_limited_chain_variant() {
+    let Some(engine) = gpu_engine() else { return };
+    let mut b = random_batch(4, 2_000, 4242);
+    let j = b.j;
+    b.links[0] = FabrikLink::new(FABRIK_ROOT, LINK_POLE);
+    b.links[1] = FabrikLink::new(0, 0);
+    for i in [j, j + 1] {
+        b.links[i].flags |= LINK_POLE;
+    }
+    let variant = Fabrik::variant(&b.params, &b.links);
+    assert_eq!(variant, Some(("LIMITED_JOINTS", 4)), "shader variant");
+    let n = b.items.len();
+    let mut seq = vec![FabrikOut::default(); n];
+    CpuRunner::Seq
+        .run::<Fabrik>(&b.params, &b.links, &b.items, &mut seq)
+        .unwrap();
+    assert!(
+        seq.iter().all(|o| o.iterations != FABRIK_BAD_BATCH),
+        "the reference solved every chain"
+    );
+    let mut gpu = vec![FabrikOut::default(); n];
+    let mut session = engine.session::<Fabrik>(&b.links).unwrap();
+    session
+        .run_on(Ran::Vulkan, &b.params, &b.items, &mut gpu)
+        .unwrap();
+    assert!(gpu == seq, "Vulkan differs from the reference");
+    assert_no_validation_messages(&engine);
 }
 
 /// The Vulkan comparison's shapes: each shape is a pipeline that

@@ -291,18 +291,18 @@ impl Topology {
 
     /// The joint count `J` of a *limited chain*: rows `0..J` a chain
     /// (parent `i − 1`) with its only effector at the end and no bend
-    /// plane, then only roots without flags or children (frame rows, which
+    /// plane, then only roots with no effector or limit (frame rows, which
     /// the checked table's limited joints all name, as it allows no other
-    /// frame); `None` for any other shape. The shader has a variant for
-    /// them ([`Kernel::variant`]).
+    /// frame; a root has no children here, and a pole flag on it is
+    /// ignored); `None` for any other shape. The shader has a variant for
+    /// them ([`Kernel::variant`]), whose table check is the same rule.
     fn limited_chain_joints(&self) -> Option<usize> {
         let j = (0..self.joints).find(|&i| self.effector[i])? + 1;
         let chain = (1..j).all(|i| self.parent[i] == i - 1);
         let frames = (j..self.joints)
             .all(|i| self.parent[i] == NONE && !self.effector[i] && self.limit_kind[i] == 0);
-        let leaves = (j..self.joints).all(|i| !self.parent[..self.joints].contains(&i));
         let no_pole = self.pole_child[..self.joints].iter().all(|&c| c == NONE);
-        (j >= 2 && j < self.joints && chain && frames && leaves && no_pole).then_some(j)
+        (j >= 2 && j < self.joints && chain && frames && no_pole).then_some(j)
     }
 }
 
