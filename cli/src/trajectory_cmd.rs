@@ -482,7 +482,7 @@ fn report(rig: &Rig, result: &EditResult, followed: Option<&FollowResult>) {
         );
         if f.unreached_frames > 0 {
             eprintln!(
-                "croquis: at {} of {} frames the stroke was out of the chain's reach: the chain was stretched straight towards it (raise --chain-base or --chain-stop, or draw closer)",
+                "croquis: at {} of {} frames the stroke was out of the chain's reach: the chain was stretched towards it as far as its bones (and the rig's joint limits) allow (raise --chain-base or --chain-stop, or draw closer)",
                 f.unreached_frames,
                 f.iterations.len()
             );

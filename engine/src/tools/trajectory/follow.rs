@@ -57,7 +57,9 @@ pub struct FollowResult {
     pub max_end_error: f32,
     /// Frames where an end missed its target by more than the solver's
     /// tolerance × its chain's reach: the target was out of reach and the
-    /// chain was stretched straight towards it (FABRIK's fallback).
+    /// chain was stretched straight towards it (FABRIK's fallback), or, in
+    /// a chain with joint limits, out of the reach those limits allow (the
+    /// chain then ends as close as the solve got it).
     pub unreached_frames: usize,
     /// Iterations the solver ran at each frame.
     pub iterations: Vec<u32>,
