@@ -196,12 +196,71 @@ vec3 fabrik_bone_dir(uint kind, vec4 lim, vec3 d, vec3 r, vec3 h) {
     return fabrik_unit(e, sqrt(fabrik_dot(e, e)), r);
 }
 
-// Backward pass: where the child at c of a limited joint at pk goes, at
-// the bone's length len in the direction of c brought inside the limit
-// (+Y when c is on pk).
-vec3 fabrik_limit_child_at(vec3 pk, vec3 c, float len, uint kind, vec4 lim, vec3 r, vec3 h) {
+// Cosine and sine of the roll about the unit bone v into a hinge (axis h)
+// that brings unit direction d into the hinge's plane, the smaller of the
+// two, within +-twist (twist: 1 - cos, sin); none when d or h is along v.
+// The twin of hinge_roll in the reference (its comment has the algebra).
+vec2 fabrik_hinge_roll(vec3 d, vec3 v, vec3 h, vec2 twist) {
+    precise float a = fabrik_dot(h, v) * fabrik_dot(v, d);
+    precise float b = fabrik_dot(h, d) - a;
+    float c = fabrik_dot(fabrik_cross(v, h), d);
+    precise float rho2 = b * b + c * c;
+    bool along = rho2 <= MIN_SEGMENT;
+    precise float inv = 1.0 / sqrt(along ? 1.0 : rho2);
+    precise float cp = b * inv;
+    precise float sp = c * inv;
+    precise float q = 0.0 - a * inv;
+    float cd = q <= -1.0 ? -1.0 : (1.0 <= q ? 1.0 : q);
+    precise float sd2 = 1.0 - cd * cd;
+    float sd = sqrt(sd2 <= 0.0 ? 0.0 : sd2);
+    precise float c1 = cp * cd + sp * sd;
+    precise float s1 = sp * cd - cp * sd;
+    precise float c2 = cp * cd - sp * sd;
+    precise float s2 = sp * cd + cp * sd;
+    bool first = c2 <= c1;
+    float cf = first ? c1 : c2;
+    float sf = first ? s1 : s2;
+    precise float cw = 1.0 - twist.x;
+    precise float nsw = 0.0 - twist.y;
+    float sw = 0.0 > sf ? nsw : twist.y;
+    bool past = cw > cf;
+    cf = past ? cw : cf;
+    sf = past ? sw : sf;
+    return along ? vec2(1.0, 0.0) : vec2(cf, sf);
+}
+
+// x rolled about unit v by the angle of cosine c and sine s.
+vec3 fabrik_rolled(vec3 x, vec3 v, float c, float s) {
+    vec3 vx = fabrik_cross(v, x);
+    precise float k = fabrik_dot(v, x) * (1.0 - c);
+    precise vec3 r = x * c + vx * s + v * k;
+    return r;
+}
+
+// A hinge's frame (r, h) rolled about the bone v into it as
+// fabrik_hinge_roll picks for direction d.
+void fabrik_roll_frame(vec3 d, vec3 v, vec2 twist, inout vec3 r, inout vec3 h) {
+    vec2 cs = fabrik_hinge_roll(d, v, h, twist);
+    r = fabrik_rolled(r, v, cs.x, cs.y);
+    h = fabrik_rolled(h, v, cs.x, cs.y);
+}
+
+// The twist a hinge of kind `kind` may take from its parent's limit (kind
+// pkind, lim plim): zero unless the parent is a cone with a twist.
+vec2 fabrik_twist_of(uint kind, uint pkind, vec4 plim) {
+    return kind == LINK_HINGE && pkind == LINK_CONE ? plim.zw : vec2(0.0);
+}
+
+// Backward pass: the direction from a limited joint at pk to its child at
+// c (+Y when c is on pk).
+vec3 fabrik_child_dir(vec3 pk, vec3 c) {
     precise vec3 v = c - pk;
-    vec3 d = fabrik_unit(v, sqrt(fabrik_dot(v, v)), vec3(0.0, 1.0, 0.0));
+    return fabrik_unit(v, sqrt(fabrik_dot(v, v)), vec3(0.0, 1.0, 0.0));
+}
+
+// Backward pass: where the child of a limited joint at pk goes, at the
+// bone's length len in its direction d brought inside the limit.
+vec3 fabrik_limit_child_at(vec3 pk, vec3 d, float len, uint kind, vec4 lim, vec3 r, vec3 h) {
     vec3 e = fabrik_bone_dir(kind, lim, d, r, h);
     precise vec3 placed = pk + e * len;
     return placed;
@@ -218,22 +277,35 @@ vec3 fabrik_limit_parent_at(vec3 pk, vec3 c, float len, uint kind, vec4 lim, vec
     return placed;
 }
 
-// The frame of limited joint k turned with the bone into k as it stands.
-void fabrik_limit_frame(uint k, out vec3 r, out vec3 h) {
+// The frame of limited joint k turned with the bone into k as it stands,
+// and that bone's unit direction v (the input's for a root).
+void fabrik_limit_frame(uint k, out vec3 r, out vec3 h, out vec3 v) {
     r = f_r[k];
     h = f_h[k];
+    v = f_u[k];
     uint p = f_parent[k];
     if (p != FABRIK_NONE) {
         precise vec3 into = f_p[k] - f_p[p];
-        fabrik_turn_frame(f_u[k], fabrik_unit(into, sqrt(fabrik_dot(into, into)), f_u[k]), r, h);
+        v = fabrik_unit(into, sqrt(fabrik_dot(into, into)), f_u[k]);
+        fabrik_turn_frame(f_u[k], v, r, h);
     }
 }
 
-// Backward pass: the child at c of limited joint k (bone of length len);
-// keeps the frame for the next forward pass.
+// Backward pass: the child at c of limited joint k (bone of length len),
+// a hinge's frame rolled within its cone parent's twist; keeps the frame
+// for the next forward pass.
 vec3 fabrik_limit_child(uint k, vec3 c, float len) {
-    fabrik_limit_frame(k, f_fr[k], f_fh[k]);
-    return fabrik_limit_child_at(f_p[k], c, len, f_limit_kind[k], f_link_limit[k], f_fr[k], f_fh[k]);
+    vec3 v;
+    fabrik_limit_frame(k, f_fr[k], f_fh[k], v);
+    vec3 d = fabrik_child_dir(f_p[k], c);
+    uint p = f_parent[k];
+    if (p != FABRIK_NONE) {
+        vec2 twist = fabrik_twist_of(f_limit_kind[k], f_limit_kind[p], f_link_limit[p]);
+        if (twist != vec2(0.0)) {
+            fabrik_roll_frame(d, v, twist, f_fr[k], f_fh[k]);
+        }
+    }
+    return fabrik_limit_child_at(f_p[k], d, len, f_limit_kind[k], f_link_limit[k], f_fr[k], f_fh[k]);
 }
 
 // Forward pass: limited joint k pulled by its placed child at c, in the
@@ -257,7 +329,11 @@ bool fabrik_limits_ok(uint j, uint children[FABRIK_MAX_JOINTS], uint last_child[
         vec4 lim = f_link_limit[i];
         precise float n1 = lim.x * lim.x + lim.y * lim.y;
         precise float n2 = lim.z * lim.z + lim.w * lim.w;
-        bool unit = abs(n1 - 1.0) <= 1e-3 && (kind != LINK_HINGE || abs(n2 - 1.0) <= 1e-3);
+        // A cone's twist: 1 - cos and sin of 0 to 180 degrees.
+        precise float tc = 1.0 - lim.z;
+        precise float n3 = tc * tc + lim.w * lim.w;
+        bool second = kind == LINK_HINGE ? abs(n2 - 1.0) <= 1e-3 : abs(n3 - 1.0) <= 1e-3 && lim.w >= 0.0;
+        bool unit = abs(n1 - 1.0) <= 1e-3 && second;
         uint f = f_link_frame[i];
         bool frame_ok = f < j && f != i && f_link_parent[f] == FABRIK_ROOT
             && f_link_flags[f] == 0u && children[f] == 0u;
@@ -377,7 +453,8 @@ uint fabrik_solve(uint j, FabrikParams params) {
                 precise vec3 into = f_p[k] - f_p[p];
                 f_u[k] = fabrik_unit(into, f_len[k], vec3(0.0, 1.0, 0.0));
             }
-            fabrik_limit_frame(k, f_fr[k], f_fh[k]);
+            vec3 v;
+            fabrik_limit_frame(k, f_fr[k], f_fh[k], v);
         }
     }
 
@@ -500,13 +577,14 @@ vec3 fc_tr[FABRIK_WORKS][FABRIK_CHAIN];
 vec3 fc_th[FABRIK_WORKS][FABRIK_CHAIN];
 
 // Limited joint k of chain w: its frame turned with the bone into it
-// (from joint k - 1 at q to k at p).
-void fabrik_chain_frame(int w, int k, vec3 q, vec3 p) {
+// (from joint k - 1 at q to k at p), and that bone's unit direction v.
+void fabrik_chain_frame(int w, int k, vec3 q, vec3 p, out vec3 v) {
     fc_tr[w][k] = fc_r[w][k];
     fc_th[w][k] = fc_h[w][k];
+    v = fc_u[w][k];
     if (k > 0) {
         precise vec3 into = p - q;
-        vec3 v = fabrik_unit(into, sqrt(fabrik_dot(into, into)), fc_u[w][k]);
+        v = fabrik_unit(into, sqrt(fabrik_dot(into, into)), fc_u[w][k]);
         fabrik_turn_frame(fc_u[w][k], v, fc_tr[w][k], fc_th[w][k]);
     }
 }
@@ -525,7 +603,8 @@ bool fabrik_chain_init(int w, inout vec3 cp[FABRIK_WORKS][FABRIK_CHAIN], vec3 te
                 precise vec3 into = cp[w][k] - cp[w][k - 1];
                 fc_u[w][k] = fabrik_unit(into, cl[w][k], vec3(0.0, 1.0, 0.0));
             }
-            fabrik_chain_frame(w, k, cp[w][max(k - 1, 0)], cp[w][k]);
+            vec3 v;
+            fabrik_chain_frame(w, k, cp[w][max(k - 1, 0)], cp[w][k], v);
         }
     }
     return true;
@@ -559,8 +638,16 @@ vec3 fabrik_chain_parent(int w, int k, vec3 p, vec3 c, float len) {
 vec3 fabrik_chain_child(int w, int k, vec3 q, vec3 p, vec3 c, float len) {
 #ifdef LIMITED_JOINTS
     if (fc_kind[k] != 0u) {
-        fabrik_chain_frame(w, k, q, p);
-        return fabrik_limit_child_at(p, c, len, fc_kind[k], fc_lim[k], fc_tr[w][k], fc_th[w][k]);
+        vec3 v;
+        fabrik_chain_frame(w, k, q, p, v);
+        vec3 d = fabrik_child_dir(p, c);
+        if (k > 0) {
+            vec2 twist = fabrik_twist_of(fc_kind[k], fc_kind[k - 1], fc_lim[k - 1]);
+            if (twist != vec2(0.0)) {
+                fabrik_roll_frame(d, v, twist, fc_tr[w][k], fc_th[w][k]);
+            }
+        }
+        return fabrik_limit_child_at(p, d, len, fc_kind[k], fc_lim[k], fc_tr[w][k], fc_th[w][k]);
     }
 #endif
     return fabrik_toward_sel(p, c, len);

@@ -29,8 +29,15 @@ use glam::{Quat, Vec3};
 /// A limit of a random chain, angles in radians.
 #[derive(Clone, Copy, Debug)]
 enum Limit {
-    Hinge { min: f32, max: f32 },
-    Cone { angle: f32 },
+    Hinge {
+        min: f32,
+        max: f32,
+    },
+    /// `twist`: how far the hinge after it may roll about the bone.
+    Cone {
+        angle: f32,
+        twist: f32,
+    },
 }
 
 /// One batch of random limited chains sharing a shape: `j` joints, every
@@ -43,6 +50,8 @@ struct Batch {
     limits: Vec<Limit>,
     reach: Vec<f32>,
     reachable: Vec<bool>,
+    /// Its cones twist.
+    twisting: bool,
 }
 
 /// A unit vector square to `d`.
@@ -62,7 +71,7 @@ fn inside(rng: &mut Pcg32, limit: Limit, r: Vec3, h: Vec3) -> Vec3 {
             let a = rng.range(min, max);
             Quat::from_axis_angle(h, a) * r
         }
-        Limit::Cone { angle } => {
+        Limit::Cone { angle, .. } => {
             let a = rng.range(0.0, angle);
             let side = across(rng, r);
             Quat::from_axis_angle(side, a) * r
@@ -91,19 +100,53 @@ fn violation(limit: Limit, d: Vec3, r: Vec3, h: Vec3) -> f32 {
             let outside = (rel.abs() - 0.5 * (max - min)).max(0.0);
             off_plane.max(outside).to_degrees()
         }
-        Limit::Cone { angle } => (d.dot(r).clamp(-1.0, 1.0).acos() - angle)
+        Limit::Cone { angle, .. } => (d.dot(r).clamp(-1.0, 1.0).acos() - angle)
             .max(0.0)
             .to_degrees(),
     }
 }
 
+/// How far the frame of hinge `k` may roll: its cone parent's twist (0
+/// when `k` is no hinge or its parent no cone).
+fn twist_into(limits: &[Limit], k: usize) -> f32 {
+    match (k.checked_sub(1).map(|p| limits[p]), limits[k]) {
+        (Some(Limit::Cone { twist, .. }), Limit::Hinge { .. }) => twist,
+        _ => 0.0,
+    }
+}
+
+/// Degrees by which bone direction `d` out of a hinge is outside it for
+/// every roll within ±`twist` of its frame `(r, h)` about the unit bone `v`
+/// into it: measured at the rolls (each side's two, clamped) that bring `d`
+/// into the hinge's plane, solved here with trigonometry.
+fn rolled_violation(limit: Limit, d: Vec3, r: Vec3, h: Vec3, v: Vec3, twist: f32) -> f32 {
+    // h rolled by φ: h·d = a + b cos φ + c sin φ.
+    let a = h.dot(v) * v.dot(d);
+    let (b, c) = (h.dot(d) - a, v.cross(h).dot(d));
+    let psi = c.atan2(b);
+    let delta = (-a / b.hypot(c)).clamp(-1.0, 1.0).acos();
+    [psi - delta, psi + delta, twist, -twist]
+        .into_iter()
+        .map(|phi| {
+            let phi = (phi + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU)
+                - std::f32::consts::PI;
+            let roll = Quat::from_axis_angle(v, phi.clamp(-twist, twist));
+            violation(limit, d, roll * r, roll * h)
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
 /// `n` chains of `j` joints, bones 0.2…1, limits chosen per joint for the
-/// whole batch (hinges −60°…0° to 30°…160°, cones 15°…120°) with frames
-/// drawn per chain; the input pose and the target pose (70 % of targets)
-/// both inside the limits, so those targets are reachable; 30 % of the
-/// targets beyond the reach.
-fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
+/// whole batch (hinges −60°…0° to 30°…160°, cones 15°…120° with a twist
+/// of 10°…90° when `twisting`, else none) with frames drawn per chain; the input pose and the
+/// target pose (70 % of targets) both inside the limits (a hinge after a
+/// twisting cone rolled within its twist), so those targets are
+/// reachable; 30 % of the targets beyond the reach.
+fn random_batch(j: usize, n: usize, seed: u64, twisting: bool) -> Batch {
     let mut rng = Pcg32::new(seed);
+    // Twists and rolls draw from their own stream: with every twist at
+    // zero the batch is the one drawn before twists were read.
+    let mut twists = Pcg32::new(seed ^ 0x7715_7715);
     let limited = j - 1;
     let limits: Vec<Limit> = (0..limited)
         .map(|_| {
@@ -115,6 +158,11 @@ fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
             } else {
                 Limit::Cone {
                     angle: rng.range(15f32, 120.0).to_radians(),
+                    twist: if twisting {
+                        twists.range(10f32, 90.0).to_radians()
+                    } else {
+                        0.0
+                    },
                 }
             }
         })
@@ -127,7 +175,9 @@ fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
             Some(&Limit::Hinge { min, max }) => {
                 FabrikLink::hinge(parent, frame, f64::from(min), f64::from(max))
             }
-            Some(&Limit::Cone { angle }) => FabrikLink::cone(parent, frame, f64::from(angle)),
+            Some(&Limit::Cone { angle, twist }) => {
+                FabrikLink::cone(parent, frame, f64::from(angle)).with_twist(f64::from(twist))
+            }
             None => FabrikLink::new(parent, LINK_EFFECTOR),
         });
     }
@@ -148,7 +198,7 @@ fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
                     let a = rng.range(min, max);
                     (Quat::from_axis_angle(h, -a) * d, h)
                 }
-                Limit::Cone { angle } => {
+                Limit::Cone { angle, .. } => {
                     let side = across(&mut rng, d);
                     let r = Quat::from_axis_angle(side, rng.range(0.0, angle)) * d;
                     (r, across(&mut rng, r))
@@ -161,7 +211,8 @@ fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
             pts.push(pts[k] + d * lens[k]);
         }
         // Target pose: the same chain moved inside its limits, each frame
-        // turned with the bone into its joint.
+        // turned with the bone into its joint (and a hinge's rolled within
+        // its cone parent's twist).
         let ok = rng.range(0.0, 1.0) < 0.7;
         let total: f32 = lens.iter().sum();
         let target = if ok {
@@ -171,6 +222,11 @@ fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
                 let (mut r, mut h) = frames[k];
                 if let Some((u, v)) = prev {
                     (r, h) = turned(r, h, u, v);
+                    let twist = twist_into(&limits, k);
+                    if twist > 0.0 {
+                        let roll = Quat::from_axis_angle(v, twists.range(-twist, twist));
+                        (r, h) = (roll * r, roll * h);
+                    }
                 }
                 let d = inside(&mut rng, *limit, r, h);
                 let u = (pts[k + 1] - pts[k]).normalize();
@@ -209,6 +265,7 @@ fn random_batch(j: usize, n: usize, seed: u64) -> Batch {
         limits,
         reach,
         reachable,
+        twisting,
     }
 }
 
@@ -219,7 +276,7 @@ const PER_SHAPE: usize = 15_000;
 fn batches() -> Vec<Batch> {
     SHAPES
         .iter()
-        .map(|&j| random_batch(j, PER_SHAPE, 7000 + j as u64))
+        .flat_map(|&j| [false, true].map(|t| random_batch(j, PER_SHAPE, 7000 + j as u64, t)))
         .collect()
 }
 
@@ -251,10 +308,10 @@ fn check(b: &Batch, out: &[FabrikOut]) -> (f32, f32, usize) {
             worst_len = worst_len.max(err);
             let f = b.j + k;
             let (mut r, mut h) = (at(f), Vec3::from(rows[f].target));
-            let mut den = 2.0f32;
+            let (mut den, mut v) = (2.0f32, Vec3::Y);
             if k > 0 {
                 let u = (at(k) - at(k - 1)).normalize();
-                let v = (now(k) - now(k - 1)).normalize();
+                v = (now(k) - now(k - 1)).normalize();
                 den = 1.0 + u.dot(v);
                 (r, h) = turned(r, h, u, v);
             }
@@ -263,7 +320,13 @@ fn check(b: &Batch, out: &[FabrikOut]) -> (f32, f32, usize) {
                 singular += 1;
                 continue;
             }
-            worst_angle = worst_angle.max(violation(b.limits[k], d, r, h));
+            let twist = twist_into(&b.limits, k);
+            let off = if twist > 0.0 {
+                rolled_violation(b.limits[k], d, r, h, v, twist)
+            } else {
+                violation(b.limits[k], d, r, h)
+            };
+            worst_angle = worst_angle.max(off);
         }
     }
     (worst_angle, worst_len, singular)
@@ -272,7 +335,8 @@ fn check(b: &Batch, out: &[FabrikOut]) -> (f32, f32, usize) {
 #[test]
 fn limits_hold_on_a_hundred_thousand_random_chains() {
     let (mut chains, mut worst_angle, mut worst_len) = (0, 0.0f32, 0.0f32);
-    let (mut aimed, mut reached, mut worst_miss) = (0, 0, 0.0f32);
+    // [without twists, with], of the reachable targets.
+    let (mut aimed, mut reached, mut worst_miss) = ([0; 2], [0; 2], 0.0f32);
     let mut singular = 0;
     for mut b in batches() {
         b.params.max_iterations = 400;
@@ -308,32 +372,43 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
             }
         }
         eprintln!(
-            "J={}: {shape_reached}/{shape_aimed} reachable targets reached, worst violation \
+            "J={}{}: {shape_reached}/{shape_aimed} reachable targets reached, worst violation \
              {angle:.4}°",
-            b.j
+            b.j,
+            if b.twisting { " twisting" } else { "" }
         );
-        aimed += shape_aimed;
-        reached += shape_reached;
+        aimed[usize::from(b.twisting)] += shape_aimed;
+        reached[usize::from(b.twisting)] += shape_reached;
         chains += b.reach.len();
     }
-    let rate = reached as f64 / aimed as f64;
+    let rate = |t: usize| reached[t] as f64 / aimed[t] as f64;
     eprintln!(
         "limits over {chains} chains: worst violation {worst_angle:.4}°, bone lengths within \
-         {worst_len:e} × reach; reachable targets within 1e-3 × reach: {reached}/{aimed} \
-         ({:.2} %), worst miss {worst_miss:e} × reach; {singular} joints not measured (bone \
-         into them turned within 0.3° of a half turn)",
-        100.0 * rate
+         {worst_len:e} × reach; reachable targets within 1e-3 × reach: without twists \
+         {}/{} ({:.2} %), with twists {}/{} ({:.2} %), worst miss {worst_miss:e} × reach; \
+         {singular} joints not measured (bone into them turned near a half turn)",
+        reached[0],
+        aimed[0],
+        100.0 * rate(0),
+        reached[1],
+        aimed[1],
+        100.0 * rate(1),
     );
     assert!(chains >= 100_000);
     assert!(singular * 1000 < chains, "half turns are rare: {singular}");
     // Limited FABRIK can stall against a limit on the way to a target its
-    // limits allow (no global search); the share reached is measured and
-    // kept from getting worse, not yet the 99 % asked for.
-    assert!(
-        rate >= 0.8,
-        "only {:.2} % of reachable targets reached",
-        100.0 * rate
-    );
+    // limits allow (no global search), most where the limits leave exactly
+    // as many degrees of freedom as the target needs (a cone then a hinge);
+    // a cone's twist adds one. The shares reached are measured and kept
+    // from getting worse, not yet the 99 % asked for.
+    for (t, floor) in [(0, 0.8), (1, 0.9)] {
+        assert!(
+            rate(t) >= floor,
+            "only {:.2} % of reachable targets reached (twists: {})",
+            100.0 * rate(t),
+            t == 1
+        );
+    }
 }
 
 /// Pole flags where the reference ignores them (on the root and on
@@ -344,7 +419,7 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
 #[test]
 fn ignored_pole_flags_keep_the_limited_chain_variant() {
     let Some(engine) = gpu_engine() else { return };
-    let mut b = random_batch(4, 2_000, 4242);
+    let mut b = random_batch(4, 2_000, 4242, true);
     let j = b.j;
     b.links[0] = FabrikLink::new(FABRIK_ROOT, LINK_POLE);
     b.links[1] = FabrikLink::new(0, 0);
@@ -383,7 +458,7 @@ fn seq_simd_and_vulkan_agree_with_limits() {
     let started = std::time::Instant::now();
     for b in GPU_SHAPES
         .iter()
-        .map(|&j| random_batch(j, 35_000, 9000 + j as u64))
+        .map(|&j| random_batch(j, 35_000, 9000 + j as u64, j != 6))
     {
         let n = b.items.len();
         let stride = b.links.len();

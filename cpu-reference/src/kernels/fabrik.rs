@@ -95,14 +95,22 @@ pub fn limit_problem(links: &[FabrikLink]) -> Option<(usize, &'static str)> {
         }
         let f = link.frame as usize;
         let pairs = if kind == LINK_HINGE { 2 } else { 1 };
-        let unit = link.limit[..2 * pairs].chunks_exact(2).all(|cs| {
-            let n = cs[0] * cs[0] + cs[1] * cs[1];
+        let unit_pair = |c: f32, s: f32| {
+            let n = c * c + s * s;
             n.is_finite() && (n - 1.0).abs() <= 1e-3
-        });
+        };
+        let unit = link.limit[..2 * pairs]
+            .chunks_exact(2)
+            .all(|cs| unit_pair(cs[0], cs[1]));
+        // A cone's twist: 1 − cos and sin of an angle from 0 to π.
+        let [_, _, omc, sin] = link.limit;
+        let twist_ok = kind != LINK_CONE || (unit_pair(1.0 - omc, sin) && sin >= 0.0);
         let problem = if kind == LINK_HINGE | LINK_CONE {
             "a joint is either a hinge or a cone"
         } else if !unit {
             "limit cosines and sines must be finite unit pairs"
+        } else if !twist_ok {
+            "a cone's twist must be 1 - cos and sin of 0 to 180 degrees"
         } else if f == i
             || links
                 .get(f)
@@ -620,21 +628,97 @@ fn cone<L: Lane>(d: V3<L>, r: V3<L>, h: V3<L>, lim: [f32; 4]) -> V3<L> {
 }
 
 /// The frame of limited joint `k` turned with the bone into `k` as it
-/// stands now (unturned for a root).
+/// stands now (unturned for a root), and that bone's unit direction (the
+/// input's for a root).
 #[inline(always)]
-fn limit_frame<L: Lane, const N: usize>(t: &Topology, w: &Work<L, N>, k: usize) -> (V3<L>, V3<L>) {
-    let (r, h) = (w.limits.r[k], w.limits.h[k]);
+fn limit_frame<L: Lane, const N: usize>(
+    t: &Topology,
+    w: &Work<L, N>,
+    k: usize,
+) -> (V3<L>, V3<L>, V3<L>) {
+    let (r, h, u) = (w.limits.r[k], w.limits.h[k], w.limits.u[k]);
     let p = t.parent[k];
     if p == NONE {
-        return (r, h);
+        return (r, h, u);
     }
     let into = (w.px[k] - w.px[p], w.py[k] - w.py[p], w.pz[k] - w.pz[p]);
     // Made unit by its own length, not the bone's: near a half turn the
     // rotation is ill-conditioned, and the rounding of a length kept only
     // to ~1e-7 showed as 0.1° of limit there.
-    let u = w.limits.u[k];
-    let turn = Turn::new(u, unit(into, dot(into, into).sqrt(), u));
-    (turn.apply(r), turn.apply(h))
+    let v = unit(into, dot(into, into).sqrt(), u);
+    let turn = Turn::new(u, v);
+    (turn.apply(r), turn.apply(h), v)
+}
+
+/// The twist of a cone joint's bone that the hinge after it may take, as
+/// `[1 − cos, sin]` ([`LINK_CONE`]): `None` unless `k` is a hinge whose
+/// parent is a cone with a twist.
+#[inline(always)]
+fn twist_of(t: &Topology, k: usize) -> Option<[f32; 2]> {
+    let p = t.parent[k];
+    if t.limit_kind[k] != LINK_HINGE || p == NONE || t.limit_kind[p] != LINK_CONE {
+        return None;
+    }
+    let [_, _, omc, sin] = t.limit[p];
+    (omc != 0.0 || sin != 0.0).then_some([omc, sin])
+}
+
+/// Cosine and sine of the roll about the unit bone `v` into a hinge (axis
+/// `h`) that brings unit direction `d` into the hinge's plane, the smaller
+/// of the two such rolls, kept within ±twist (`[1 − cos, sin]`); as close
+/// as a roll gets when none does; none when `d` or `h` lies along `v`.
+/// With `h(φ) = h cos φ + (v × h) sin φ + v (v·h)(1 − cos φ)`, `h(φ)·d =
+/// a + b cos φ + c sin φ`, zero at `φ = ψ ± δ`, `(cos ψ, sin ψ) = (b, c) / ρ`,
+/// `cos δ = −a / ρ`.
+#[inline(always)]
+fn hinge_roll<L: Lane>(d: V3<L>, v: V3<L>, h: V3<L>, twist: [f32; 2]) -> (L, L) {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let a = dot(h, v) * dot(v, d);
+    let b = dot(h, d) - a;
+    let c = dot(cross(v, h), d);
+    let rho2 = b * b + c * c;
+    let along = rho2.le(L::splat(MIN_SEGMENT));
+    let inv = one / L::select(along, one, rho2).sqrt();
+    let (cp, sp) = (b * inv, c * inv);
+    let q = zero - a * inv;
+    let cd = L::select(
+        q.le(L::splat(-1.0)),
+        L::splat(-1.0),
+        L::select(one.le(q), one, q),
+    );
+    let s2 = one - cd * cd;
+    let sd = L::select(s2.le(zero), zero, s2).sqrt();
+    let (c1, s1) = (cp * cd + sp * sd, sp * cd - cp * sd);
+    let (c2, s2) = (cp * cd - sp * sd, sp * cd + cp * sd);
+    let first = c2.le(c1);
+    let (cf, sf) = (L::select(first, c1, c2), L::select(first, s1, s2));
+    let (cw, sw) = (one - L::splat(twist[0]), L::splat(twist[1]));
+    let past = cw.gt(cf);
+    let sw = L::select(zero.gt(sf), zero - sw, sw);
+    let (cf, sf) = (L::select(past, cw, cf), L::select(past, sw, sf));
+    (L::select(along, one, cf), L::select(along, zero, sf))
+}
+
+/// The roll the solve gives the frame of a hinge whose parent is a cone
+/// with a twist (`cone.limit`, [`LINK_CONE`]), for code that reads a solved
+/// pose back: cosine and sine of the roll about the unit bone `v` into the
+/// hinge (axis `h`, turned with that bone) that brings the unit bone `d`
+/// out of it into the hinge's plane, as the kernel chooses it.
+pub fn hinge_twist(d: [f32; 3], v: [f32; 3], h: [f32; 3], cone: &FabrikLink) -> (f32, f32) {
+    let v3 = |a: [f32; 3]| (a[0], a[1], a[2]);
+    hinge_roll(v3(d), v3(v), v3(h), [cone.limit[2], cone.limit[3]])
+}
+
+/// `x` rolled about unit `v` by the angle of cosine `c` and sine `s`.
+#[inline(always)]
+fn rolled<L: Lane>(x: V3<L>, v: V3<L>, c: L, s: L) -> V3<L> {
+    let vx = cross(v, x);
+    let k = dot(v, x) * (L::splat(1.0) - c);
+    (
+        x.0 * c + vx.0 * s + v.0 * k,
+        x.1 * c + vx.1 * s + v.1 * k,
+        x.2 * c + vx.2 * s + v.2 * k,
+    )
 }
 
 /// Unit direction `d` of the bone out of limited joint `k` brought inside
@@ -666,12 +750,16 @@ fn limit_child<L: Lane, const N: usize>(
     c: V3<L>,
 ) -> V3<L> {
     let len = w.limits.child_len[k];
-    let (r, h) = limit_frame(t, w, k);
-    (w.limits.fr[k], w.limits.fh[k]) = (r, h);
+    let (mut r, mut h, into) = limit_frame(t, w, k);
     let pk = (w.px[k], w.py[k], w.pz[k]);
     let v = (c.0 - pk.0, c.1 - pk.1, c.2 - pk.2);
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let d = unit(v, dot(v, v).sqrt(), (zero, one, zero));
+    if let Some(twist) = twist_of(t, k) {
+        let (cos, sin) = hinge_roll(d, into, h, twist);
+        (r, h) = (rolled(r, into, cos, sin), rolled(h, into, cos, sin));
+    }
+    (w.limits.fr[k], w.limits.fh[k]) = (r, h);
     let e = bone_dir(t, k, d, r, h);
     (pk.0 + e.0 * len, pk.1 + e.1 * len, pk.2 + e.2 * len)
 }
@@ -720,7 +808,8 @@ fn init_limits<L: Lane, const N: usize>(t: &Topology, w: &mut Work<L, N>) {
         if let Some(c) = (k + 1..t.joints).find(|&c| t.parent[c] == k) {
             w.limits.child_len[k] = w.len[c];
         }
-        (w.limits.fr[k], w.limits.fh[k]) = limit_frame(t, w, k);
+        let (r, h, _) = limit_frame(t, w, k);
+        (w.limits.fr[k], w.limits.fh[k]) = (r, h);
     }
 }
 

@@ -66,7 +66,11 @@ field_layout!(FabrikParams {
 pub const LINK_HINGE: u32 = 4;
 /// `FabrikLink::flags`: a ball joint with a cone (shoulder, hip). The bone
 /// from this joint to its one child stays within an angle of the frame
-/// row's rest direction; `limit` is `[cos angle, sin angle, 0, 0]`.
+/// row's rest direction; `limit` is `[cos angle, sin angle, 1 − cos twist,
+/// sin twist]`: when the joint's child is a hinge, the solve may roll that
+/// hinge's frame about the bone by up to `twist` (0 to π) either way (the
+/// bone's twist, the report's arm turning in its shoulder); `[.., 0, 0]`
+/// is no twist.
 pub const LINK_CONE: u32 = 8;
 
 /// One joint of the batch's chain shape (table row). Mirrors
@@ -139,6 +143,15 @@ impl FabrikLink {
             frame,
             limit: [c as f32, s as f32, 0.0, 0.0],
         }
+    }
+
+    /// This cone letting the hinge after it roll by up to `twist` radians
+    /// (0 to π) either way about the bone ([`LINK_CONE`]).
+    pub fn with_twist(mut self, twist: f64) -> Self {
+        let (s, c) = twist.sin_cos();
+        self.limit[2] = (1.0 - c) as f32;
+        self.limit[3] = s as f32;
+        self
     }
 }
 

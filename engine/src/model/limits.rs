@@ -8,14 +8,18 @@
 //! - `{"hinge": {"axis": [x, y, z], "min": a, "max": b}}`: the bone turns
 //!   only about `axis` (in the controller's rest frame), from `min` to `max`
 //!   degrees about it, 0 being the rest direction (knee, elbow);
-//! - `{"cone": {"angle": a, "direction"?: [x, y, z]}}`: the bone stays within
-//!   `a` degrees of `direction` (in the controller's rest frame; default:
-//!   the child's rest offset), for hips and shoulders.
+//! - `{"cone": {"angle": a, "direction"?: [x, y, z], "twist"?: t}}`: the
+//!   bone stays within `a` degrees of `direction` (in the controller's rest
+//!   frame; default: the child's rest offset), for hips and shoulders; with
+//!   `twist`, the bone may also roll about itself by up to `t` degrees
+//!   either way from the roll the input pose gives it, which turns the
+//!   plane of a hinge below it (an arm rolling in its shoulder to reach
+//!   with a bent elbow). A twist has no effect without a hinge child.
 //!
 //! The FABRIK kernel keeps them in both passes ([`FabrikLink::hinge`],
-//! [`FabrikLink::cone`]). Twist about a bone is not a position, and the
-//! solve never changes it (each rotation is the minimal one onto the
-//! solved bone), so no twist range is read.
+//! [`FabrikLink::cone`], [`FabrikLink::with_twist`]); the roll it gives a
+//! hinge is written back to the cone's rotation
+//! ([`crate::tools::fabrik::pose_from_positions`]).
 //!
 //! [`FabrikLink::hinge`]: croquis_reference::layout::FabrikLink::hinge
 //! [`FabrikLink::cone`]: croquis_reference::layout::FabrikLink::cone
@@ -44,6 +48,10 @@ pub enum JointLimit {
         /// child's rest offset).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         direction: Option<[f32; 3]>,
+        /// How far the bone may roll about itself either way (0 to 180
+        /// degrees; default none), turning the hinge after it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        twist: Option<f32>,
     },
 }
 
@@ -64,11 +72,17 @@ impl JointLimit {
                     None
                 }
             }
-            Self::Cone { angle, direction } => {
+            Self::Cone {
+                angle,
+                direction,
+                twist,
+            } => {
                 if !(angle > 0.0 && angle <= 180.0) {
                     Some("cone angle must be in (0, 180] degrees")
                 } else if direction.is_some_and(|d| !usable(d)) {
                     Some("cone direction must be a finite non-zero vector")
+                } else if twist.is_some_and(|t| !(0.0..=180.0).contains(&t)) {
+                    Some("cone twist must be in [0, 180] degrees")
                 } else {
                     None
                 }

@@ -23,7 +23,7 @@ use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainTree};
 use croquis_reference::kernel::{RunError, Runner};
-use croquis_reference::kernels::fabrik::Fabrik;
+use croquis_reference::kernels::fabrik::{hinge_twist, Fabrik};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
     LINK_EFFECTOR, LINK_POLE,
@@ -200,8 +200,9 @@ fn limited_links(
                 f64::from(min).to_radians(),
                 f64::from(max).to_radians(),
             ),
-            JointLimit::Cone { angle, .. } => {
+            JointLimit::Cone { angle, twist, .. } => {
                 FabrikLink::cone(parent, frame, f64::from(angle).to_radians())
+                    .with_twist(f64::from(twist.unwrap_or(0.0)).to_radians())
             }
         };
         links[k].flags |= effector;
@@ -581,7 +582,58 @@ pub fn pose_from_positions_into(
             scratch.pairs.push((now - origin, want - origin));
         }
         out.rotate_under(rig, &parent, c, best_rotation(&scratch.pairs));
+        if let Some(roll) = hinge_roll(rig, tree, positions, out, j) {
+            out.rotate_under(rig, &parent, c, roll);
+        }
     }
+}
+
+/// The roll about the bone out of tree joint `j` that the kernel gave the
+/// hinge below it, as a world rotation: where `j`'s controller is a cone
+/// with a twist whose one child joint is a hinge bounding one bone (the
+/// kernel's rule, [`hinge_twist`]), read from the solved positions and the
+/// hinge's axis as `pose` (`j` already turned onto its bone) carries it;
+/// `None` elsewhere.
+fn hinge_roll(
+    rig: &Rig,
+    tree: &ChainTree,
+    positions: &[Vec3],
+    pose: &Pose,
+    j: usize,
+) -> Option<Quat> {
+    let only = |k: usize| {
+        let mut kids = tree.children(k);
+        match (kids.next(), kids.next()) {
+            (Some(c), None) => Some(c),
+            _ => None,
+        }
+    };
+    let (c, k) = (tree.controllers()[j], only(j)?);
+    let Some(&JointLimit::Cone {
+        angle,
+        twist: Some(twist),
+        ..
+    }) = rig.limit(c)
+    else {
+        return None;
+    };
+    let (ck, end) = (tree.controllers()[k], only(k)?);
+    let hinge @ JointLimit::Hinge { .. } = rig.limit(ck)? else {
+        return None;
+    };
+    let at = |i: usize| positions.get(i).copied();
+    let v = (at(k)? - at(j)?).try_normalize()?;
+    let d = (at(end)? - at(k)?).try_normalize()?;
+    let rest_world = pose.parent_world(rig, ck) * rig.rest(ck).to_mat4();
+    let child = pose.local_of(rig, tree.controllers()[end]).translation;
+    let (r, h) = hinge.world_frame(&rest_world, child);
+    // The kernel's frame: the axis made square to the rest direction.
+    let r = r.try_normalize()?;
+    let h = (h - r * h.dot(r)).try_normalize()?;
+    let cone = FabrikLink::cone(0, 0, f64::from(angle).to_radians())
+        .with_twist(f64::from(twist).to_radians());
+    let (cos, sin) = hinge_twist(d.to_array(), v.to_array(), h.to_array(), &cone);
+    Some(Quat::from_axis_angle(v, sin.atan2(cos)))
 }
 
 #[cfg(test)]

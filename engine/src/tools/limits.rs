@@ -11,10 +11,12 @@ use std::collections::BTreeMap;
 /// motion capture shows, so no recorded pose is clamped by it.
 const FLEXION: (f32, f32) = (0.0, 150.0);
 /// Hip cone: centred 30° forward of the rest leg, 95° wide (about 125°
-/// forward and 65° backward or sideways).
-const HIP: (f32, f32) = (30.0, 95.0);
-/// Shoulder cone: centred 30° forward of the rest arm, 110° wide.
-const SHOULDER: (f32, f32) = (30.0, 110.0);
+/// forward and 65° backward or sideways), the thigh rolling 30° either way
+/// (about the hip's internal and external rotation).
+const HIP: (f32, f32, f32) = (30.0, 95.0, 30.0);
+/// Shoulder cone: centred 30° forward of the rest arm, 110° wide, the
+/// upper arm rolling 60° either way.
+const SHOULDER: (f32, f32, f32) = (30.0, 110.0, 60.0);
 
 /// What a controller's name says it is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -93,7 +95,7 @@ pub fn propose(rig: &Rig) -> BTreeMap<String, JointLimit> {
                 }
             }
             Part::Hip | Part::Shoulder => {
-                let (tilt, angle) = if part == Part::Hip { HIP } else { SHOULDER };
+                let (tilt, angle, twist) = if part == Part::Hip { HIP } else { SHOULDER };
                 let side = r.cross(forward).normalize_or_zero();
                 let d = if side == Vec3::ZERO {
                     r
@@ -104,6 +106,7 @@ pub fn propose(rig: &Rig) -> BTreeMap<String, JointLimit> {
                 JointLimit::Cone {
                     angle,
                     direction: Some(local(d)),
+                    twist: Some(twist),
                 }
             }
         };
@@ -181,10 +184,15 @@ mod tests {
             elbow.distance(Vec3::Z) < 1e-5,
             "the forearm folds forwards: {elbow}"
         );
-        let Some(&JointLimit::Cone { angle, direction }) = limits.get("LeftHip") else {
+        let Some(&JointLimit::Cone {
+            angle,
+            direction,
+            twist,
+        }) = limits.get("LeftHip")
+        else {
             panic!("hip: {limits:?}");
         };
-        assert_eq!(angle, HIP.1);
+        assert_eq!((angle, twist), (HIP.1, Some(HIP.2)));
         let d = Vec3::from(direction.expect("tilted axis"));
         assert!((d.angle_between(-Vec3::Y).to_degrees() - HIP.0).abs() < 1e-3);
         assert!(d.z > 0.0, "tilted forward: {d}");
