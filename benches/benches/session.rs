@@ -14,8 +14,9 @@
 //! - `follow-240`: the real workload in frames solved per second — a CMU
 //!   wrist redrawn over 240 frames with its arm following (the limb's
 //!   chain, `ChainStop::Branch`), and both wrists with the shared spine
-//!   (`ChainStop::Root`), default tolerance and early stop; as a session
-//!   preview (a host) and as the one-shot call (a batch job).
+//!   (`ChainStop::Root`), default tolerance and early stop, and the arm
+//!   with the proposed joint limits (with and without restarts); as a
+//!   session preview (a host) and as the one-shot call (a batch job).
 //!
 //! Needs the shared data (`CROQUIS_TEST_DATA` or `../shared/data`).
 
@@ -222,10 +223,27 @@ fn follow_240(c: &mut Criterion, data: &Path) {
     if let Some(f) = arm_fast.follow.as_mut() {
         f.fabrik.fast = true;
     }
+    // The same arm with the proposed joint limits (docs/limits.md), with
+    // and without restarts of stalled frames.
+    let mut limited = scene.clone();
+    limited
+        .rig
+        .set_limits(croquis_engine::tools::limits::propose(&limited.rig))
+        .unwrap();
+    let mut arm_no_restarts = arm.clone();
+    if let Some(f) = arm_no_restarts.follow.as_mut() {
+        f.fabrik.restarts = 0;
+    }
     let mut group = c.benchmark_group("session/follow-240");
     group.sample_size(20);
     group.throughput(criterion::Throughput::Elements(frames));
-    for (what, e) in [("arm", &arm), ("both-arms", &arms), ("arm-fast", &arm_fast)] {
+    for (what, e, scene) in [
+        ("arm", &arm, &scene),
+        ("both-arms", &arms, &scene),
+        ("arm-fast", &arm_fast, &scene),
+        ("arm-limits", &arm, &limited),
+        ("arm-limits-no-restarts", &arm_no_restarts, &limited),
+    ] {
         for (backend, mut session) in sessions() {
             let ch = session.add(scene.clone(), 0).unwrap();
             group.bench_function(BenchmarkId::new(format!("preview-{backend}"), what), |b| {
@@ -240,7 +258,7 @@ fn follow_240(c: &mut Criterion, data: &Path) {
                 continue;
             };
             group.bench_function(BenchmarkId::new(format!("one-shot-{backend}"), what), |b| {
-                b.iter(|| one_shot(&mut engine, &scene, e))
+                b.iter(|| one_shot(&mut engine, scene, e))
             });
         }
     }

@@ -21,6 +21,7 @@ use croquis_engine::model::clip::{Clip, Layer};
 use croquis_engine::model::rig::Rig;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::tools::bodyline::Bodyline;
+use croquis_engine::tools::fabrik_restart::{DEFAULT_RESTARTS, MAX_RESTARTS};
 use croquis_engine::tools::trajectory::{
     edit, edit_following, AxisLock, EditOptions, EditOutput, EditRequest, EditResult,
     EditedAnimation, FollowResult, Space, TrajectoryError,
@@ -171,6 +172,11 @@ pub(crate) struct TrajectoryArgs {
     /// proposed by `croquis rig limits`); by default they are kept.
     #[arg(long)]
     no_limits: bool,
+    /// Most restarts of a limited frame whose solve stalls against a limit
+    /// short of its target, each from another start pose (0 to 5; 0: none).
+    #[arg(long, default_value_t = DEFAULT_RESTARTS,
+          value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_RESTARTS)))]
+    ik_restarts: u32,
     /// Camera JSON (`{"view", "projection", "viewport"}`, as written next to
     /// every output); default: a camera framing the clip over the interval.
     #[arg(long)]
@@ -304,6 +310,7 @@ fn spec_of(
         chain_base,
         fast_ik: args.fast_ik,
         ignore_limits: args.no_limits,
+        ik_restarts: (args.ik_restarts != DEFAULT_RESTARTS).then_some(args.ik_restarts),
         contacts: Vec::new(),
     })
 }

@@ -8,6 +8,7 @@ use croquis_engine::import::bvh;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
+use croquis_engine::tools::fabrik_restart::FabrikSolved;
 use croquis_engine::{
     BackendChoice, Engine, EngineOptions, Ran, CPU_DEVICE_MIN_WORKS, DEFAULT_GPU_MIN_WORKS,
 };
@@ -524,7 +525,10 @@ fn world_at(rig: &Rig, clip: &croquis_engine::model::clip::Clip, f: usize) -> Ve
 
 /// Runs `problem` on the CPU and the device; checks they agree; returns
 /// the CPU outputs.
-fn run_both(engine: &Engine, problem: &FabrikProblem) -> Vec<FabrikOut> {
+/// The CPU's solve of `problem` (a rig without limits: nothing to
+/// restart), checked against Vulkan's.
+fn run_both(engine: &Engine, problem: &FabrikProblem) -> FabrikSolved {
+    assert!(problem.limited().is_empty(), "a solve without restarts");
     let mut session = engine.session::<Fabrik>(&problem.links).unwrap();
     let mut cpu = vec![FabrikOut::default(); problem.output_len()];
     let mut gpu = cpu.clone();
@@ -545,7 +549,10 @@ fn run_both(engine: &Engine, problem: &FabrikProblem) -> Vec<FabrikOut> {
         .map(|r| Vec3::from(r.position).length())
         .fold(1.0, f32::max);
     assert!(worst <= 1e-4 * scale, "CPU and Vulkan differ by {worst}");
-    cpu
+    FabrikSolved {
+        outs: cpu,
+        starts: vec![0; problem.frames()],
+    }
 }
 
 #[test]

@@ -12,9 +12,13 @@
 use croquis_engine::import;
 use croquis_engine::model::clip::Clip;
 use croquis_engine::model::limits::JointLimit;
+use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
+use croquis_engine::tools::fabrik_restart::{
+    run_with_restarts, start_rows, FabrikSolved, DEFAULT_RESTARTS,
+};
 use croquis_engine::tools::limits;
 use croquis_engine::Ran;
 use croquis_reference::kernel::{CpuRunner, Kernel, Runner};
@@ -289,16 +293,22 @@ const HALF_TURN: f32 = 1.5e-5;
 
 /// Worst limit violation (degrees), bone-length error (× reach) of the
 /// solved chains of `b`, and how many joints were not measured because the
-/// bone into them turned by a half turn ([`HALF_TURN`]).
-fn check(b: &Batch, out: &[FabrikOut]) -> (f32, f32, usize) {
+/// bone into them turned by a half turn ([`HALF_TURN`]); each chain is
+/// measured from the rows its solve started from (its restart's, if any).
+fn check(b: &Batch, solved: &FabrikSolved) -> (f32, f32, usize) {
     let stride = b.links.len();
     let (mut worst_angle, mut worst_len, mut singular) = (0.0f32, 0.0f32, 0);
-    for (c, (rows, solved)) in b
+    let mut start = Vec::with_capacity(stride);
+    for (c, (input, solved)) in b
         .items
         .chunks_exact(stride)
-        .zip(out.chunks_exact(stride))
+        .zip(solved.outs.chunks_exact(stride).zip(&solved.starts))
         .enumerate()
     {
+        let (solved, &from) = solved;
+        start.clear();
+        start_rows(&b.links, input, from, &mut start);
+        let rows = &start[..];
         let at = |k: usize| Vec3::from(rows[k].position);
         let now = |k: usize| Vec3::from(solved[k].position);
         assert!(now(0) == at(0), "chain {c}: the root moved");
@@ -335,21 +345,32 @@ fn check(b: &Batch, out: &[FabrikOut]) -> (f32, f32, usize) {
 #[test]
 fn limits_hold_on_a_hundred_thousand_random_chains() {
     let (mut chains, mut worst_angle, mut worst_len) = (0, 0.0f32, 0.0f32);
-    // [without twists, with], of the reachable targets.
-    let (mut aimed, mut reached, mut worst_miss) = ([0; 2], [0; 2], 0.0f32);
-    let mut singular = 0;
+    // [without twists, with], of the reachable targets: reached from the
+    // input pose, reached after restarts.
+    let (mut aimed, mut first, mut reached) = ([0; 2], [0; 2], [0; 2]);
+    let (mut worst_miss, mut singular) = (0.0f32, 0);
     for mut b in batches() {
         b.params.max_iterations = 400;
         b.params.tolerance = 1e-4;
-        let mut out = vec![FabrikOut::default(); b.items.len()];
-        CpuRunner::Fast
-            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut out)
+        let solve = |mut runner: CpuRunner| {
+            let mut solved = FabrikSolved::default();
+            run_with_restarts(
+                &mut runner,
+                &b.params,
+                &b.links,
+                &b.items,
+                DEFAULT_RESTARTS,
+                &mut solved,
+            )
             .unwrap();
-        let mut seq = vec![FabrikOut::default(); b.items.len()];
-        CpuRunner::Seq
-            .run::<Fabrik>(&b.params, &b.links, &b.items, &mut seq)
-            .unwrap();
-        assert!(seq == out, "J={}: SIMD + rayon differ from seq", b.j);
+            solved
+        };
+        let out = solve(CpuRunner::Fast);
+        assert!(
+            solve(CpuRunner::Seq) == out,
+            "J={}: SIMD + rayon differ from seq",
+            b.j
+        );
         let (angle, len, half_turns) = check(&b, &out);
         singular += half_turns;
         assert!(angle <= 0.1, "J={}: a limit is broken by {angle}°", b.j);
@@ -361,14 +382,17 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
         worst_angle = worst_angle.max(angle);
         worst_len = worst_len.max(len);
         let stride = b.links.len();
+        let t = usize::from(b.twisting);
         let (mut shape_aimed, mut shape_reached) = (0, 0);
-        for (c, rows) in out.chunks_exact(stride).enumerate() {
+        for (c, rows) in out.outs.chunks_exact(stride).enumerate() {
             if b.reachable[c] {
                 shape_aimed += 1;
                 let target = Vec3::from(b.items[c * stride].target);
                 let miss = (Vec3::from(rows[b.j - 1].position) - target).length() / b.reach[c];
                 worst_miss = worst_miss.max(miss);
-                shape_reached += usize::from(miss <= 1e-3);
+                let hit = miss <= 1e-3;
+                shape_reached += usize::from(hit);
+                first[t] += usize::from(hit && out.starts[c] == 0);
             }
         }
         eprintln!(
@@ -377,35 +401,41 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
             b.j,
             if b.twisting { " twisting" } else { "" }
         );
-        aimed[usize::from(b.twisting)] += shape_aimed;
-        reached[usize::from(b.twisting)] += shape_reached;
+        aimed[t] += shape_aimed;
+        reached[t] += shape_reached;
         chains += b.reach.len();
     }
-    let rate = |t: usize| reached[t] as f64 / aimed[t] as f64;
+    let pct = |n: usize, t: usize| 100.0 * n as f64 / aimed[t] as f64;
     eprintln!(
         "limits over {chains} chains: worst violation {worst_angle:.4}°, bone lengths within \
-         {worst_len:e} × reach; reachable targets within 1e-3 × reach: without twists \
-         {}/{} ({:.2} %), with twists {}/{} ({:.2} %), worst miss {worst_miss:e} × reach; \
+         {worst_len:e} × reach; reachable targets within 1e-3 × reach, from the input pose -> \
+         with up to {DEFAULT_RESTARTS} restarts: without twists {} -> {}/{} ({:.2} % -> {:.2} %), \
+         with twists {} -> {}/{} ({:.2} % -> {:.2} %), worst miss {worst_miss:e} × reach; \
          {singular} joints not measured (bone into them turned near a half turn)",
+        first[0],
         reached[0],
         aimed[0],
-        100.0 * rate(0),
+        pct(first[0], 0),
+        pct(reached[0], 0),
+        first[1],
         reached[1],
         aimed[1],
-        100.0 * rate(1),
+        pct(first[1], 1),
+        pct(reached[1], 1),
     );
     assert!(chains >= 100_000);
     assert!(singular * 1000 < chains, "half turns are rare: {singular}");
     // Limited FABRIK can stall against a limit on the way to a target its
     // limits allow (no global search), most where the limits leave exactly
     // as many degrees of freedom as the target needs (a cone then a hinge);
-    // a cone's twist adds one. The shares reached are measured and kept
-    // from getting worse, not yet the 99 % asked for.
-    for (t, floor) in [(0, 0.8), (1, 0.9)] {
+    // a cone's twist adds one, restarts from other start poses find most
+    // of the rest. The shares reached are measured and kept from getting
+    // worse, not yet the 99 % asked for.
+    for (t, floor) in [(0, 0.94), (1, 0.975)] {
         assert!(
-            rate(t) >= floor,
+            reached[t] as f64 >= floor * aimed[t] as f64,
             "only {:.2} % of reachable targets reached (twists: {})",
-            100.0 * rate(t),
+            pct(reached[t], t),
             t == 1
         );
     }
@@ -515,6 +545,57 @@ fn seq_simd_and_vulkan_agree_with_limits() {
     assert_no_validation_messages(&engine);
 }
 
+/// Restarts pick the same starts on Vulkan as on the CPU (they are
+/// decided from outputs that agree), so the kept solves agree too.
+#[test]
+fn restarts_agree_on_vulkan() {
+    let Some(mut engine) = gpu_engine() else {
+        return;
+    };
+    let (mut restarted, mut worst) = (0, 0.0f32);
+    for j in [3, 4] {
+        let mut b = random_batch(j, 15_000, 9100 + j as u64, true);
+        b.params.max_iterations = 64;
+        b.params.tolerance = 1e-4;
+        let mut cpu = FabrikSolved::default();
+        let args = (&b.params, &b.links, &b.items, DEFAULT_RESTARTS);
+        run_with_restarts(
+            &mut CpuRunner::Fast,
+            args.0,
+            args.1,
+            args.2,
+            args.3,
+            &mut cpu,
+        )
+        .unwrap();
+        let mut gpu = FabrikSolved::default();
+        let ran = run_with_restarts(&mut engine, args.0, args.1, args.2, args.3, &mut gpu).unwrap();
+        assert_eq!(ran, Ran::Vulkan);
+        assert!(cpu.starts == gpu.starts, "J={j}: the same starts");
+        restarted += cpu.starts.iter().filter(|&&s| s != 0).count();
+        let stride = b.links.len();
+        for (c, (x, y)) in cpu
+            .outs
+            .chunks_exact(stride)
+            .zip(gpu.outs.chunks_exact(stride))
+            .enumerate()
+        {
+            assert_eq!(x[0].iterations, y[0].iterations, "J={j} chain {c}");
+            for (p, q) in x.iter().zip(y) {
+                let d = Vec3::from(p.position).distance(Vec3::from(q.position));
+                worst = worst.max(d / b.reach[c]);
+            }
+        }
+    }
+    eprintln!(
+        "restarts on Vulkan: {restarted} of 30000 chains kept a restart, the same as the CPU's; \
+         max |Δ| / reach {worst:e}"
+    );
+    assert!(restarted > 0, "the batches stall somewhere");
+    assert!(worst <= 1e-4);
+    assert_no_validation_messages(&engine);
+}
+
 #[test]
 fn limit_flags_name_their_kind() {
     // The flags a user writes in a kernel batch JSON.
@@ -524,9 +605,7 @@ fn limit_flags_name_their_kind() {
     assert!((hinge.limit[2] - 1f32.cos()).abs() < 1e-7);
 }
 
-/// Flexion of `joint` at each frame of `clip` in `frames` (degrees about
-/// its hinge axis from the rest direction of the bone to `child`, turned
-/// with the posed parent), and how far the bone leaves the hinge's plane.
+/// Flexion of `joint` at each frame of `clip` in `frames` ([`flexion_of`]).
 fn flexion(
     rig: &Rig,
     clip: &Clip,
@@ -534,29 +613,109 @@ fn flexion(
     child: usize,
     frames: std::ops::RangeInclusive<i32>,
 ) -> Vec<(f32, f32)> {
+    frames
+        .map(|f| flexion_of(rig, &clip.sample(rig, f as f32), joint, child))
+        .collect()
+}
+
+/// Flexion of `joint` in `pose` (degrees about its hinge axis from the
+/// rest direction of the bone to `child`, turned with the posed parent),
+/// and how far the bone leaves the hinge's plane.
+fn flexion_of(rig: &Rig, pose: &Pose, joint: usize, child: usize) -> (f32, f32) {
     let Some(&JointLimit::Hinge { axis, .. }) = rig.limit(joint) else {
         panic!("{} has no hinge", rig.name(joint));
     };
-    frames
-        .map(|f| {
-            let pose = clip.sample(rig, f as f32);
-            let world = pose.world_matrices(rig);
-            let rest = pose.parent_world(rig, joint) * rig.rest(joint).to_mat4();
-            let r = rest
-                .transform_vector3(rig.rest(child).translation)
-                .normalize();
-            let h = rest.transform_vector3(Vec3::from(axis)).normalize();
-            let bone = (world[child].w_axis - world[joint].w_axis)
-                .truncate()
-                .normalize();
-            let b = h.cross(r);
-            let angle = bone.dot(b).atan2(bone.dot(r)).to_degrees();
-            (
-                angle,
-                bone.dot(h).clamp(-1.0, 1.0).asin().abs().to_degrees(),
-            )
-        })
-        .collect()
+    let world = pose.world_matrices(rig);
+    let rest = pose.parent_world(rig, joint) * rig.rest(joint).to_mat4();
+    let r = rest
+        .transform_vector3(rig.rest(child).translation)
+        .normalize();
+    let h = rest.transform_vector3(Vec3::from(axis)).normalize();
+    let bone = (world[child].w_axis - world[joint].w_axis)
+        .truncate()
+        .normalize();
+    let b = h.cross(r);
+    let angle = bone.dot(b).atan2(bone.dot(r)).to_degrees();
+    (
+        angle,
+        bone.dot(h).clamp(-1.0, 1.0).asin().abs().to_degrees(),
+    )
+}
+
+/// A CMU leg aimed at 400 random points around its hip, with the proposed
+/// limits: the frames whose solve stalled and then reached from a restart
+/// read back, from their start pose, into a pose that reaches the target
+/// and keeps the knee on its hinge's arc and plane and the hip in its
+/// cone, as the solve did.
+#[test]
+fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
+    let Some(dir) = data_dir() else { return };
+    let mut scene = import::load(
+        &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
+        &Default::default(),
+    )
+    .unwrap();
+    scene.rig.set_limits(limits::propose(&scene.rig)).unwrap();
+    let (rig, clip) = (&scene.rig, &scene.clips[0]);
+    let [hip, knee, ankle] = ["LeftHip", "LeftKnee", "LeftAnkle"].map(|n| rig.require(n).unwrap());
+    let pose = clip.sample(rig, 200.0);
+    let w = pose.world_positions(rig);
+    let reach = w[hip].distance(w[knee]) + w[knee].distance(w[ankle]);
+    let mut rng = Pcg32::new(31);
+    let targets: Vec<Vec3> = (0..400)
+        .map(|_| w[hip] + rng.unit_vector() * reach * rng.range(0.3, 0.95))
+        .collect();
+    let tree = ChainTree::single(
+        rig,
+        ankle,
+        &ChainOptions {
+            stop: ChainStop::At(hip),
+        },
+    )
+    .unwrap();
+    let effector = EffectorTargets {
+        controller: ankle,
+        targets: targets.clone(),
+    };
+    let poses = vec![pose; targets.len()];
+    let p =
+        FabrikProblem::from_poses(rig, poses, tree, &[effector], 0, &Default::default()).unwrap();
+    let solved = p.run(&mut CpuRunner::Fast).unwrap();
+    let Some(&JointLimit::Hinge { min, max, .. }) = rig.limit(knee) else {
+        panic!("the knee is a hinge")
+    };
+    let Some(cone @ &JointLimit::Cone { angle, .. }) = rig.limit(hip) else {
+        panic!("the hip is a cone")
+    };
+    let (mut restarted, mut worst_miss, mut worst_off) = (0, 0.0f32, 0.0f32);
+    for (f, target) in targets.iter().enumerate() {
+        if solved.starts[f] == 0 {
+            continue;
+        }
+        restarted += 1;
+        let posed = p.pose_at(rig, &solved, f);
+        let world = posed.world_positions(rig);
+        worst_miss = worst_miss.max(world[ankle].distance(*target) / reach);
+        let (flex, off) = flexion_of(rig, &posed, knee, ankle);
+        let rest_world = posed.parent_world(rig, hip) * rig.rest(hip).to_mat4();
+        let (r, _) = cone.world_frame(&rest_world, posed.local[knee].translation);
+        let tilt = (world[knee] - world[hip]).angle_between(r).to_degrees();
+        let outside = (min - flex).max(flex - max).max(tilt - angle).max(off);
+        worst_off = worst_off.max(outside);
+    }
+    eprintln!(
+        "CMU leg, 400 random targets: {restarted} frames kept a restart; read back, their \
+         worst miss {worst_miss:e} × reach, worst limit excess {worst_off:.4}°"
+    );
+    assert!(restarted > 0, "some frames stall from the input pose");
+    assert!(
+        worst_miss <= 2e-4,
+        "a restarted frame reads back off its target"
+    );
+    assert!(
+        worst_off <= 0.1,
+        "a restarted frame reads back outside its limits"
+    );
 }
 
 /// A CMU limb (`top` → `joint` → `end`) whose end is dragged over frames
@@ -609,10 +768,7 @@ fn drag_limb(top: &str, joint: &str, end: &str, offset: Vec3) -> ((f32, f32), (f
         let p =
             FabrikProblem::new(rig, clip, &[], tree.clone(), &[effector], first, &options).unwrap();
         assert_eq!(p.limited().len(), usize::from(limits) * 2, "hinge and cone");
-        let mut out = vec![FabrikOut::default(); p.output_len()];
-        CpuRunner::Fast
-            .run::<Fabrik>(&p.params, &p.links, &p.items, &mut out)
-            .unwrap();
+        let out = p.run(&mut CpuRunner::Fast).unwrap();
         let edit = p.finish(rig, &out).unwrap();
         let solved = edit.to_clip(clip).unwrap();
         // The interval's ends are already at their targets and are left

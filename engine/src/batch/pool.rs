@@ -4,12 +4,13 @@
 //! is frozen, SIMD lane or not), so a job's outputs are the same, bit for
 //! bit, whether it runs alone or pooled.
 
+use crate::tools::fabrik::FabrikProblem;
+use crate::tools::fabrik_restart::{run_with_restarts, FabrikSolved};
 use crate::tools::trajectory::follow::FollowPlan;
 use crate::tools::trajectory::EditPlan;
 use croquis_reference::kernel::{RunError, Runner};
-use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::kernels::unproject::Unproject;
-use croquis_reference::layout::{FabrikOut, UnprojectOut, UnprojectParams};
+use croquis_reference::layout::{UnprojectOut, UnprojectParams};
 use std::collections::HashMap;
 
 /// Runs every plan's unprojection as one batch: the frame tables are
@@ -43,39 +44,48 @@ pub fn unproject<R: Runner>(
 }
 
 /// Runs the plans' FABRIK batches, one solve per chain shape (the same
-/// joint count, links and solver settings). Returns each plan's outputs,
-/// in order.
+/// joint count, links, solver settings and restarts), restarting stalled
+/// limited frames as each plan's own run would. Returns each plan's
+/// outputs, in order.
 pub fn fabrik<R: Runner>(
     runner: &mut R,
     plans: &[&FollowPlan<'_>],
-) -> Result<Vec<Vec<FabrikOut>>, RunError> {
+) -> Result<Vec<FabrikSolved>, RunError> {
+    let key_of = |p: &FabrikProblem| {
+        let mut key = bytemuck::bytes_of(&p.params).to_vec();
+        key.extend_from_slice(bytemuck::cast_slice(&p.links));
+        key.extend_from_slice(&p.restarts().to_le_bytes());
+        key
+    };
     let mut groups: HashMap<Vec<u8>, Vec<usize>> = HashMap::new();
     let mut order = Vec::new();
     for (i, plan) in plans.iter().enumerate() {
-        let p = &plan.problem;
-        let mut key = bytemuck::bytes_of(&p.params).to_vec();
-        key.extend_from_slice(bytemuck::cast_slice(&p.links));
-        let group = groups.entry(key).or_insert_with_key(|_| {
+        let group = groups.entry(key_of(&plan.problem)).or_insert_with_key(|_| {
             order.push(i);
             Vec::new()
         });
         group.push(i);
     }
-    let mut outputs: Vec<Vec<FabrikOut>> = plans.iter().map(|_| Vec::new()).collect();
+    let mut outputs: Vec<FabrikSolved> = plans.iter().map(|_| FabrikSolved::default()).collect();
     for first in order {
         let p = &plans[first].problem;
-        let mut key = bytemuck::bytes_of(&p.params).to_vec();
-        key.extend_from_slice(bytemuck::cast_slice(&p.links));
-        let members = &groups[&key];
+        let members = &groups[&key_of(p)];
         let items: Vec<_> = members
             .iter()
             .flat_map(|&i| plans[i].problem.items.iter().copied())
             .collect();
-        let mut out = vec![FabrikOut::default(); items.len()];
-        runner.run::<Fabrik>(&p.params, &p.links, &items, &mut out)?;
-        let parts = split(out, members.iter().map(|&i| plans[i].problem.output_len()));
-        for (&i, part) in members.iter().zip(parts) {
-            outputs[i] = part;
+        let mut all = FabrikSolved::default();
+        run_with_restarts(runner, &p.params, &p.links, &items, p.restarts(), &mut all)?;
+        let outs = split(
+            all.outs,
+            members.iter().map(|&i| plans[i].problem.output_len()),
+        );
+        let starts = split(
+            all.starts,
+            members.iter().map(|&i| plans[i].problem.frames()),
+        );
+        for ((&i, outs), starts) in members.iter().zip(outs).zip(starts) {
+            outputs[i] = FabrikSolved { outs, starts };
         }
     }
     Ok(outputs)

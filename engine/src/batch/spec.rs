@@ -11,6 +11,7 @@ use crate::tools::contact::{
     edit_with_contacts, position, Character, Contact, ContactMode, ContactTo,
 };
 use crate::tools::fabrik::FabrikOptions;
+use crate::tools::fabrik_restart::{DEFAULT_RESTARTS, MAX_RESTARTS};
 use crate::tools::posing::{LoaPoseOptions, Mapping, RootTranslation};
 use crate::tools::sketch_pose::SketchOptions;
 use crate::tools::trajectory::space::offset_stroke;
@@ -100,6 +101,11 @@ pub struct TrajectorySpec {
     /// rig JSON's `limits` are kept). Left out of the written spec when off.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub ignore_limits: bool,
+    /// Most restarts of a limited frame that stalls short of its target
+    /// (default [`DEFAULT_RESTARTS`], at most [`MAX_RESTARTS`]; 0: none).
+    /// Left out of the written spec when unset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ik_restarts: Option<u32>,
     /// Controllers held on world points over frame ranges while the edit
     /// is made (a planted foot, a hand on a prop; docs/contacts.md). A job
     /// with contacts is solved on its own, not pooled. Left out of the
@@ -229,6 +235,10 @@ impl TrajectorySpec {
             (Some(o), None) if !o.iter().all(|v| v.is_finite()) => {
                 Err(format!("offset {o:?} is not finite"))
             }
+            _ if self.ik_restarts.is_some_and(|n| n > MAX_RESTARTS) => Err(format!(
+                "`ik_restarts` is {:?}: at most {MAX_RESTARTS}",
+                self.ik_restarts
+            )),
             _ if !self.contacts.is_empty()
                 && (!self.follow || self.options.output != Default::default()) =>
             {
@@ -317,6 +327,7 @@ impl TrajectorySpec {
                     fabrik: FabrikOptions {
                         fast: self.fast_ik,
                         limits: !self.ignore_limits,
+                        restarts: self.ik_restarts.unwrap_or(DEFAULT_RESTARTS),
                         ..FabrikOptions::default()
                     },
                 })

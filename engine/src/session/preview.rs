@@ -19,17 +19,15 @@ use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use crate::tools::chain::ChainTree;
-use crate::tools::fabrik::{
-    pose_from_positions_into, EffectorTargets, FabrikError, FabrikProblem, PoseScratch,
-};
+use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikProblem, PoseBuffers};
+use crate::tools::fabrik_restart::FabrikSolved;
 use crate::tools::trajectory::follow::FollowPlan;
 use crate::tools::trajectory::{
     EditOutput, EditRequest, EditSetup, EditedAnimation, FollowOptions, TrajectoryError,
 };
 use croquis_reference::kernel::Runner;
-use croquis_reference::kernels::fabrik::Fabrik;
 use croquis_reference::kernels::unproject::Unproject;
-use croquis_reference::layout::{FabrikOut, UnprojectOut, FABRIK_BAD_BATCH};
+use croquis_reference::layout::UnprojectOut;
 use glam::Vec3;
 
 /// What one preview did.
@@ -52,9 +50,8 @@ struct Follow {
     problem: FabrikProblem,
     /// Tree joint of each edited controller, in request order.
     ends: Vec<usize>,
-    solved: Vec<FabrikOut>,
-    positions: Vec<Vec3>,
-    scratch: PoseScratch,
+    solved: FabrikSolved,
+    buffers: PoseBuffers,
 }
 
 /// A warm edit of one character.
@@ -252,11 +249,10 @@ impl Follow {
         .map_err(TrajectoryError::from)?;
         Ok(Self {
             options: *options,
-            solved: vec![FabrikOut::default(); problem.output_len()],
-            positions: Vec::with_capacity(problem.tree.len()),
+            solved: FabrikSolved::default(),
+            buffers: PoseBuffers::default(),
             problem,
             ends,
-            scratch: PoseScratch::default(),
         })
     }
 
@@ -270,40 +266,19 @@ impl Follow {
         }
     }
 
-    /// Runs kernel 2; fails on a frame the kernel rejected.
+    /// Runs kernel 2 (restarting stalled limited frames); fails on a frame
+    /// the kernel rejected.
     fn solve<R: Runner>(&mut self, runner: &mut R) -> Result<(), SessionError> {
-        let p = &self.problem;
-        runner
-            .run::<Fabrik>(&p.params, &p.links, &p.items, &mut self.solved)
-            .map_err(|e| TrajectoryError::from(FabrikError::from(e)))?;
-        match self
-            .solved
-            .chunks_exact(p.stride())
-            .position(|rows| rows[0].iterations == FABRIK_BAD_BATCH)
-        {
-            Some(frame) => Err(TrajectoryError::from(FabrikError::Rejected { frame }).into()),
-            None => Ok(()),
-        }
+        self.problem
+            .run_into(runner, &mut self.solved)
+            .map_err(TrajectoryError::from)?;
+        Ok(())
     }
 
     /// Frame `k`'s pose: its chains rotated onto the solved positions.
     fn pose_into(&mut self, rig: &Rig, k: usize, out: &mut Pose) {
-        let p = &self.problem;
-        let (j, stride) = (p.tree.len(), p.stride());
-        self.positions.clear();
-        self.positions.extend(
-            self.solved[k * stride..k * stride + j]
-                .iter()
-                .map(|o| Vec3::from(o.position)),
-        );
-        pose_from_positions_into(
-            rig,
-            &p.poses[k],
-            &p.tree,
-            &self.positions,
-            &mut self.scratch,
-            out,
-        );
+        self.problem
+            .pose_into(rig, &self.solved, k, &mut self.buffers, out);
     }
 
     /// Largest end-to-target distance of the last solve.
@@ -312,7 +287,7 @@ impl Follow {
         let mut worst = 0.0f32;
         for &e in &self.ends {
             for k in 0..n {
-                let solved = Vec3::from(self.solved[k * j + e].position);
+                let solved = Vec3::from(self.solved.outs[k * j + e].position);
                 let target = Vec3::from(self.problem.items[k * j + e].target);
                 worst = worst.max(solved.distance(target));
             }

@@ -25,14 +25,10 @@ use crate::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use crate::tools::contact::{
     check, grip, solve_order, Character, Contact, ContactError, ContactMode, ContactTo,
 };
-use crate::tools::fabrik::{
-    pose_from_positions, EffectorTargets, FabrikError, FabrikOptions, FabrikProblem,
-};
+use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
 use crate::tools::hold::{HOLD_MAX_ITERATIONS, HOLD_TOLERANCE};
 use crate::tools::trajectory::follow::chain_reach;
 use croquis_reference::kernel::Runner;
-use croquis_reference::kernels::fabrik::Fabrik;
-use croquis_reference::layout::FabrikOut;
 use glam::Vec3;
 
 /// A held end further than this × its chain's reach from its target is
@@ -105,10 +101,7 @@ pub fn hold_contacts_in_pose<R: Runner>(
         .map_err(FabrikError::from)?;
         let problem =
             FabrikProblem::from_poses(ch.rig, vec![poses[c].clone()], tree, &targets, 0, &options)?;
-        let mut outs = vec![FabrikOut::default(); problem.output_len()];
-        runner
-            .run::<Fabrik>(&problem.params, &problem.links, &problem.items, &mut outs)
-            .map_err(FabrikError::from)?;
+        let outs = problem.run(runner)?;
         let solved = problem.finish(ch.rig, &outs)?;
         let positions = &solved.solved[0];
         for t in &targets {
@@ -120,7 +113,7 @@ pub fn hold_contacts_in_pose<R: Runner>(
                 out_of_reach.push((c, t.controller));
             }
         }
-        poses[c] = pose_from_positions(ch.rig, &problem.poses[0], &problem.tree, positions);
+        poses[c] = problem.pose_at(ch.rig, &outs, 0);
         moved[c] = true;
     }
     let contact_error = contacts

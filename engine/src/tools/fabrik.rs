@@ -10,8 +10,10 @@
 //!
 //! The steps are separate so that any backend can run the kernel:
 //! [`FabrikProblem::new`] builds the Pod batch (frames × one chain tree),
-//! any [`Runner`] runs it, and [`FabrikProblem::finish`] turns the outputs
-//! into rotations. [`solve`] does all three.
+//! [`FabrikProblem::run`] runs it through any [`Runner`] (restarting
+//! stalled limited frames, [`crate::tools::fabrik_restart`]), and
+//! [`FabrikProblem::finish`] turns the outputs into rotations. [`solve`]
+//! does all three.
 //!
 //! One key per frame is written for now; the trajectory issue's key
 //! reduction is meant to thin them.
@@ -22,10 +24,11 @@ use crate::model::limits::JointLimit;
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainTree};
-use croquis_reference::kernel::{RunError, Runner};
-use croquis_reference::kernels::fabrik::{hinge_twist, Fabrik};
+use crate::tools::fabrik_restart::{run_with_restarts, start_rows, FabrikSolved, DEFAULT_RESTARTS};
+use croquis_reference::kernel::{Ran, RunError, Runner};
+use croquis_reference::kernels::fabrik::hinge_twist;
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
+    FabrikJoint, FabrikLink, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
     LINK_EFFECTOR, LINK_POLE,
 };
 use glam::{Mat3, Mat4, Quat, Vec3};
@@ -53,6 +56,9 @@ pub struct FabrikOptions {
     /// limited joint and its neighbours then keep no bend plane (the hinge
     /// is the bend plane).
     pub limits: bool,
+    /// Most restarts of a limited solve that stalls short of its targets
+    /// (see [`crate::tools::fabrik_restart`]); 0: none.
+    pub restarts: u32,
 }
 
 impl Default for FabrikOptions {
@@ -63,6 +69,7 @@ impl Default for FabrikOptions {
             bend_plane: true,
             fast: false,
             limits: true,
+            restarts: DEFAULT_RESTARTS,
         }
     }
 }
@@ -163,6 +170,8 @@ pub struct FabrikProblem {
     pub items: Vec<FabrikJoint>,
     /// The limited joints: `(joint, its child joint, limit)`.
     limited: Vec<(usize, usize, JointLimit)>,
+    /// Most restarts of a stalled frame.
+    restarts: u32,
 }
 
 /// The tree joints whose controller has a limit in `rig` and exactly one
@@ -308,7 +317,41 @@ impl FabrikProblem {
             links,
             items,
             limited,
+            restarts: options.restarts,
         })
+    }
+
+    /// Runs the batch through `runner`, restarting the frames that stall
+    /// short of their targets ([`run_with_restarts`]).
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<FabrikSolved, FabrikError> {
+        let mut solved = FabrikSolved::default();
+        self.run_into(runner, &mut solved)?;
+        Ok(solved)
+    }
+
+    /// [`FabrikProblem::run`] into `solved`, reusing its storage; fails on
+    /// a frame the kernel rejected.
+    pub fn run_into<R: Runner>(
+        &self,
+        runner: &mut R,
+        solved: &mut FabrikSolved,
+    ) -> Result<Ran, FabrikError> {
+        let ran = run_with_restarts(
+            runner,
+            &self.params,
+            &self.links,
+            &self.items,
+            self.restarts,
+            solved,
+        )?;
+        match solved
+            .outs
+            .chunks_exact(self.stride())
+            .position(|rows| rows[0].iterations == FABRIK_BAD_BATCH)
+        {
+            Some(frame) => Err(FabrikError::Rejected { frame }),
+            None => Ok(ran),
+        }
     }
 
     /// Rows per frame: the tree's joints, then the limited joints' frames.
@@ -320,6 +363,11 @@ impl FabrikProblem {
     /// indices, with their limits.
     pub fn limited(&self) -> &[(usize, usize, JointLimit)] {
         &self.limited
+    }
+
+    /// Most restarts of a stalled frame ([`FabrikOptions::restarts`]).
+    pub fn restarts(&self) -> u32 {
+        self.restarts
     }
 
     /// Frames in the interval.
@@ -344,10 +392,66 @@ impl FabrikProblem {
         self.items.len()
     }
 
+    /// Frame `f`'s pose from its solve: the chains rotated onto the solved
+    /// positions, from the input pose or, for a restarted frame, from its
+    /// start pose ([`start_rows`]), so that limits hold in the pose as in
+    /// the solve; `buf` is reused storage.
+    pub fn pose_into(
+        &self,
+        rig: &Rig,
+        solved: &FabrikSolved,
+        f: usize,
+        buf: &mut PoseBuffers,
+        out: &mut Pose,
+    ) {
+        let (j, stride) = (self.tree.len(), self.stride());
+        let rows = &self.items[f * stride..(f + 1) * stride];
+        let mut input = &self.poses[f];
+        let start = solved.starts.get(f).copied().unwrap_or(0);
+        if start != 0 && std::env::var_os("NO_START").is_none() {
+            buf.rows.clear();
+            start_rows(&self.links, rows, start, &mut buf.rows);
+            buf.positions.clear();
+            buf.positions
+                .extend(buf.rows[..j].iter().map(|r| Vec3::from(r.position)));
+            pose_from_positions_into(
+                rig,
+                input,
+                &self.tree,
+                &buf.positions,
+                &mut buf.scratch,
+                &mut buf.start,
+            );
+            input = &buf.start;
+        }
+        buf.positions.clear();
+        buf.positions.extend(
+            solved.outs[f * stride..f * stride + j]
+                .iter()
+                .map(|o| Vec3::from(o.position)),
+        );
+        pose_from_positions_into(
+            rig,
+            input,
+            &self.tree,
+            &buf.positions,
+            &mut buf.scratch,
+            out,
+        );
+    }
+
+    /// Frame `f`'s pose from its solve ([`FabrikProblem::pose_into`]).
+    pub fn pose_at(&self, rig: &Rig, solved: &FabrikSolved, f: usize) -> Pose {
+        let mut out = Pose::default();
+        self.pose_into(rig, solved, f, &mut PoseBuffers::default(), &mut out);
+        out
+    }
+
     /// Turns the kernel's outputs into new local rotations, frame by frame.
-    pub fn finish(&self, rig: &Rig, outs: &[FabrikOut]) -> Result<FabrikEdit, FabrikError> {
+    pub fn finish(&self, rig: &Rig, solved: &FabrikSolved) -> Result<FabrikEdit, FabrikError> {
         let j = self.tree.len();
-        if outs.len() != self.items.len() {
+        let outs = &solved.outs;
+        if outs.len() != self.items.len() || solved.starts.len() != self.frames() {
             return Err(FabrikError::OutputSize {
                 expected: self.items.len(),
                 found: outs.len(),
@@ -359,19 +463,19 @@ impl FabrikProblem {
             .collect();
         let mut rotations = vec![Vec::with_capacity(self.frames()); rotated.len()];
         let mut iterations = Vec::with_capacity(self.frames());
-        let mut solved = Vec::with_capacity(self.frames());
-        let frames = outs.chunks_exact(self.stride());
-        for (f, (pose, rows)) in self.poses.iter().zip(frames).enumerate() {
+        let mut positions_by_frame = Vec::with_capacity(self.frames());
+        let (mut buf, mut new_pose) = (PoseBuffers::default(), Pose::default());
+        for (f, rows) in outs.chunks_exact(self.stride()).enumerate() {
             if rows[0].iterations == FABRIK_BAD_BATCH {
                 return Err(FabrikError::Rejected { frame: f });
             }
             let positions: Vec<Vec3> = rows[..j].iter().map(|o| Vec3::from(o.position)).collect();
-            let new_pose = pose_from_positions(rig, pose, &self.tree, &positions);
+            self.pose_into(rig, solved, f, &mut buf, &mut new_pose);
             for (r, &c) in rotations.iter_mut().zip(&rotated) {
                 r.push(new_pose.local[c].rotation);
             }
             iterations.push(rows[0].iterations);
-            solved.push(positions);
+            positions_by_frame.push(positions);
         }
         Ok(FabrikEdit {
             first_frame: self.first_frame,
@@ -383,7 +487,7 @@ impl FabrikProblem {
                 .map(|p| p.local.iter().map(|t| t.rotation).collect())
                 .collect(),
             iterations,
-            solved,
+            solved: positions_by_frame,
         })
     }
 }
@@ -461,9 +565,8 @@ pub fn solve<R: Runner>(
     options: &FabrikOptions,
 ) -> Result<FabrikEdit, FabrikError> {
     let problem = FabrikProblem::new(rig, clip, layers, tree, targets, first_frame, options)?;
-    let mut outs = vec![FabrikOut::default(); problem.output_len()];
-    runner.run::<Fabrik>(&problem.params, &problem.links, &problem.items, &mut outs)?;
-    problem.finish(rig, &outs)
+    let solved = problem.run(runner)?;
+    problem.finish(rig, &solved)
 }
 
 /// The rotation that best takes each `from` vector onto its `to` vector:
@@ -520,6 +623,15 @@ pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
 #[derive(Clone, Debug, Default)]
 pub struct PoseScratch {
     pairs: Vec<(Vec3, Vec3)>,
+}
+
+/// Storage [`FabrikProblem::pose_into`] reuses between calls.
+#[derive(Clone, Debug, Default)]
+pub struct PoseBuffers {
+    scratch: PoseScratch,
+    positions: Vec<Vec3>,
+    rows: Vec<FabrikJoint>,
+    start: Pose,
 }
 
 /// The pose whose chain joints lie at `positions` (by joint), obtained by

@@ -29,12 +29,9 @@
 use crate::model::pose::{rotation_of, Pose};
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainOptions, ChainStop, ChainTree};
-use crate::tools::fabrik::{
-    pose_from_positions, EffectorTargets, FabrikError, FabrikOptions, FabrikProblem,
-};
+use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
+use crate::tools::fabrik_restart::DEFAULT_RESTARTS;
 use croquis_reference::kernel::Runner;
-use croquis_reference::kernels::fabrik::Fabrik;
-use croquis_reference::layout::{FabrikOut, FABRIK_BAD_BATCH};
 use glam::{Quat, Vec3};
 
 /// Tolerance of the hold solve, relative to the chain's reach: tighter
@@ -190,6 +187,7 @@ pub fn hold<R: Runner>(
         bend_plane: true,
         fast: false,
         limits: true,
+        restarts: DEFAULT_RESTARTS,
     };
     let mut pose = posed;
     let mut held = Vec::with_capacity(jobs.len());
@@ -238,15 +236,8 @@ pub fn hold<R: Runner>(
             targets: vec![target],
         }];
         let problem = FabrikProblem::from_poses(rig, vec![pose], tree, &targets, 0, &options)?;
-        let mut outs = vec![FabrikOut::default(); problem.output_len()];
-        runner
-            .run::<Fabrik>(&problem.params, &problem.links, &problem.items, &mut outs)
-            .map_err(FabrikError::from)?;
-        if outs[0].iterations == FABRIK_BAD_BATCH {
-            return Err(FabrikError::Rejected { frame: 0 }.into());
-        }
-        let positions: Vec<Vec3> = outs.iter().map(|o| Vec3::from(o.position)).collect();
-        pose = pose_from_positions(rig, &problem.poses[0], &problem.tree, &positions);
+        let solved = problem.run(runner)?;
+        pose = problem.pose_at(rig, &solved, 0);
         restore_rotation(rig, &mut pose, c, rotation_of(&world_before[c]));
         let reach: f32 = (0..problem.tree.len())
             .filter_map(|j| {
@@ -258,7 +249,7 @@ pub fn hold<R: Runner>(
             })
             .sum();
         entry.distance = pose.world_of(rig, c).w_axis.truncate().distance(target);
-        entry.iterations = outs[0].iterations;
+        entry.iterations = solved.outs[0].iterations;
         entry.reached = entry.distance <= 1e-4 * reach.max(f32::MIN_POSITIVE);
         held.push(entry);
     }

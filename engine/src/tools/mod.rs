@@ -22,6 +22,7 @@ pub mod contact;
 pub mod contact_pose;
 pub mod contact_spec;
 pub mod fabrik;
+pub mod fabrik_restart;
 pub mod ghost;
 pub mod ghost_pose;
 pub mod hold;

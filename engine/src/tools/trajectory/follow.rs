@@ -17,9 +17,8 @@ use crate::model::clip::{Clip, Layer, RotationKey, RotationTrack};
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainOptions, ChainTree};
 use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
+use crate::tools::fabrik_restart::FabrikSolved;
 use croquis_reference::kernel::Runner;
-use croquis_reference::kernels::fabrik::Fabrik;
-use croquis_reference::layout::FabrikOut;
 use glam::Vec3;
 
 /// How the chain follows.
@@ -117,17 +116,12 @@ impl<'a> FollowPlan<'a> {
     }
 
     /// Runs the batch through `runner`.
-    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<Vec<FabrikOut>, TrajectoryError> {
-        let p = &self.problem;
-        let mut outs = vec![FabrikOut::default(); p.output_len()];
-        runner
-            .run::<Fabrik>(&p.params, &p.links, &p.items, &mut outs)
-            .map_err(FabrikError::from)?;
-        Ok(outs)
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<FabrikSolved, TrajectoryError> {
+        Ok(self.problem.run(runner)?)
     }
 
     /// Turns the kernel's outputs into keys in a copy of the base clip.
-    pub fn finish(&self, outs: &[FabrikOut]) -> Result<FollowResult, TrajectoryError> {
+    pub fn finish(&self, outs: &FabrikSolved) -> Result<FollowResult, TrajectoryError> {
         let edit = self.problem.finish(self.rig, outs)?;
         let tree = &self.problem.tree;
         let mut max_end_error = 0.0f32;

@@ -1,0 +1,379 @@
+//! Restarts of a limited FABRIK solve from other start poses.
+//!
+//! FABRIK with joint limits has no global search: a chain can stall
+//! against a limit on the way to a target its limits allow (measured on
+//! random limited chains: 1 target in 13 with twisting cones, 1 in 7
+//! without). A frame whose solve ran all its iterations without reaching
+//! its targets is solved again from fixed start poses that spread the
+//! limited bones over their limits — each hinge at a point of its arc,
+//! each cone's bone at its rest direction or tilted to one side — until
+//! one reaches them. The first start that reaches is kept; when none
+//! does, the solve from the input pose is (the pose nearest the
+//! animator's).
+//!
+//! A start pose changes the input rows only: the limited bones' new
+//! directions, the joints below moved with them (every other bone keeps
+//! its direction) and each limited joint's frame row turned by the minimal
+//! rotation of the bone into it, as the kernel turns frames. So the start
+//! is a pose read back like a solve ([`crate::tools::fabrik`]), and a
+//! solve from it is read back from that pose. Only the frames that need
+//! it run again, batched per start through the same [`Runner`], so every
+//! backend restarts alike.
+
+use croquis_reference::kernel::{Ran, RunError, Runner};
+use croquis_reference::kernels::fabrik::Fabrik;
+use croquis_reference::layout::{
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_ROOT, LINK_CONE,
+    LINK_EFFECTOR, LINK_HINGE,
+};
+use glam::{Quat, Vec3};
+use std::f32::consts::TAU;
+
+/// Restarts a solve tries by default: all the start poses defined.
+pub const DEFAULT_RESTARTS: u32 = 5;
+/// Start poses defined (restart `i` uses the `i`-th of each list).
+pub const MAX_RESTARTS: u32 = 5;
+
+/// Where restart `i` (1-based) puts each hinge's bone, as a fraction of
+/// its arc from min to max: the middle first, then either side.
+const HINGE_AT: [f32; 5] = [0.5, 0.2, 0.8, 0.35, 0.65];
+/// How restart `i` tilts each cone's bone from its rest direction, as a
+/// fraction of the cone's angle (sign: which way) and about which frame
+/// vector (`false`: the axis row, `true`: square to it and the rest).
+const CONE_TILT: [(f32, bool); 5] = [
+    (0.0, false),
+    (0.6, false),
+    (-0.6, false),
+    (0.6, true),
+    (-0.6, true),
+];
+
+/// The kernel's outputs with, per work item, the start it was solved
+/// from: 0 the input rows, `i` ≥ 1 restart `i` ([`start_rows`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FabrikSolved {
+    /// Output rows, as the kernel writes them.
+    pub outs: Vec<FabrikOut>,
+    /// Start of each work item.
+    pub starts: Vec<u8>,
+}
+
+/// Runs `items` through `runner`, then restarts every work item that ran
+/// all its iterations short of targets within its reach, up to `restarts`
+/// times (at most [`MAX_RESTARTS`]); nothing restarts without a limited
+/// joint in `links` or with a zero tolerance (no solve converges then).
+/// Returns where the first solve ran.
+pub fn run_with_restarts<R: Runner>(
+    runner: &mut R,
+    params: &FabrikParams,
+    links: &[FabrikLink],
+    items: &[FabrikJoint],
+    restarts: u32,
+    solved: &mut FabrikSolved,
+) -> Result<Ran, RunError> {
+    solved.outs.clear();
+    solved.outs.resize(items.len(), FabrikOut::default());
+    let ran = runner.run::<Fabrik>(params, links, items, &mut solved.outs)?;
+    let stride = links.len();
+    solved.starts.clear();
+    solved.starts.resize(items.len() / stride.max(1), 0);
+    let limited = links
+        .iter()
+        .any(|l| l.flags & (LINK_HINGE | LINK_CONE) != 0);
+    if !limited || params.tolerance <= 0.0 || stride == 0 {
+        return Ok(ran);
+    }
+    let mut left: Vec<usize> = (0..solved.starts.len())
+        .filter(|&w| {
+            let out = &solved.outs[w * stride..(w + 1) * stride];
+            let it = out[0].iterations;
+            let rows = &items[w * stride..][..stride];
+            it != 0
+                && it != FABRIK_BAD_BATCH
+                && !reached(params, links, rows, out)
+                && within_reach(links, rows)
+        })
+        .collect();
+    let (mut rows, mut outs) = (Vec::new(), Vec::new());
+    for start in 1..=restarts.min(MAX_RESTARTS) as u8 {
+        if left.is_empty() {
+            break;
+        }
+        rows.clear();
+        for &w in &left {
+            start_rows(
+                links,
+                &items[w * stride..(w + 1) * stride],
+                start,
+                &mut rows,
+            );
+        }
+        outs.clear();
+        outs.resize(rows.len(), FabrikOut::default());
+        runner.run::<Fabrik>(params, links, &rows, &mut outs)?;
+        let mut still = Vec::with_capacity(left.len());
+        for (n, &w) in left.iter().enumerate() {
+            let (from, out) = (&rows[n * stride..][..stride], &outs[n * stride..][..stride]);
+            if reached(params, links, from, out) {
+                solved.outs[w * stride..(w + 1) * stride].copy_from_slice(out);
+                solved.starts[w] = start;
+            } else {
+                still.push(w);
+            }
+        }
+        left = still;
+    }
+    Ok(ran)
+}
+
+/// Every effector of one work item within `tolerance × reach` of its
+/// target, as the kernel tests it (reach: the summed bone lengths of the
+/// rows the solve started from).
+fn reached(
+    params: &FabrikParams,
+    links: &[FabrikLink],
+    rows: &[FabrikJoint],
+    out: &[FabrikOut],
+) -> bool {
+    let at = |i: usize| Vec3::from(rows[i].position);
+    let reach: f32 = links
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.parent != FABRIK_ROOT)
+        .map(|(i, l)| at(i).distance(at(l.parent as usize)))
+        .sum();
+    let tol = params.tolerance * reach;
+    links.iter().enumerate().all(|(i, l)| {
+        l.flags & LINK_EFFECTOR == 0
+            || Vec3::from(out[i].position).distance_squared(Vec3::from(rows[i].target)) <= tol * tol
+    })
+}
+
+/// Every effector's target within reach of its root (the summed bone
+/// lengths between them): a target beyond it no start pose reaches, so
+/// its frame is not restarted.
+fn within_reach(links: &[FabrikLink], rows: &[FabrikJoint]) -> bool {
+    let at = |i: usize| Vec3::from(rows[i].position);
+    links.iter().enumerate().all(|(e, l)| {
+        if l.flags & LINK_EFFECTOR == 0 {
+            return true;
+        }
+        let (mut k, mut path) = (e, 0.0f32);
+        // Parents come before their children (checked at the seam), so
+        // the walk ends within `links.len()` steps.
+        while let Some(p) = Some(links[k].parent as usize).filter(|&p| p < k) {
+            path += at(k).distance(at(p));
+            k = p;
+        }
+        at(k).distance(Vec3::from(rows[e].target)) <= path
+    })
+}
+
+/// Appends to `out` the rows of one work item (`rows`, table `links`)
+/// moved to restart `start` (1-based; 0 copies them): each limited bone
+/// turned onto its restart direction in its joint's frame, as the bone
+/// into the joint has turned; everything below it carried along.
+pub fn start_rows(
+    links: &[FabrikLink],
+    rows: &[FabrikJoint],
+    start: u8,
+    out: &mut Vec<FabrikJoint>,
+) {
+    let first = out.len();
+    out.extend_from_slice(rows);
+    let Some(i) = usize::from(start)
+        .checked_sub(1)
+        .filter(|&i| i < HINGE_AT.len())
+    else {
+        return;
+    };
+    let at = |k: usize| Vec3::from(rows[k].position);
+    // The rotation each joint's incoming bone has turned by.
+    let mut turn = vec![Quat::IDENTITY; links.len()];
+    for c in 0..links.len() {
+        let p = links[c].parent;
+        if p == FABRIK_ROOT || p as usize >= c {
+            continue;
+        }
+        let p = p as usize;
+        let bone = at(c) - at(p);
+        let len = bone.length();
+        let was = bone.try_normalize().unwrap_or(Vec3::Y);
+        let limit = &links[p];
+        let first_child = (p + 1..links.len()).find(|&k| links[k].parent as usize == p);
+        let dir = if limit.flags & (LINK_HINGE | LINK_CONE) != 0 && first_child == Some(c) {
+            let f = &rows[limit.frame as usize];
+            let (r, h) = frame(
+                turn[p] * Vec3::from(f.position),
+                turn[p] * Vec3::from(f.target),
+            );
+            restart_dir(limit, r, h, i)
+        } else {
+            was
+        };
+        turn[c] = Quat::from_rotation_arc(was, dir);
+        let moved = Vec3::from(out[first + p].position) + dir * len;
+        out[first + c].position = moved.to_array();
+    }
+    for (k, l) in links.iter().enumerate() {
+        if l.flags & (LINK_HINGE | LINK_CONE) != 0 {
+            let f = &mut out[first + l.frame as usize];
+            f.position = (turn[k] * Vec3::from(f.position)).to_array();
+            f.target = (turn[k] * Vec3::from(f.target)).to_array();
+        }
+    }
+}
+
+/// The orthonormal frame of a frame row, as the kernel makes it: the rest
+/// direction (+Y when zero) and the axis made square to it (a direction
+/// across the rest when the axis is zero or along it).
+fn frame(r: Vec3, h: Vec3) -> (Vec3, Vec3) {
+    let r = r.try_normalize().unwrap_or(Vec3::Y);
+    let h = (h - r * h.dot(r))
+        .try_normalize()
+        .unwrap_or_else(|| r.any_orthonormal_vector());
+    (r, h)
+}
+
+/// The direction restart `i` (0-based) gives the bone out of a limited
+/// joint in its frame `(r, h)`.
+fn restart_dir(link: &FabrikLink, r: Vec3, h: Vec3, i: usize) -> Vec3 {
+    let [c0, s0, c1, s1] = link.limit;
+    if link.flags & LINK_HINGE != 0 {
+        let min = s0.atan2(c0);
+        let mut max = s1.atan2(c1);
+        if max < min {
+            max += TAU;
+        }
+        let a = min + HINGE_AT[i] * (max - min);
+        return Quat::from_axis_angle(h, a) * r;
+    }
+    let (share, square) = CONE_TILT[i];
+    let axis = if square { h.cross(r) } else { h };
+    Quat::from_axis_angle(axis, share * s0.atan2(c0)) * r
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use croquis_reference::kernel::CpuRunner;
+
+    /// A hinge then a cone: joint 0 → 1 → 2, frame rows 3 and 4.
+    fn arm() -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+        let links = vec![
+            FabrikLink::cone(FABRIK_ROOT, 3, 0.5),
+            FabrikLink::hinge(0, 4, 0.0, 2.5),
+            FabrikLink::new(1, LINK_EFFECTOR),
+            FabrikLink::new(FABRIK_ROOT, 0),
+            FabrikLink::new(FABRIK_ROOT, 0),
+        ];
+        let row = |p: [f32; 3], t: [f32; 3]| FabrikJoint {
+            position: p,
+            target: t,
+        };
+        let target = [0.3, 1.2, 0.1];
+        let rows = vec![
+            row([0.0; 3], target),
+            row([0.0, 1.0, 0.0], target),
+            row([0.0, 2.0, 0.0], target),
+            row([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+            row([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+        ];
+        (links, rows)
+    }
+
+    #[test]
+    fn a_start_keeps_bone_lengths_and_puts_a_hinge_on_its_arc() {
+        let (links, rows) = arm();
+        for start in 1..=MAX_RESTARTS as u8 {
+            let mut out = Vec::new();
+            start_rows(&links, &rows, start, &mut out);
+            let p = |k: usize| Vec3::from(out[k].position);
+            assert!((p(1).distance(p(0)) - 1.0).abs() < 1e-6);
+            assert!((p(2).distance(p(1)) - 1.0).abs() < 1e-6);
+            // The hinge's bone lies in its plane, at its share of the arc.
+            let (r, h) = (Vec3::from(out[4].position), Vec3::from(out[4].target));
+            let d = (p(2) - p(1)).normalize();
+            assert!(d.dot(h).abs() < 1e-5, "start {start}: off the hinge plane");
+            let angle = d.dot(h.cross(r)).atan2(d.dot(r));
+            let want = HINGE_AT[usize::from(start) - 1] * 2.5;
+            assert!(
+                (angle - want).abs() < 1e-4,
+                "start {start}: {angle} vs {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn start_zero_is_the_input_and_unknown_starts_change_nothing() {
+        let (links, rows) = arm();
+        for start in [0, MAX_RESTARTS as u8 + 1] {
+            let mut out = Vec::new();
+            start_rows(&links, &rows, start, &mut out);
+            assert_eq!(out, rows);
+        }
+    }
+
+    /// The CPU reference, counting its runs.
+    struct Counting(usize);
+
+    impl Runner for Counting {
+        fn run<K: croquis_reference::kernel::Kernel>(
+            &mut self,
+            params: &K::Params,
+            table: &[K::Table],
+            items: &[K::Item],
+            out: &mut [K::Out],
+        ) -> Result<Ran, RunError> {
+            self.0 += 1;
+            CpuRunner::Seq.run::<K>(params, table, items, out)
+        }
+    }
+
+    #[test]
+    fn a_stalled_frame_restarts_unless_its_target_is_beyond_reach() {
+        let (links, mut rows) = arm();
+        let params = FabrikParams {
+            joints: 5,
+            max_iterations: 1,
+            tolerance: 1e-6,
+            flags: 0,
+        };
+        let mut solved = FabrikSolved::default();
+        let mut runner = Counting(0);
+        run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut solved).unwrap();
+        assert_eq!(runner.0, 3, "one iteration does not reach: two restarts");
+        for r in &mut rows[..3] {
+            r.target = [0.0, 2.5, 0.0];
+        }
+        let mut runner = Counting(0);
+        run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut solved).unwrap();
+        assert_eq!(
+            (runner.0, &solved.starts[..]),
+            (1, &[0][..]),
+            "beyond reach"
+        );
+    }
+
+    #[test]
+    fn nothing_restarts_without_limits_or_tolerance() {
+        let (links, rows) = arm();
+        let plain: Vec<FabrikLink> = links
+            .iter()
+            .map(|l| FabrikLink::new(l.parent, l.flags & LINK_EFFECTOR))
+            .collect();
+        let mut params = FabrikParams {
+            joints: 5,
+            max_iterations: 1,
+            tolerance: 1e-4,
+            flags: 0,
+        };
+        let mut solved = FabrikSolved::default();
+        run_with_restarts(&mut CpuRunner::Seq, &params, &plain, &rows, 5, &mut solved).unwrap();
+        assert_eq!(solved.starts, [0]);
+        params.tolerance = 0.0;
+        run_with_restarts(&mut CpuRunner::Seq, &params, &links, &rows, 5, &mut solved).unwrap();
+        assert_eq!(solved.starts, [0]);
+    }
+}
