@@ -405,39 +405,26 @@ impl FabrikProblem {
         out: &mut Pose,
     ) {
         let (j, stride) = (self.tree.len(), self.stride());
-        let rows = &self.items[f * stride..(f + 1) * stride];
+        let PoseBuffers {
+            scratch,
+            positions,
+            rows,
+            start,
+        } = buf;
         let mut input = &self.poses[f];
-        let start = solved.starts.get(f).copied().unwrap_or(0);
-        if start != 0 && std::env::var_os("NO_START").is_none() {
-            buf.rows.clear();
-            start_rows(&self.links, rows, start, &mut buf.rows);
-            buf.positions.clear();
-            buf.positions
-                .extend(buf.rows[..j].iter().map(|r| Vec3::from(r.position)));
-            pose_from_positions_into(
-                rig,
-                input,
-                &self.tree,
-                &buf.positions,
-                &mut buf.scratch,
-                &mut buf.start,
-            );
-            input = &buf.start;
+        let from = solved.starts.get(f).copied().unwrap_or(0);
+        if from != 0 {
+            rows.clear();
+            let inputs = &self.items[f * stride..(f + 1) * stride];
+            start_rows(&self.links, inputs, from, rows);
+            let placed = rows[..j].iter().map(|r| r.position);
+            pose_onto(rig, &self.tree, input, placed, positions, scratch, start);
+            input = start;
         }
-        buf.positions.clear();
-        buf.positions.extend(
-            solved.outs[f * stride..f * stride + j]
-                .iter()
-                .map(|o| Vec3::from(o.position)),
-        );
-        pose_from_positions_into(
-            rig,
-            input,
-            &self.tree,
-            &buf.positions,
-            &mut buf.scratch,
-            out,
-        );
+        let placed = solved.outs[f * stride..f * stride + j]
+            .iter()
+            .map(|o| o.position);
+        pose_onto(rig, &self.tree, input, placed, positions, scratch, out);
     }
 
     /// Frame `f`'s pose from its solve ([`FabrikProblem::pose_into`]).
@@ -623,6 +610,22 @@ pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
 #[derive(Clone, Debug, Default)]
 pub struct PoseScratch {
     pairs: Vec<(Vec3, Vec3)>,
+}
+
+/// [`pose_from_positions_into`] for joint positions read from kernel rows,
+/// gathered into `positions`.
+fn pose_onto(
+    rig: &Rig,
+    tree: &ChainTree,
+    input: &Pose,
+    placed: impl Iterator<Item = [f32; 3]>,
+    positions: &mut Vec<Vec3>,
+    scratch: &mut PoseScratch,
+    out: &mut Pose,
+) {
+    positions.clear();
+    positions.extend(placed.map(Vec3::from));
+    pose_from_positions_into(rig, input, tree, positions, scratch, out);
 }
 
 /// Storage [`FabrikProblem::pose_into`] reuses between calls.
