@@ -141,9 +141,10 @@ fn fabrik(c: &mut Criterion) {
 }
 
 /// [`batch`] with every joint but the end limited (a cone on the root,
-/// hinges after it), each frame row the bone's input direction and an
-/// axis across it: what a limited trajectory edit adds per item.
-fn limited_batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+/// hinges after it, the cone twisting by `twist` radians), each frame row
+/// the bone's input direction and an axis across it: what a limited
+/// trajectory edit adds per item.
+fn limited_batch(chains: usize, j: usize, twist: f64) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
     let (links, items) = batch(chains, j);
     let limited = j - 1;
     let mut table: Vec<FabrikLink> = links
@@ -152,7 +153,7 @@ fn limited_batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>)
         .map(|(i, l)| {
             let frame = (j + i) as u32;
             match i {
-                0 => FabrikLink::cone(l.parent, frame, 80f64.to_radians()),
+                0 => FabrikLink::cone(l.parent, frame, 80f64.to_radians()).with_twist(twist),
                 i if i < limited => FabrikLink::hinge(l.parent, frame, -0.2, 150f64.to_radians()),
                 _ => *l,
             }
@@ -175,7 +176,9 @@ fn limited_batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>)
 }
 
 /// Joint limits against the unconstrained kernel at B = 100 000, J = 4,
-/// 10 iterations: `<backend>/free` and `<backend>/limits` side by side.
+/// 10 iterations: `<backend>/free`, `<backend>/limits` and
+/// `<backend>/limits-twist` (the cone's twist rolling the hinge below it)
+/// side by side.
 fn fabrik_limits(c: &mut Criterion) {
     let engine = engine();
     let mut group = c.benchmark_group("fabrik_limits");
@@ -184,7 +187,8 @@ fn fabrik_limits(c: &mut Criterion) {
     let elements = (chains as u64) * u64::from(ITERATIONS);
     for (label, (links, items)) in [
         ("free", batch(chains, j)),
-        ("limits", limited_batch(chains, j)),
+        ("limits", limited_batch(chains, j, 0.0)),
+        ("limits-twist", limited_batch(chains, j, 60f64.to_radians())),
     ] {
         let params = FabrikParams {
             joints: links.len() as u32,
