@@ -8,7 +8,6 @@ use croquis_engine::import::bvh;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
-use croquis_engine::tools::fabrik_restart::FabrikSolved;
 use croquis_engine::{
     BackendChoice, Engine, EngineOptions, Ran, CPU_DEVICE_MIN_WORKS, DEFAULT_GPU_MIN_WORKS,
 };
@@ -525,10 +524,7 @@ fn world_at(rig: &Rig, clip: &croquis_engine::model::clip::Clip, f: usize) -> Ve
 
 /// Runs `problem` on the CPU and the device; checks they agree; returns
 /// the CPU outputs.
-/// The CPU's solve of `problem` (a rig without limits: nothing to
-/// restart), checked against Vulkan's.
-fn run_both(engine: &Engine, problem: &FabrikProblem) -> FabrikSolved {
-    assert!(problem.limited().is_empty(), "a solve without restarts");
+fn run_both(engine: &Engine, problem: &FabrikProblem) -> Vec<FabrikOut> {
     let mut session = engine.session::<Fabrik>(&problem.links).unwrap();
     let mut cpu = vec![FabrikOut::default(); problem.output_len()];
     let mut gpu = cpu.clone();
@@ -549,10 +545,7 @@ fn run_both(engine: &Engine, problem: &FabrikProblem) -> FabrikSolved {
         .map(|r| Vec3::from(r.position).length())
         .fold(1.0, f32::max);
     assert!(worst <= 1e-4 * scale, "CPU and Vulkan differ by {worst}");
-    FabrikSolved {
-        outs: cpu,
-        starts: vec![0; problem.frames()],
-    }
+    cpu
 }
 
 #[test]

@@ -11,7 +11,6 @@ use croquis_engine::model::clip::Clip;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop};
-use croquis_engine::tools::fabrik_restart::FabrikSolved;
 use croquis_engine::tools::trajectory::edit as apply_edit;
 use croquis_engine::tools::trajectory::follow::{FollowOptions, FollowPlan};
 use croquis_engine::tools::trajectory::{EditOptions, EditRequest, EditResult, Space};
@@ -175,20 +174,14 @@ fn vulkan_solves_the_follow_batch_like_the_cpu() {
     let cpu = plan.run(&mut CpuRunner::Fast).unwrap();
     let p = &plan.problem;
     let mut session = engine.session::<Fabrik>(&p.links).unwrap();
-    // No limits on the BVH rig: nothing restarts, one run is the solve.
-    assert!(p.limited().is_empty());
-    let mut gpu = FabrikSolved {
-        outs: vec![FabrikOut::default(); p.output_len()],
-        starts: vec![0; p.frames()],
-    };
+    let mut gpu = vec![FabrikOut::default(); p.output_len()];
     session
-        .run_on(Ran::Vulkan, &p.params, &p.items, &mut gpu.outs)
+        .run_on(Ran::Vulkan, &p.params, &p.items, &mut gpu)
         .unwrap();
     let reach = bone_lengths(rig, clip, 200.0)[..2].iter().sum::<f32>();
     let worst = cpu
-        .outs
         .iter()
-        .zip(&gpu.outs)
+        .zip(&gpu)
         .map(|(a, b)| Vec3::from(a.position).distance(Vec3::from(b.position)))
         .fold(0.0f32, f32::max);
     assert!(

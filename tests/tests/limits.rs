@@ -15,10 +15,10 @@ use croquis_engine::model::limits::JointLimit;
 use croquis_engine::model::pose::Pose;
 use croquis_engine::model::rig::Rig;
 use croquis_engine::tools::chain::{ChainOptions, ChainStop, ChainTree};
-use croquis_engine::tools::fabrik::{EffectorTargets, FabrikOptions, FabrikProblem};
-use croquis_engine::tools::fabrik_restart::{
-    run_with_restarts, start_rows, FabrikSolved, DEFAULT_RESTARTS,
+use croquis_engine::tools::fabrik::{
+    pose_from_positions, EffectorTargets, FabrikOptions, FabrikProblem,
 };
+use croquis_engine::tools::fabrik_restart::{run_with_restarts, DEFAULT_RESTARTS};
 use croquis_engine::tools::limits;
 use croquis_engine::Ran;
 use croquis_reference::kernel::{CpuRunner, Kernel, Runner};
@@ -293,22 +293,16 @@ const HALF_TURN: f32 = 1.5e-5;
 
 /// Worst limit violation (degrees), bone-length error (× reach) of the
 /// solved chains of `b`, and how many joints were not measured because the
-/// bone into them turned by a half turn ([`HALF_TURN`]); each chain is
-/// measured from the rows its solve started from (its restart's, if any).
-fn check(b: &Batch, solved: &FabrikSolved) -> (f32, f32, usize) {
+/// bone into them turned by a half turn ([`HALF_TURN`]).
+fn check(b: &Batch, out: &[FabrikOut]) -> (f32, f32, usize) {
     let stride = b.links.len();
     let (mut worst_angle, mut worst_len, mut singular) = (0.0f32, 0.0f32, 0);
-    let mut start = Vec::with_capacity(stride);
-    for (c, (input, solved)) in b
+    for (c, (rows, solved)) in b
         .items
         .chunks_exact(stride)
-        .zip(solved.outs.chunks_exact(stride).zip(&solved.starts))
+        .zip(out.chunks_exact(stride))
         .enumerate()
     {
-        let (solved, &from) = solved;
-        start.clear();
-        start_rows(&b.links, input, from, &mut start);
-        let rows = &start[..];
         let at = |k: usize| Vec3::from(rows[k].position);
         let now = |k: usize| Vec3::from(solved[k].position);
         assert!(now(0) == at(0), "chain {c}: the root moved");
@@ -352,25 +346,26 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
     for mut b in batches() {
         b.params.max_iterations = 400;
         b.params.tolerance = 1e-4;
-        let solve = |mut runner: CpuRunner| {
-            let mut solved = FabrikSolved::default();
+        let solve = |mut runner: CpuRunner, restarts: u32| {
+            let mut out = vec![FabrikOut::default(); b.items.len()];
             run_with_restarts(
                 &mut runner,
                 &b.params,
                 &b.links,
                 &b.items,
-                DEFAULT_RESTARTS,
-                &mut solved,
+                restarts,
+                &mut out,
             )
             .unwrap();
-            solved
+            out
         };
-        let out = solve(CpuRunner::Fast);
+        let out = solve(CpuRunner::Fast, DEFAULT_RESTARTS);
         assert!(
-            solve(CpuRunner::Seq) == out,
+            solve(CpuRunner::Seq, DEFAULT_RESTARTS) == out,
             "J={}: SIMD + rayon differ from seq",
             b.j
         );
+        let unrestarted = solve(CpuRunner::Fast, 0);
         let (angle, len, half_turns) = check(&b, &out);
         singular += half_turns;
         assert!(angle <= 0.1, "J={}: a limit is broken by {angle}°", b.j);
@@ -384,16 +379,15 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
         let stride = b.links.len();
         let t = usize::from(b.twisting);
         let (mut shape_aimed, mut shape_reached) = (0, 0);
-        for (c, rows) in out.outs.chunks_exact(stride).enumerate() {
-            if b.reachable[c] {
-                shape_aimed += 1;
-                let target = Vec3::from(b.items[c * stride].target);
-                let miss = (Vec3::from(rows[b.j - 1].position) - target).length() / b.reach[c];
-                worst_miss = worst_miss.max(miss);
-                let hit = miss <= 1e-3;
-                shape_reached += usize::from(hit);
-                first[t] += usize::from(hit && out.starts[c] == 0);
-            }
+        let miss = |out: &[FabrikOut], c: usize| {
+            let target = Vec3::from(b.items[c * stride].target);
+            (Vec3::from(out[c * stride + b.j - 1].position) - target).length() / b.reach[c]
+        };
+        for c in (0..b.reach.len()).filter(|&c| b.reachable[c]) {
+            shape_aimed += 1;
+            worst_miss = worst_miss.max(miss(&out, c));
+            shape_reached += usize::from(miss(&out, c) <= 1e-3);
+            first[t] += usize::from(miss(&unrestarted, c) <= 1e-3);
         }
         eprintln!(
             "J={}{}: {shape_reached}/{shape_aimed} reachable targets reached, worst violation \
@@ -428,10 +422,10 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
     // Limited FABRIK can stall against a limit on the way to a target its
     // limits allow (no global search), most where the limits leave exactly
     // as many degrees of freedom as the target needs (a cone then a hinge);
-    // a cone's twist adds one, restarts from other start poses find most
-    // of the rest. The shares reached are measured and kept from getting
+    // a cone's twist adds one, restarts from other start poses find some
+    // of the rest (those that keep the twists measured from the input). The shares reached are measured and kept from getting
     // worse, not yet the 99 % asked for.
-    for (t, floor) in [(0, 0.94), (1, 0.975)] {
+    for (t, floor) in [(0, 0.85), (1, 0.945)] {
         assert!(
             reached[t] as f64 >= floor * aimed[t] as f64,
             "only {:.2} % of reachable targets reached (twists: {})",
@@ -545,8 +539,8 @@ fn seq_simd_and_vulkan_agree_with_limits() {
     assert_no_validation_messages(&engine);
 }
 
-/// Restarts pick the same starts on Vulkan as on the CPU (they are
-/// decided from outputs that agree), so the kept solves agree too.
+/// Restarts keep as many solves on Vulkan as on the CPU (they are decided
+/// from outputs that agree), and the kept solves agree.
 #[test]
 fn restarts_agree_on_vulkan() {
     let Some(mut engine) = gpu_engine() else {
@@ -557,9 +551,10 @@ fn restarts_agree_on_vulkan() {
         let mut b = random_batch(j, 15_000, 9100 + j as u64, true);
         b.params.max_iterations = 64;
         b.params.tolerance = 1e-4;
-        let mut cpu = FabrikSolved::default();
+        let mut cpu = vec![FabrikOut::default(); b.items.len()];
+        let mut gpu = cpu.clone();
         let args = (&b.params, &b.links, &b.items, DEFAULT_RESTARTS);
-        run_with_restarts(
+        let (_, on_cpu) = run_with_restarts(
             &mut CpuRunner::Fast,
             args.0,
             args.1,
@@ -568,16 +563,15 @@ fn restarts_agree_on_vulkan() {
             &mut cpu,
         )
         .unwrap();
-        let mut gpu = FabrikSolved::default();
-        let ran = run_with_restarts(&mut engine, args.0, args.1, args.2, args.3, &mut gpu).unwrap();
+        let (ran, on_gpu) =
+            run_with_restarts(&mut engine, args.0, args.1, args.2, args.3, &mut gpu).unwrap();
         assert_eq!(ran, Ran::Vulkan);
-        assert!(cpu.starts == gpu.starts, "J={j}: the same starts");
-        restarted += cpu.starts.iter().filter(|&&s| s != 0).count();
+        assert_eq!(on_cpu, on_gpu, "J={j}: as many restarts kept");
+        restarted += on_cpu;
         let stride = b.links.len();
         for (c, (x, y)) in cpu
-            .outs
             .chunks_exact(stride)
-            .zip(gpu.outs.chunks_exact(stride))
+            .zip(gpu.chunks_exact(stride))
             .enumerate()
         {
             assert_eq!(x[0].iterations, y[0].iterations, "J={j} chain {c}");
@@ -588,7 +582,7 @@ fn restarts_agree_on_vulkan() {
         }
     }
     eprintln!(
-        "restarts on Vulkan: {restarted} of 30000 chains kept a restart, the same as the CPU's; \
+        "restarts on Vulkan: {restarted} of 30000 chains kept a restart, as on the CPU; \
          max |Δ| / reach {worst:e}"
     );
     assert!(restarted > 0, "the batches stall somewhere");
@@ -644,9 +638,9 @@ fn flexion_of(rig: &Rig, pose: &Pose, joint: usize, child: usize) -> (f32, f32) 
 
 /// A CMU leg aimed at 400 random points around its hip, with the proposed
 /// limits: the frames whose solve stalled and then reached from a restart
-/// read back, from their start pose, into a pose that reaches the target
-/// and keeps the knee on its hinge's arc and plane and the hip in its
-/// cone, as the solve did.
+/// read back into a pose that reaches the target and keeps the knee on its
+/// hinge's arc and plane, the thigh in its cone and its twist (the roll
+/// about the thigh from the input pose) within the hip's.
 #[test]
 fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
     let Some(dir) = data_dir() else { return };
@@ -681,31 +675,68 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
     let p =
         FabrikProblem::from_poses(rig, poses, tree, &[effector], 0, &Default::default()).unwrap();
     let solved = p.run(&mut CpuRunner::Fast).unwrap();
+    let mut plain = p.clone();
+    plain.set_restarts(0);
+    let unrestarted = plain.run(&mut CpuRunner::Fast).unwrap();
     let Some(&JointLimit::Hinge { min, max, .. }) = rig.limit(knee) else {
         panic!("the knee is a hinge")
     };
-    let Some(cone @ &JointLimit::Cone { angle, .. }) = rig.limit(hip) else {
-        panic!("the hip is a cone")
+    let Some(
+        cone @ &JointLimit::Cone {
+            angle,
+            twist: Some(twist),
+            ..
+        },
+    ) = rig.limit(hip)
+    else {
+        panic!("the hip is a cone with a twist")
     };
+    let stride = p.stride();
     let (mut restarted, mut worst_miss, mut worst_off) = (0, 0.0f32, 0.0f32);
     for (f, target) in targets.iter().enumerate() {
-        if solved.starts[f] == 0 {
+        let rows = &solved[f * stride..(f + 1) * stride];
+        if rows == &unrestarted[f * stride..(f + 1) * stride] {
             continue;
         }
         restarted += 1;
-        let posed = p.pose_at(rig, &solved, f);
+        let positions: Vec<Vec3> = rows[..p.tree.len()]
+            .iter()
+            .map(|o| Vec3::from(o.position))
+            .collect();
+        let posed = pose_from_positions(rig, &p.poses[f], &p.tree, &positions);
         let world = posed.world_positions(rig);
         worst_miss = worst_miss.max(world[ankle].distance(*target) / reach);
         let (flex, off) = flexion_of(rig, &posed, knee, ankle);
         let rest_world = posed.parent_world(rig, hip) * rig.rest(hip).to_mat4();
         let (r, _) = cone.world_frame(&rest_world, posed.local[knee].translation);
         let tilt = (world[knee] - world[hip]).angle_between(r).to_degrees();
-        let outside = (min - flex).max(flex - max).max(tilt - angle).max(off);
+        // The thigh's roll about itself from the input pose: the turn of
+        // the hip less the swing that carries the thigh straight over.
+        let (u, v) = (
+            (w[knee] - w[hip]).normalize(),
+            (world[knee] - world[hip]).normalize(),
+        );
+        let turn = posed.world_matrices(rig)[hip]
+            .to_scale_rotation_translation()
+            .1
+            * p.poses[f].world_matrices(rig)[hip]
+                .to_scale_rotation_translation()
+                .1
+                .inverse();
+        let roll = turn * Quat::from_rotation_arc(u, v).inverse();
+        let rolled = (2.0 * roll.xyz().dot(v).atan2(roll.w)).to_degrees().abs();
+        let rolled = rolled.min((360.0 - rolled).abs());
+        let outside = (min - flex)
+            .max(flex - max)
+            .max(tilt - angle)
+            .max(off)
+            .max(rolled - twist);
         worst_off = worst_off.max(outside);
     }
     eprintln!(
         "CMU leg, 400 random targets: {restarted} frames kept a restart; read back, their \
-         worst miss {worst_miss:e} × reach, worst limit excess {worst_off:.4}°"
+         worst miss {worst_miss:e} × reach, worst limit excess {worst_off:.4}° (knee arc and \
+         plane, thigh cone and twist)"
     );
     assert!(restarted > 0, "some frames stall from the input pose");
     assert!(

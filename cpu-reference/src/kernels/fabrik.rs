@@ -709,6 +709,22 @@ pub fn hinge_twist(d: [f32; 3], v: [f32; 3], h: [f32; 3], cone: &FabrikLink) -> 
     hinge_roll(v3(d), v3(v), v3(h), [cone.limit[2], cone.limit[3]])
 }
 
+/// Unit bone direction `d` out of a joint with limit `link` brought
+/// inside it in the joint's orthonormal frame `(r, h)`, as the solve
+/// brings it ([`LINK_HINGE`] or [`LINK_CONE`]; `d` itself otherwise), for
+/// code that checks a solved pose against the limits.
+pub fn limited_direction(link: &FabrikLink, d: [f32; 3], r: [f32; 3], h: [f32; 3]) -> [f32; 3] {
+    let v3 = |a: [f32; 3]| (a[0], a[1], a[2]);
+    let (d, r, h) = (v3(d), v3(r), v3(h));
+    let e = match link.flags & (LINK_HINGE | LINK_CONE) {
+        LINK_HINGE => hinge(d, r, h, link.limit),
+        LINK_CONE => cone(d, r, h, link.limit),
+        _ => d,
+    };
+    let e = unit(e, dot(e, e).sqrt(), r);
+    [e.0, e.1, e.2]
+}
+
 /// `x` rolled about unit `v` by the angle of cosine `c` and sine `s`.
 #[inline(always)]
 fn rolled<L: Lane>(x: V3<L>, v: V3<L>, c: L, s: L) -> V3<L> {

@@ -638,11 +638,11 @@ fn trajectory_round<R: Runner>(
 /// of the `count` plans run alone by `alone` (pooled or not, a job's
 /// outputs are the same; alone, each failure is its own job's).
 fn or_alone<T>(
-    pooled: Result<Vec<T>, croquis_reference::kernel::RunError>,
+    pooled: Result<Vec<Vec<T>>, croquis_reference::kernel::RunError>,
     runs: &mut usize,
     count: usize,
-    mut alone: impl FnMut(usize) -> Result<T, String>,
-) -> Vec<Result<T, String>> {
+    mut alone: impl FnMut(usize) -> Result<Vec<T>, String>,
+) -> Vec<Result<Vec<T>, String>> {
     match pooled {
         Ok(outs) => {
             *runs += usize::from(count > 0);

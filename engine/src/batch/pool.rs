@@ -5,12 +5,12 @@
 //! bit, whether it runs alone or pooled.
 
 use crate::tools::fabrik::FabrikProblem;
-use crate::tools::fabrik_restart::{run_with_restarts, FabrikSolved};
+use crate::tools::fabrik_restart::run_with_restarts;
 use crate::tools::trajectory::follow::FollowPlan;
 use crate::tools::trajectory::EditPlan;
 use croquis_reference::kernel::{RunError, Runner};
 use croquis_reference::kernels::unproject::Unproject;
-use croquis_reference::layout::{UnprojectOut, UnprojectParams};
+use croquis_reference::layout::{FabrikOut, UnprojectOut, UnprojectParams};
 use std::collections::HashMap;
 
 /// Runs every plan's unprojection as one batch: the frame tables are
@@ -50,23 +50,18 @@ pub fn unproject<R: Runner>(
 pub fn fabrik<R: Runner>(
     runner: &mut R,
     plans: &[&FollowPlan<'_>],
-) -> Result<Vec<FabrikSolved>, RunError> {
-    let key_of = |p: &FabrikProblem| {
-        let mut key = bytemuck::bytes_of(&p.params).to_vec();
-        key.extend_from_slice(bytemuck::cast_slice(&p.links));
-        key.extend_from_slice(&p.restarts().to_le_bytes());
-        key
-    };
+) -> Result<Vec<Vec<FabrikOut>>, RunError> {
     let mut groups: HashMap<Vec<u8>, Vec<usize>> = HashMap::new();
     let mut order = Vec::new();
     for (i, plan) in plans.iter().enumerate() {
-        let group = groups.entry(key_of(&plan.problem)).or_insert_with_key(|_| {
+        let p = &plan.problem;
+        let group = groups.entry(key_of(p)).or_insert_with_key(|_| {
             order.push(i);
             Vec::new()
         });
         group.push(i);
     }
-    let mut outputs: Vec<FabrikSolved> = plans.iter().map(|_| FabrikSolved::default()).collect();
+    let mut outputs: Vec<Vec<FabrikOut>> = plans.iter().map(|_| Vec::new()).collect();
     for first in order {
         let p = &plans[first].problem;
         let members = &groups[&key_of(p)];
@@ -74,21 +69,22 @@ pub fn fabrik<R: Runner>(
             .iter()
             .flat_map(|&i| plans[i].problem.items.iter().copied())
             .collect();
-        let mut all = FabrikSolved::default();
-        run_with_restarts(runner, &p.params, &p.links, &items, p.restarts(), &mut all)?;
-        let outs = split(
-            all.outs,
-            members.iter().map(|&i| plans[i].problem.output_len()),
-        );
-        let starts = split(
-            all.starts,
-            members.iter().map(|&i| plans[i].problem.frames()),
-        );
-        for ((&i, outs), starts) in members.iter().zip(outs).zip(starts) {
-            outputs[i] = FabrikSolved { outs, starts };
+        let mut out = vec![FabrikOut::default(); items.len()];
+        run_with_restarts(runner, &p.params, &p.links, &items, p.restarts(), &mut out)?;
+        let parts = split(out, members.iter().map(|&i| plans[i].problem.output_len()));
+        for (&i, part) in members.iter().zip(parts) {
+            outputs[i] = part;
         }
     }
     Ok(outputs)
+}
+
+/// What plans must share to be solved as one batch.
+fn key_of(p: &FabrikProblem) -> Vec<u8> {
+    let mut key = bytemuck::bytes_of(&p.params).to_vec();
+    key.extend_from_slice(bytemuck::cast_slice(&p.links));
+    key.extend_from_slice(&p.restarts().to_le_bytes());
+    key
 }
 
 /// Cuts `all` into consecutive parts of the given lengths.

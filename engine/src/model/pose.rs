@@ -6,7 +6,7 @@ use glam::{Mat3, Mat4, Quat, Vec3};
 
 /// Local transforms of a rig's controllers at one instant, by controller
 /// index (relative to each parent, as animation curves are).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Pose {
     /// Local transform per controller.
     pub local: Vec<Transform>,

@@ -19,15 +19,16 @@ use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::model::stroke::StrokeSample;
 use crate::tools::chain::ChainTree;
-use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikProblem, PoseBuffers};
-use crate::tools::fabrik_restart::FabrikSolved;
+use crate::tools::fabrik::{
+    pose_from_positions_into, EffectorTargets, FabrikError, FabrikProblem, PoseScratch,
+};
 use crate::tools::trajectory::follow::FollowPlan;
 use crate::tools::trajectory::{
     EditOutput, EditRequest, EditSetup, EditedAnimation, FollowOptions, TrajectoryError,
 };
 use croquis_reference::kernel::Runner;
 use croquis_reference::kernels::unproject::Unproject;
-use croquis_reference::layout::UnprojectOut;
+use croquis_reference::layout::{FabrikOut, UnprojectOut};
 use glam::Vec3;
 
 /// What one preview did.
@@ -50,8 +51,9 @@ struct Follow {
     problem: FabrikProblem,
     /// Tree joint of each edited controller, in request order.
     ends: Vec<usize>,
-    solved: FabrikSolved,
-    buffers: PoseBuffers,
+    solved: Vec<FabrikOut>,
+    positions: Vec<Vec3>,
+    scratch: PoseScratch,
 }
 
 /// A warm edit of one character.
@@ -249,10 +251,11 @@ impl Follow {
         .map_err(TrajectoryError::from)?;
         Ok(Self {
             options: *options,
-            solved: FabrikSolved::default(),
-            buffers: PoseBuffers::default(),
+            solved: vec![FabrikOut::default(); problem.output_len()],
+            positions: Vec::with_capacity(problem.tree.len()),
             problem,
             ends,
+            scratch: PoseScratch::default(),
         })
     }
 
@@ -277,8 +280,22 @@ impl Follow {
 
     /// Frame `k`'s pose: its chains rotated onto the solved positions.
     fn pose_into(&mut self, rig: &Rig, k: usize, out: &mut Pose) {
-        self.problem
-            .pose_into(rig, &self.solved, k, &mut self.buffers, out);
+        let p = &self.problem;
+        let (j, stride) = (p.tree.len(), p.stride());
+        self.positions.clear();
+        self.positions.extend(
+            self.solved[k * stride..k * stride + j]
+                .iter()
+                .map(|o| Vec3::from(o.position)),
+        );
+        pose_from_positions_into(
+            rig,
+            &p.poses[k],
+            &p.tree,
+            &self.positions,
+            &mut self.scratch,
+            out,
+        );
     }
 
     /// Largest end-to-target distance of the last solve.
@@ -287,7 +304,7 @@ impl Follow {
         let mut worst = 0.0f32;
         for &e in &self.ends {
             for k in 0..n {
-                let solved = Vec3::from(self.solved.outs[k * j + e].position);
+                let solved = Vec3::from(self.solved[k * j + e].position);
                 let target = Vec3::from(self.problem.items[k * j + e].target);
                 worst = worst.max(solved.distance(target));
             }

@@ -25,7 +25,9 @@ use crate::tools::chain::{ChainOptions, ChainStop, ChainTree};
 use crate::tools::contact::{
     check, grip, solve_order, Character, Contact, ContactError, ContactMode, ContactTo,
 };
-use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
+use crate::tools::fabrik::{
+    pose_from_positions, EffectorTargets, FabrikError, FabrikOptions, FabrikProblem,
+};
 use crate::tools::hold::{HOLD_MAX_ITERATIONS, HOLD_TOLERANCE};
 use crate::tools::trajectory::follow::chain_reach;
 use croquis_reference::kernel::Runner;
@@ -113,7 +115,7 @@ pub fn hold_contacts_in_pose<R: Runner>(
                 out_of_reach.push((c, t.controller));
             }
         }
-        poses[c] = problem.pose_at(ch.rig, &outs, 0);
+        poses[c] = pose_from_positions(ch.rig, &problem.poses[0], &problem.tree, positions);
         moved[c] = true;
     }
     let contact_error = contacts

@@ -24,11 +24,11 @@ use crate::model::limits::JointLimit;
 use crate::model::pose::Pose;
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainTree};
-use crate::tools::fabrik_restart::{run_with_restarts, start_rows, FabrikSolved, DEFAULT_RESTARTS};
+use crate::tools::fabrik_restart::{run_with_restarts, DEFAULT_RESTARTS};
 use croquis_reference::kernel::{Ran, RunError, Runner};
 use croquis_reference::kernels::fabrik::hinge_twist;
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
     LINK_EFFECTOR, LINK_POLE,
 };
 use glam::{Mat3, Mat4, Quat, Vec3};
@@ -323,29 +323,29 @@ impl FabrikProblem {
 
     /// Runs the batch through `runner`, restarting the frames that stall
     /// short of their targets ([`run_with_restarts`]).
-    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<FabrikSolved, FabrikError> {
-        let mut solved = FabrikSolved::default();
-        self.run_into(runner, &mut solved)?;
-        Ok(solved)
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<Vec<FabrikOut>, FabrikError> {
+        let mut outs = vec![FabrikOut::default(); self.output_len()];
+        self.run_into(runner, &mut outs)?;
+        Ok(outs)
     }
 
-    /// [`FabrikProblem::run`] into `solved`, reusing its storage; fails on
-    /// a frame the kernel rejected.
+    /// [`FabrikProblem::run`] into `outs` ([`FabrikProblem::output_len`]
+    /// rows); fails on a frame the kernel rejected. Returns where the
+    /// first solve ran and how many frames kept a restart.
     pub fn run_into<R: Runner>(
         &self,
         runner: &mut R,
-        solved: &mut FabrikSolved,
-    ) -> Result<Ran, FabrikError> {
+        outs: &mut [FabrikOut],
+    ) -> Result<(Ran, usize), FabrikError> {
         let ran = run_with_restarts(
             runner,
             &self.params,
             &self.links,
             &self.items,
             self.restarts,
-            solved,
+            outs,
         )?;
-        match solved
-            .outs
+        match outs
             .chunks_exact(self.stride())
             .position(|rows| rows[0].iterations == FABRIK_BAD_BATCH)
         {
@@ -370,6 +370,11 @@ impl FabrikProblem {
         self.restarts
     }
 
+    /// Sets the most restarts of a stalled frame (a host comparing).
+    pub fn set_restarts(&mut self, restarts: u32) {
+        self.restarts = restarts;
+    }
+
     /// Frames in the interval.
     pub fn frames(&self) -> usize {
         self.poses.len()
@@ -392,53 +397,10 @@ impl FabrikProblem {
         self.items.len()
     }
 
-    /// Frame `f`'s pose from its solve: the chains rotated onto the solved
-    /// positions, from the input pose or, for a restarted frame, from its
-    /// start pose ([`start_rows`]), so that limits hold in the pose as in
-    /// the solve; `buf` is reused storage.
-    pub fn pose_into(
-        &self,
-        rig: &Rig,
-        solved: &FabrikSolved,
-        f: usize,
-        buf: &mut PoseBuffers,
-        out: &mut Pose,
-    ) {
-        let (j, stride) = (self.tree.len(), self.stride());
-        let PoseBuffers {
-            scratch,
-            positions,
-            rows,
-            start,
-        } = buf;
-        let mut input = &self.poses[f];
-        let from = solved.starts.get(f).copied().unwrap_or(0);
-        if from != 0 {
-            rows.clear();
-            let inputs = &self.items[f * stride..(f + 1) * stride];
-            start_rows(&self.links, inputs, from, rows);
-            let placed = rows[..j].iter().map(|r| r.position);
-            pose_onto(rig, &self.tree, input, placed, positions, scratch, start);
-            input = start;
-        }
-        let placed = solved.outs[f * stride..f * stride + j]
-            .iter()
-            .map(|o| o.position);
-        pose_onto(rig, &self.tree, input, placed, positions, scratch, out);
-    }
-
-    /// Frame `f`'s pose from its solve ([`FabrikProblem::pose_into`]).
-    pub fn pose_at(&self, rig: &Rig, solved: &FabrikSolved, f: usize) -> Pose {
-        let mut out = Pose::default();
-        self.pose_into(rig, solved, f, &mut PoseBuffers::default(), &mut out);
-        out
-    }
-
     /// Turns the kernel's outputs into new local rotations, frame by frame.
-    pub fn finish(&self, rig: &Rig, solved: &FabrikSolved) -> Result<FabrikEdit, FabrikError> {
+    pub fn finish(&self, rig: &Rig, outs: &[FabrikOut]) -> Result<FabrikEdit, FabrikError> {
         let j = self.tree.len();
-        let outs = &solved.outs;
-        if outs.len() != self.items.len() || solved.starts.len() != self.frames() {
+        if outs.len() != self.items.len() {
             return Err(FabrikError::OutputSize {
                 expected: self.items.len(),
                 found: outs.len(),
@@ -450,19 +412,19 @@ impl FabrikProblem {
             .collect();
         let mut rotations = vec![Vec::with_capacity(self.frames()); rotated.len()];
         let mut iterations = Vec::with_capacity(self.frames());
-        let mut positions_by_frame = Vec::with_capacity(self.frames());
-        let (mut buf, mut new_pose) = (PoseBuffers::default(), Pose::default());
-        for (f, rows) in outs.chunks_exact(self.stride()).enumerate() {
+        let mut solved = Vec::with_capacity(self.frames());
+        let frames = outs.chunks_exact(self.stride());
+        for (f, (pose, rows)) in self.poses.iter().zip(frames).enumerate() {
             if rows[0].iterations == FABRIK_BAD_BATCH {
                 return Err(FabrikError::Rejected { frame: f });
             }
             let positions: Vec<Vec3> = rows[..j].iter().map(|o| Vec3::from(o.position)).collect();
-            self.pose_into(rig, solved, f, &mut buf, &mut new_pose);
+            let new_pose = pose_from_positions(rig, pose, &self.tree, &positions);
             for (r, &c) in rotations.iter_mut().zip(&rotated) {
                 r.push(new_pose.local[c].rotation);
             }
             iterations.push(rows[0].iterations);
-            positions_by_frame.push(positions);
+            solved.push(positions);
         }
         Ok(FabrikEdit {
             first_frame: self.first_frame,
@@ -474,7 +436,7 @@ impl FabrikProblem {
                 .map(|p| p.local.iter().map(|t| t.rotation).collect())
                 .collect(),
             iterations,
-            solved: positions_by_frame,
+            solved,
         })
     }
 }
@@ -552,8 +514,8 @@ pub fn solve<R: Runner>(
     options: &FabrikOptions,
 ) -> Result<FabrikEdit, FabrikError> {
     let problem = FabrikProblem::new(rig, clip, layers, tree, targets, first_frame, options)?;
-    let solved = problem.run(runner)?;
-    problem.finish(rig, &solved)
+    let outs = problem.run(runner)?;
+    problem.finish(rig, &outs)
 }
 
 /// The rotation that best takes each `from` vector onto its `to` vector:
@@ -610,31 +572,6 @@ pub fn best_rotation(pairs: &[(Vec3, Vec3)]) -> Quat {
 #[derive(Clone, Debug, Default)]
 pub struct PoseScratch {
     pairs: Vec<(Vec3, Vec3)>,
-}
-
-/// [`pose_from_positions_into`] for joint positions read from kernel rows,
-/// gathered into `positions`.
-fn pose_onto(
-    rig: &Rig,
-    tree: &ChainTree,
-    input: &Pose,
-    placed: impl Iterator<Item = [f32; 3]>,
-    positions: &mut Vec<Vec3>,
-    scratch: &mut PoseScratch,
-    out: &mut Pose,
-) {
-    positions.clear();
-    positions.extend(placed.map(Vec3::from));
-    pose_from_positions_into(rig, input, tree, positions, scratch, out);
-}
-
-/// Storage [`FabrikProblem::pose_into`] reuses between calls.
-#[derive(Clone, Debug, Default)]
-pub struct PoseBuffers {
-    scratch: PoseScratch,
-    positions: Vec<Vec3>,
-    rows: Vec<FabrikJoint>,
-    start: Pose,
 }
 
 /// The pose whose chain joints lie at `positions` (by joint), obtained by

@@ -4,24 +4,31 @@
 //! against a limit on the way to a target its limits allow (measured on
 //! random limited chains: 1 target in 13 with twisting cones, 1 in 7
 //! without). A frame whose solve ran all its iterations without reaching
-//! its targets is solved again from fixed start poses that spread the
-//! limited bones over their limits — each hinge at a point of its arc,
-//! each cone's bone at its rest direction or tilted to one side — until
-//! one reaches them. The first start that reaches is kept; when none
-//! does, the solve from the input pose is (the pose nearest the
-//! animator's).
+//! targets within its reach is solved again from fixed start poses that
+//! spread the limited bones over their limits — each hinge at a point of
+//! its arc, each cone's bone at its rest direction or tilted to one side.
 //!
 //! A start pose changes the input rows only: the limited bones' new
 //! directions, the joints below moved with them (every other bone keeps
 //! its direction) and each limited joint's frame row turned by the minimal
-//! rotation of the bone into it, as the kernel turns frames. So the start
-//! is a pose read back like a solve ([`crate::tools::fabrik`]), and a
-//! solve from it is read back from that pose. Only the frames that need
-//! it run again, batched per start through the same [`Runner`], so every
-//! backend restarts alike.
+//! rotation of the bone into it, as the kernel turns frames. A solve from
+//! there keeps the limits *as measured from the start pose*: its frames
+//! have come the long way round, and differ from the input's frames turned
+//! straight onto the solved bones by a roll about each bone. That roll is
+//! a twist of the bone above (a thigh turned in its hip), which a cone
+//! limits (or forbids, without a twist). So a restart is kept only when
+//! the solved pose also keeps every limit measured from the input pose,
+//! as the read-back into rotations measures it
+//! ([`crate::tools::fabrik::pose_from_positions`]); then it reads back
+//! like any solve. The first start that reaches its targets and keeps the
+//! limits wins; when none does, the solve from the input pose stays (the
+//! pose nearest the animator's).
+//!
+//! Only the frames that need it run again, batched per start through the
+//! same [`Runner`], so every backend restarts alike.
 
 use croquis_reference::kernel::{Ran, RunError, Runner};
-use croquis_reference::kernels::fabrik::Fabrik;
+use croquis_reference::kernels::fabrik::{hinge_twist, limited_direction, Fabrik};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_ROOT, LINK_CONE,
     LINK_EFFECTOR, LINK_HINGE,
@@ -48,82 +55,117 @@ const CONE_TILT: [(f32, bool); 5] = [
     (-0.6, true),
 ];
 
-/// The kernel's outputs with, per work item, the start it was solved
-/// from: 0 the input rows, `i` ≥ 1 restart `i` ([`start_rows`]).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct FabrikSolved {
-    /// Output rows, as the kernel writes them.
-    pub outs: Vec<FabrikOut>,
-    /// Start of each work item.
-    pub starts: Vec<u8>,
-}
+/// Largest angle (radians, 0.05°) by which a restarted solve's bone may
+/// lie outside a limit measured from the input pose: half the 0.1° the
+/// solve keeps, as this measure and a checker's differ by rounding.
+const MAX_EXCESS: f32 = 8.727e-4;
 
-/// Runs `items` through `runner`, then restarts every work item that ran
-/// all its iterations short of targets within its reach, up to `restarts`
-/// times (at most [`MAX_RESTARTS`]); nothing restarts without a limited
-/// joint in `links` or with a zero tolerance (no solve converges then).
-/// Returns where the first solve ran.
+/// Runs `items` through `runner` into `out`, then restarts every work item
+/// that ran all its iterations short of targets within its reach, up to
+/// `restarts` times (at most [`MAX_RESTARTS`]), keeping the first restart
+/// that reaches its targets and keeps the limits measured from the input;
+/// nothing restarts without a limited joint in `links` or with a zero
+/// tolerance (no solve converges then). Returns where the first solve ran
+/// and how many work items kept a restart.
 pub fn run_with_restarts<R: Runner>(
     runner: &mut R,
     params: &FabrikParams,
     links: &[FabrikLink],
     items: &[FabrikJoint],
     restarts: u32,
-    solved: &mut FabrikSolved,
-) -> Result<Ran, RunError> {
-    solved.outs.clear();
-    solved.outs.resize(items.len(), FabrikOut::default());
-    let ran = runner.run::<Fabrik>(params, links, items, &mut solved.outs)?;
+    out: &mut [FabrikOut],
+) -> Result<(Ran, usize), RunError> {
+    let ran = runner.run::<Fabrik>(params, links, items, out)?;
     let stride = links.len();
-    solved.starts.clear();
-    solved.starts.resize(items.len() / stride.max(1), 0);
-    let limited = links
-        .iter()
-        .any(|l| l.flags & (LINK_HINGE | LINK_CONE) != 0);
-    if !limited || params.tolerance <= 0.0 || stride == 0 {
-        return Ok(ran);
+    if !links.iter().any(limited) || params.tolerance <= 0.0 || stride == 0 {
+        return Ok((ran, 0));
     }
-    let mut left: Vec<usize> = (0..solved.starts.len())
+    let lane = |w: usize| w * stride..(w + 1) * stride;
+    let mut left: Vec<usize> = (0..items.len() / stride)
         .filter(|&w| {
-            let out = &solved.outs[w * stride..(w + 1) * stride];
-            let it = out[0].iterations;
-            let rows = &items[w * stride..][..stride];
+            let (rows, solved) = (&items[lane(w)], &out[lane(w)]);
+            let it = solved[0].iterations;
             it != 0
                 && it != FABRIK_BAD_BATCH
-                && !reached(params, links, rows, out)
+                && !reached(params, links, rows, solved)
                 && within_reach(links, rows)
         })
         .collect();
-    let (mut rows, mut outs) = (Vec::new(), Vec::new());
+    let (mut kept, mut rows, mut outs) = (0, Vec::new(), Vec::new());
     for start in 1..=restarts.min(MAX_RESTARTS) as u8 {
         if left.is_empty() {
             break;
         }
         rows.clear();
         for &w in &left {
-            start_rows(
-                links,
-                &items[w * stride..(w + 1) * stride],
-                start,
-                &mut rows,
-            );
+            start_rows(links, &items[lane(w)], start, &mut rows);
         }
         outs.clear();
         outs.resize(rows.len(), FabrikOut::default());
         runner.run::<Fabrik>(params, links, &rows, &mut outs)?;
         let mut still = Vec::with_capacity(left.len());
         for (n, &w) in left.iter().enumerate() {
-            let (from, out) = (&rows[n * stride..][..stride], &outs[n * stride..][..stride]);
-            if reached(params, links, from, out) {
-                solved.outs[w * stride..(w + 1) * stride].copy_from_slice(out);
-                solved.starts[w] = start;
+            let solved = &outs[lane(n)];
+            if reached(params, links, &rows[lane(n)], solved)
+                && keeps_limits(links, &items[lane(w)], solved)
+            {
+                out[lane(w)].copy_from_slice(solved);
+                kept += 1;
             } else {
                 still.push(w);
             }
         }
         left = still;
     }
-    Ok(ran)
+    Ok((ran, kept))
+}
+
+/// Every limited bone of a solved work item (`out`) inside its limit in
+/// the frame of its input rows (`rows`) turned straight onto the solved
+/// bone into the joint, and rolled as the cone above a hinge lets it
+/// ([`hinge_twist`]): how the solved positions read back into rotations.
+fn keeps_limits(links: &[FabrikLink], rows: &[FabrikJoint], out: &[FabrikOut]) -> bool {
+    let at = |i: usize| Vec3::from(rows[i].position);
+    let now = |i: usize| Vec3::from(out[i].position);
+    links.iter().enumerate().all(|(k, link)| {
+        let Some(c) = first_child(links, k).filter(|_| limited(link)) else {
+            return true;
+        };
+        let f = &rows[link.frame as usize];
+        let (mut r, mut h) = frame(Vec3::from(f.position), Vec3::from(f.target));
+        let Some(d) = (now(c) - now(k)).try_normalize() else {
+            return true;
+        };
+        let p = link.parent as usize;
+        if p < k {
+            let into = (at(k) - at(p)).try_normalize();
+            let Some((u, v)) = into.zip((now(k) - now(p)).try_normalize()) else {
+                return true;
+            };
+            let turn = Quat::from_rotation_arc(u, v);
+            (r, h) = (turn * r, turn * h);
+            let cone = &links[p];
+            let twists =
+                cone.flags & LINK_CONE != 0 && (cone.limit[2] != 0.0 || cone.limit[3] != 0.0);
+            if link.flags & LINK_HINGE != 0 && twists {
+                let (cos, sin) = hinge_twist(d.to_array(), v.to_array(), h.to_array(), cone);
+                let roll = Quat::from_axis_angle(v, sin.atan2(cos));
+                (r, h) = (roll * r, roll * h);
+            }
+        }
+        let e = limited_direction(link, d.to_array(), r.to_array(), h.to_array());
+        d.angle_between(Vec3::from(e)) <= MAX_EXCESS
+    })
+}
+
+/// A joint with a hinge or cone limit.
+fn limited(link: &FabrikLink) -> bool {
+    link.flags & (LINK_HINGE | LINK_CONE) != 0
+}
+
+/// The first child of joint `k` in `links`: the bone its limit bounds.
+fn first_child(links: &[FabrikLink], k: usize) -> Option<usize> {
+    (k + 1..links.len()).find(|&c| links[c].parent as usize == k)
 }
 
 /// Every effector of one work item within `tolerance × reach` of its
@@ -173,12 +215,7 @@ fn within_reach(links: &[FabrikLink], rows: &[FabrikJoint]) -> bool {
 /// moved to restart `start` (1-based; 0 copies them): each limited bone
 /// turned onto its restart direction in its joint's frame, as the bone
 /// into the joint has turned; everything below it carried along.
-pub fn start_rows(
-    links: &[FabrikLink],
-    rows: &[FabrikJoint],
-    start: u8,
-    out: &mut Vec<FabrikJoint>,
-) {
+fn start_rows(links: &[FabrikLink], rows: &[FabrikJoint], start: u8, out: &mut Vec<FabrikJoint>) {
     let first = out.len();
     out.extend_from_slice(rows);
     let Some(i) = usize::from(start)
@@ -200,8 +237,7 @@ pub fn start_rows(
         let len = bone.length();
         let was = bone.try_normalize().unwrap_or(Vec3::Y);
         let limit = &links[p];
-        let first_child = (p + 1..links.len()).find(|&k| links[k].parent as usize == p);
-        let dir = if limit.flags & (LINK_HINGE | LINK_CONE) != 0 && first_child == Some(c) {
+        let dir = if limited(limit) && first_child(links, p) == Some(c) {
             let f = &rows[limit.frame as usize];
             let (r, h) = frame(
                 turn[p] * Vec3::from(f.position),
@@ -216,7 +252,7 @@ pub fn start_rows(
         out[first + c].position = moved.to_array();
     }
     for (k, l) in links.iter().enumerate() {
-        if l.flags & (LINK_HINGE | LINK_CONE) != 0 {
+        if limited(l) {
             let f = &mut out[first + l.frame as usize];
             f.position = (turn[k] * Vec3::from(f.position)).to_array();
             f.target = (turn[k] * Vec3::from(f.target)).to_array();
@@ -340,20 +376,17 @@ mod tests {
             tolerance: 1e-6,
             flags: 0,
         };
-        let mut solved = FabrikSolved::default();
+        let mut out = vec![FabrikOut::default(); rows.len()];
         let mut runner = Counting(0);
-        run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut solved).unwrap();
+        run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut out).unwrap();
         assert_eq!(runner.0, 3, "one iteration does not reach: two restarts");
         for r in &mut rows[..3] {
             r.target = [0.0, 2.5, 0.0];
         }
         let mut runner = Counting(0);
-        run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut solved).unwrap();
-        assert_eq!(
-            (runner.0, &solved.starts[..]),
-            (1, &[0][..]),
-            "beyond reach"
-        );
+        let (_, kept) =
+            run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut out).unwrap();
+        assert_eq!((runner.0, kept), (1, 0), "beyond reach");
     }
 
     #[test]
@@ -369,11 +402,13 @@ mod tests {
             tolerance: 1e-4,
             flags: 0,
         };
-        let mut solved = FabrikSolved::default();
-        run_with_restarts(&mut CpuRunner::Seq, &params, &plain, &rows, 5, &mut solved).unwrap();
-        assert_eq!(solved.starts, [0]);
+        let mut out = vec![FabrikOut::default(); rows.len()];
+        let mut runner = Counting(0);
+        run_with_restarts(&mut runner, &params, &plain, &rows, 5, &mut out).unwrap();
+        assert_eq!(runner.0, 1, "no limits");
         params.tolerance = 0.0;
-        run_with_restarts(&mut CpuRunner::Seq, &params, &links, &rows, 5, &mut solved).unwrap();
-        assert_eq!(solved.starts, [0]);
+        let mut runner = Counting(0);
+        run_with_restarts(&mut runner, &params, &links, &rows, 5, &mut out).unwrap();
+        assert_eq!(runner.0, 1, "no tolerance");
     }
 }

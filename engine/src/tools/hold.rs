@@ -29,7 +29,9 @@
 use crate::model::pose::{rotation_of, Pose};
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainOptions, ChainStop, ChainTree};
-use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
+use crate::tools::fabrik::{
+    pose_from_positions, EffectorTargets, FabrikError, FabrikOptions, FabrikProblem,
+};
 use crate::tools::fabrik_restart::DEFAULT_RESTARTS;
 use croquis_reference::kernel::Runner;
 use glam::{Quat, Vec3};
@@ -236,8 +238,9 @@ pub fn hold<R: Runner>(
             targets: vec![target],
         }];
         let problem = FabrikProblem::from_poses(rig, vec![pose], tree, &targets, 0, &options)?;
-        let solved = problem.run(runner)?;
-        pose = problem.pose_at(rig, &solved, 0);
+        let outs = problem.run(runner)?;
+        let positions: Vec<Vec3> = outs.iter().map(|o| Vec3::from(o.position)).collect();
+        pose = pose_from_positions(rig, &problem.poses[0], &problem.tree, &positions);
         restore_rotation(rig, &mut pose, c, rotation_of(&world_before[c]));
         let reach: f32 = (0..problem.tree.len())
             .filter_map(|j| {
@@ -249,7 +252,7 @@ pub fn hold<R: Runner>(
             })
             .sum();
         entry.distance = pose.world_of(rig, c).w_axis.truncate().distance(target);
-        entry.iterations = solved.outs[0].iterations;
+        entry.iterations = outs[0].iterations;
         entry.reached = entry.distance <= 1e-4 * reach.max(f32::MIN_POSITIVE);
         held.push(entry);
     }

@@ -17,8 +17,8 @@ use crate::model::clip::{Clip, Layer, RotationKey, RotationTrack};
 use crate::model::rig::Rig;
 use crate::tools::chain::{ChainOptions, ChainTree};
 use crate::tools::fabrik::{EffectorTargets, FabrikError, FabrikOptions, FabrikProblem};
-use crate::tools::fabrik_restart::FabrikSolved;
 use croquis_reference::kernel::Runner;
+use croquis_reference::layout::FabrikOut;
 use glam::Vec3;
 
 /// How the chain follows.
@@ -116,12 +116,12 @@ impl<'a> FollowPlan<'a> {
     }
 
     /// Runs the batch through `runner`.
-    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<FabrikSolved, TrajectoryError> {
+    pub fn run<R: Runner>(&self, runner: &mut R) -> Result<Vec<FabrikOut>, TrajectoryError> {
         Ok(self.problem.run(runner)?)
     }
 
     /// Turns the kernel's outputs into keys in a copy of the base clip.
-    pub fn finish(&self, outs: &FabrikSolved) -> Result<FollowResult, TrajectoryError> {
+    pub fn finish(&self, outs: &[FabrikOut]) -> Result<FollowResult, TrajectoryError> {
         let edit = self.problem.finish(self.rig, outs)?;
         let tree = &self.problem.tree;
         let mut max_end_error = 0.0f32;
