@@ -173,7 +173,8 @@ pub(crate) struct TrajectoryArgs {
     #[arg(long)]
     no_limits: bool,
     /// Most restarts of a limited frame whose solve stalls against a limit
-    /// short of its target, each from another start pose (0 to 5; 0: none).
+    /// short of its target, each from another start pose, after trying its
+    /// neighbouring frames' solves (0 to 5; 0: no restart at all).
     #[arg(long, default_value_t = DEFAULT_RESTARTS,
           value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_RESTARTS)))]
     ik_restarts: u32,

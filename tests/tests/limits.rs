@@ -354,6 +354,7 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
                 &b.links,
                 &b.items,
                 restarts,
+                &[],
                 &mut out,
             )
             .unwrap();
@@ -560,11 +561,12 @@ fn restarts_agree_on_vulkan() {
             args.1,
             args.2,
             args.3,
+            &[],
             &mut cpu,
         )
         .unwrap();
         let (ran, on_gpu) =
-            run_with_restarts(&mut engine, args.0, args.1, args.2, args.3, &mut gpu).unwrap();
+            run_with_restarts(&mut engine, args.0, args.1, args.2, args.3, &[], &mut gpu).unwrap();
         assert_eq!(ran, Ran::Vulkan);
         assert_eq!(on_cpu, on_gpu, "J={j}: as many restarts kept");
         restarted += on_cpu;
@@ -636,6 +638,59 @@ fn flexion_of(rig: &Rig, pose: &Pose, joint: usize, child: usize) -> (f32, f32) 
     )
 }
 
+/// Frame `f` of a solved CMU leg batch (`joints`: hip, knee, ankle, the
+/// tree's joints) read back into rotations: where the ankle lands and the
+/// most degrees by which a limit is exceeded — the knee's arc and plane,
+/// the thigh's cone, and its twist (the roll about the thigh from the
+/// input pose: the hip's turn less the swing carrying the thigh over).
+fn leg_read_back(
+    rig: &Rig,
+    p: &FabrikProblem,
+    out: &[FabrikOut],
+    f: usize,
+    [hip, knee, ankle]: [usize; 3],
+) -> (Vec3, f32) {
+    let Some(&JointLimit::Hinge { min, max, .. }) = rig.limit(knee) else {
+        panic!("the knee is a hinge")
+    };
+    let Some(
+        cone @ &JointLimit::Cone {
+            angle,
+            twist: Some(twist),
+            ..
+        },
+    ) = rig.limit(hip)
+    else {
+        panic!("the hip is a cone with a twist")
+    };
+    let rows = &out[f * p.stride()..][..p.tree.len()];
+    let positions: Vec<Vec3> = rows.iter().map(|o| Vec3::from(o.position)).collect();
+    let input = &p.poses[f];
+    let posed = pose_from_positions(rig, input, &p.tree, &positions);
+    let (was, world) = (input.world_positions(rig), posed.world_positions(rig));
+    let (flex, off) = flexion_of(rig, &posed, knee, ankle);
+    let rest_world = posed.parent_world(rig, hip) * rig.rest(hip).to_mat4();
+    let (r, _) = cone.world_frame(&rest_world, posed.local[knee].translation);
+    let tilt = (world[knee] - world[hip]).angle_between(r).to_degrees();
+    let u = (was[knee] - was[hip]).normalize();
+    let v = (world[knee] - world[hip]).normalize();
+    let rotation = |pose: &Pose| {
+        pose.world_matrices(rig)[hip]
+            .to_scale_rotation_translation()
+            .1
+    };
+    let roll =
+        rotation(&posed) * rotation(input).inverse() * Quat::from_rotation_arc(u, v).inverse();
+    let rolled = (2.0 * roll.xyz().dot(v).atan2(roll.w)).to_degrees().abs();
+    let rolled = rolled.min((360.0 - rolled).abs());
+    let excess = (min - flex)
+        .max(flex - max)
+        .max(tilt - angle)
+        .max(off)
+        .max(rolled - twist);
+    (world[ankle], excess)
+}
+
 /// A CMU leg aimed at 400 random points around its hip, with the proposed
 /// limits: the frames whose solve stalled and then reached from a restart
 /// read back into a pose that reaches the target and keeps the knee on its
@@ -678,19 +733,6 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
     let mut plain = p.clone();
     plain.set_restarts(0);
     let unrestarted = plain.run(&mut CpuRunner::Fast).unwrap();
-    let Some(&JointLimit::Hinge { min, max, .. }) = rig.limit(knee) else {
-        panic!("the knee is a hinge")
-    };
-    let Some(
-        cone @ &JointLimit::Cone {
-            angle,
-            twist: Some(twist),
-            ..
-        },
-    ) = rig.limit(hip)
-    else {
-        panic!("the hip is a cone with a twist")
-    };
     let stride = p.stride();
     let (mut restarted, mut worst_miss, mut worst_off) = (0, 0.0f32, 0.0f32);
     for (f, target) in targets.iter().enumerate() {
@@ -699,39 +741,9 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
             continue;
         }
         restarted += 1;
-        let positions: Vec<Vec3> = rows[..p.tree.len()]
-            .iter()
-            .map(|o| Vec3::from(o.position))
-            .collect();
-        let posed = pose_from_positions(rig, &p.poses[f], &p.tree, &positions);
-        let world = posed.world_positions(rig);
-        worst_miss = worst_miss.max(world[ankle].distance(*target) / reach);
-        let (flex, off) = flexion_of(rig, &posed, knee, ankle);
-        let rest_world = posed.parent_world(rig, hip) * rig.rest(hip).to_mat4();
-        let (r, _) = cone.world_frame(&rest_world, posed.local[knee].translation);
-        let tilt = (world[knee] - world[hip]).angle_between(r).to_degrees();
-        // The thigh's roll about itself from the input pose: the turn of
-        // the hip less the swing that carries the thigh straight over.
-        let (u, v) = (
-            (w[knee] - w[hip]).normalize(),
-            (world[knee] - world[hip]).normalize(),
-        );
-        let turn = posed.world_matrices(rig)[hip]
-            .to_scale_rotation_translation()
-            .1
-            * p.poses[f].world_matrices(rig)[hip]
-                .to_scale_rotation_translation()
-                .1
-                .inverse();
-        let roll = turn * Quat::from_rotation_arc(u, v).inverse();
-        let rolled = (2.0 * roll.xyz().dot(v).atan2(roll.w)).to_degrees().abs();
-        let rolled = rolled.min((360.0 - rolled).abs());
-        let outside = (min - flex)
-            .max(flex - max)
-            .max(tilt - angle)
-            .max(off)
-            .max(rolled - twist);
-        worst_off = worst_off.max(outside);
+        let (at, excess) = leg_read_back(rig, &p, &solved, f, [hip, knee, ankle]);
+        worst_miss = worst_miss.max(at.distance(*target) / reach);
+        worst_off = worst_off.max(excess);
     }
     eprintln!(
         "CMU leg, 400 random targets: {restarted} frames kept a restart; read back, their \
@@ -747,6 +759,108 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
         worst_off <= 0.1,
         "a restarted frame reads back outside its limits"
     );
+}
+
+/// A CMU leg whose ankle sweeps 240 frames between random points round
+/// its hip (the input pose held): stalled frames restart from a
+/// neighbouring frame's solve before the fixed starts, every frame the
+/// fixed starts reach is still reached, and every frame reads back inside
+/// its limits; the largest knee jump between reached frames is printed.
+#[test]
+fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
+    let Some(dir) = data_dir() else { return };
+    let mut scene = import::load(
+        &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
+        &Default::default(),
+    )
+    .unwrap();
+    scene.rig.set_limits(limits::propose(&scene.rig)).unwrap();
+    let (rig, clip) = (&scene.rig, &scene.clips[0]);
+    let [hip, knee, ankle] = ["LeftHip", "LeftKnee", "LeftAnkle"].map(|n| rig.require(n).unwrap());
+    let pose = clip.sample(rig, 200.0);
+    let w = pose.world_positions(rig);
+    let reach = w[hip].distance(w[knee]) + w[knee].distance(w[ankle]);
+    let frames = 240;
+    let mut rng = Pcg32::new(77);
+    let keys: Vec<Vec3> = (0..=frames / 20)
+        .map(|_| w[hip] + rng.unit_vector() * reach * rng.range(0.4, 0.9))
+        .collect();
+    let targets: Vec<Vec3> = (0..frames)
+        .map(|f| {
+            let (k, s) = (f / 20, (f % 20) as f32 / 20.0);
+            keys[k].lerp(keys[k + 1], s)
+        })
+        .collect();
+    let tree = ChainTree::single(
+        rig,
+        ankle,
+        &ChainOptions {
+            stop: ChainStop::At(hip),
+        },
+    )
+    .unwrap();
+    let effector = EffectorTargets {
+        controller: ankle,
+        targets: targets.clone(),
+    };
+    let p = FabrikProblem::from_poses(
+        rig,
+        vec![pose; frames],
+        tree,
+        &[effector],
+        0,
+        &Default::default(),
+    )
+    .unwrap();
+    let solve = |restarts: u32, sequences: &[usize]| {
+        let mut out = vec![FabrikOut::default(); p.output_len()];
+        let (_, kept) = run_with_restarts(
+            &mut CpuRunner::Fast,
+            &p.params,
+            &p.links,
+            &p.items,
+            restarts,
+            sequences,
+            &mut out,
+        )
+        .unwrap();
+        (out, kept)
+    };
+    let stride = p.stride();
+    let measure = |out: &[FabrikOut]| {
+        let (mut reached, mut jump) = (0, 0.0f32);
+        let mut last: Option<Vec3> = None;
+        for (f, target) in targets.iter().enumerate() {
+            let at = |j: usize| Vec3::from(out[f * stride + j].position);
+            let hit = at(2).distance(*target) <= 1e-3 * reach;
+            reached += usize::from(hit);
+            let k = at(1);
+            if let Some(prev) = last.filter(|_| hit) {
+                jump = jump.max(prev.distance(k) / reach);
+            }
+            last = hit.then_some(k);
+        }
+        (reached, jump)
+    };
+    let (plain, _) = solve(0, &[]);
+    let (fixed, fixed_kept) = solve(DEFAULT_RESTARTS, &[]);
+    let (warm, warm_kept) = solve(DEFAULT_RESTARTS, &[frames]);
+    assert!(
+        warm == p.run(&mut CpuRunner::Fast).unwrap(),
+        "the problem's run is the warm one"
+    );
+    let [(r0, j0), (r1, j1), (r2, j2)] = [&plain, &fixed, &warm].map(|o| measure(o));
+    eprintln!(
+        "CMU leg sweep, {frames} frames: reached without restarts {r0} (worst knee jump between \
+         reached frames {j0:.3} × reach), fixed starts {r1} ({fixed_kept} kept, {j1:.3}), \
+         neighbours then fixed starts {r2} ({warm_kept} kept, {j2:.3})"
+    );
+    assert!(r2 >= r1 && r1 >= r0, "restarts only add reached frames");
+    let worst = (0..frames)
+        .map(|f| leg_read_back(rig, &p, &warm, f, [hip, knee, ankle]).1)
+        .fold(0.0f32, f32::max);
+    eprintln!("  every frame read back within {worst:.4}° of its limits");
+    assert!(worst <= 0.1, "a limit exceeded by {worst}°");
 }
 
 /// A CMU limb (`top` → `joint` → `end`) whose end is dragged over frames

@@ -70,7 +70,18 @@ pub fn fabrik<R: Runner>(
             .flat_map(|&i| plans[i].problem.items.iter().copied())
             .collect();
         let mut out = vec![FabrikOut::default(); items.len()];
-        run_with_restarts(runner, &p.params, &p.links, &items, p.restarts(), &mut out)?;
+        // Each plan's frames are a sequence: a stalled frame restarts from
+        // its own plan's neighbours only.
+        let sequences: Vec<usize> = members.iter().map(|&i| plans[i].problem.frames()).collect();
+        run_with_restarts(
+            runner,
+            &p.params,
+            &p.links,
+            &items,
+            p.restarts(),
+            &sequences,
+            &mut out,
+        )?;
         let parts = split(out, members.iter().map(|&i| plans[i].problem.output_len()));
         for (&i, part) in members.iter().zip(parts) {
             outputs[i] = part;

@@ -343,6 +343,7 @@ impl FabrikProblem {
             &self.links,
             &self.items,
             self.restarts,
+            &[self.frames()],
             outs,
         )?;
         match outs

@@ -4,9 +4,12 @@
 //! against a limit on the way to a target its limits allow (measured on
 //! random limited chains: 1 target in 13 with twisting cones, 1 in 7
 //! without). A frame whose solve ran all its iterations without reaching
-//! targets within its reach is solved again from fixed start poses that
-//! spread the limited bones over their limits — each hinge at a point of
-//! its arc, each cone's bone at its rest direction or tilted to one side.
+//! targets within its reach is solved again: first from a neighbouring
+//! frame's solve that reached (a stalled stretch of an edit is entered
+//! from both ends, one frame per round, which keeps the frames of an edit
+//! alike), then from fixed start poses that spread the limited bones over
+//! their limits — each hinge at a point of its arc, each cone's bone at
+//! its rest direction or tilted to one side.
 //!
 //! A start pose changes the input rows only: the limited bones' new
 //! directions, the joints below moved with them (every other bone keeps
@@ -61,9 +64,12 @@ const CONE_TILT: [(f32, bool); 5] = [
 const MAX_EXCESS: f32 = 8.727e-4;
 
 /// Runs `items` through `runner` into `out`, then restarts every work item
-/// that ran all its iterations short of targets within its reach, up to
-/// `restarts` times (at most [`MAX_RESTARTS`]), keeping the first restart
-/// that reaches its targets and keeps the limits measured from the input;
+/// that ran all its iterations short of targets within its reach: from a
+/// neighbouring work item's solve in the same frame sequence (`sequences`:
+/// their lengths, in order; none: every item alone), then from up to
+/// `restarts` fixed starts (at most [`MAX_RESTARTS`]; 0: no restart at
+/// all), keeping the first restart that reaches its targets and keeps the
+/// limits measured from the input;
 /// nothing restarts without a limited joint in `links` or with a zero
 /// tolerance (no solve converges then). Returns where the first solve ran
 /// and how many work items kept a restart.
@@ -73,6 +79,7 @@ pub fn run_with_restarts<R: Runner>(
     links: &[FabrikLink],
     items: &[FabrikJoint],
     restarts: u32,
+    sequences: &[usize],
     out: &mut [FabrikOut],
 ) -> Result<(Ran, usize), RunError> {
     let ran = runner.run::<Fabrik>(params, links, items, out)?;
@@ -81,43 +88,120 @@ pub fn run_with_restarts<R: Runner>(
         return Ok((ran, 0));
     }
     let lane = |w: usize| w * stride..(w + 1) * stride;
-    let mut left: Vec<usize> = (0..items.len() / stride)
-        .filter(|&w| {
-            let (rows, solved) = (&items[lane(w)], &out[lane(w)]);
-            let it = solved[0].iterations;
-            it != 0
-                && it != FABRIK_BAD_BATCH
-                && !reached(params, links, rows, solved)
-                && within_reach(links, rows)
+    let lanes = items.len() / stride;
+    // Work items at their targets (a neighbour to start from).
+    let mut done: Vec<bool> = (0..lanes)
+        .map(|w| {
+            let solved = &out[lane(w)];
+            solved[0].iterations != FABRIK_BAD_BATCH
+                && reached(params, links, &items[lane(w)], solved)
         })
         .collect();
-    let (mut kept, mut rows, mut outs) = (0, Vec::new(), Vec::new());
-    for start in 1..=restarts.min(MAX_RESTARTS) as u8 {
+    let mut left: Vec<usize> = (0..lanes)
+        .filter(|&w| {
+            let it = out[lane(w)][0].iterations;
+            !done[w] && it != 0 && it != FABRIK_BAD_BATCH && within_reach(links, &items[lane(w)])
+        })
+        .collect();
+    let mut kept = 0;
+    let mut tries = Vec::new();
+    // Neighbours first: a stalled frame next to one that reached starts
+    // from that solve, one frame further into a stalled stretch per round.
+    let rounds = if restarts == 0 { 0 } else { MAX_WARM_ROUNDS };
+    for _ in 0..rounds {
+        tries.clear();
+        tries.extend(left.iter().filter_map(|&w| {
+            let next = (w + 1 < lanes && same_sequence(sequences, w, w + 1)).then_some(w + 1);
+            let prev = (w > 0 && same_sequence(sequences, w - 1, w)).then(|| w - 1);
+            prev.into_iter()
+                .chain(next)
+                .find(|&n| done[n])
+                .map(|n| (w, From::Neighbour(n)))
+        }));
+        let won = restart_round(runner, params, links, items, out, &tries, &mut done)?;
+        kept += won;
+        left.retain(|&w| !done[w]);
+        if won == 0 {
+            break;
+        }
+    }
+    for i in 0..restarts.min(MAX_RESTARTS) as usize {
         if left.is_empty() {
             break;
         }
-        rows.clear();
-        for &w in &left {
-            start_rows(links, &items[lane(w)], start, &mut rows);
-        }
-        outs.clear();
-        outs.resize(rows.len(), FabrikOut::default());
-        runner.run::<Fabrik>(params, links, &rows, &mut outs)?;
-        let mut still = Vec::with_capacity(left.len());
-        for (n, &w) in left.iter().enumerate() {
-            let solved = &outs[lane(n)];
-            if reached(params, links, &rows[lane(n)], solved)
-                && keeps_limits(links, &items[lane(w)], solved)
-            {
-                out[lane(w)].copy_from_slice(solved);
-                kept += 1;
-            } else {
-                still.push(w);
-            }
-        }
-        left = still;
+        tries.clear();
+        tries.extend(left.iter().map(|&w| (w, From::Fixed(i))));
+        kept += restart_round(runner, params, links, items, out, &tries, &mut done)?;
+        left.retain(|&w| !done[w]);
     }
     Ok((ran, kept))
+}
+
+/// Most rounds of neighbour starts: how far into a stalled stretch of
+/// frames a neighbour's solve is carried from each end.
+const MAX_WARM_ROUNDS: u32 = 16;
+
+/// Work items `a` and `b` (`a < b`) in the same frame sequence of
+/// `sequences` (their lengths, in order; none: every item alone).
+fn same_sequence(sequences: &[usize], a: usize, b: usize) -> bool {
+    let mut end = 0;
+    for &n in sequences {
+        end += n;
+        if a < end {
+            return b < end;
+        }
+    }
+    false
+}
+
+/// Which start a restart of a work item takes.
+#[derive(Clone, Copy)]
+enum From {
+    /// The solve of this neighbouring work item.
+    Neighbour(usize),
+    /// Fixed start `i` (0-based).
+    Fixed(usize),
+}
+
+/// One batch of restarts `(work item, start)`. Keeps each restart that reaches its targets and keeps the limits
+/// measured from the input, setting its `done` flag; returns how many.
+#[allow(clippy::too_many_arguments)]
+fn restart_round<R: Runner>(
+    runner: &mut R,
+    params: &FabrikParams,
+    links: &[FabrikLink],
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+    tries: &[(usize, From)],
+    done: &mut [bool],
+) -> Result<usize, RunError> {
+    if tries.is_empty() {
+        return Ok(0);
+    }
+    let stride = links.len();
+    let lane = |w: usize| w * stride..(w + 1) * stride;
+    let mut rows = Vec::with_capacity(tries.len() * stride);
+    for &(w, from) in tries {
+        let start = match from {
+            From::Neighbour(n) => Start::Like(&out[lane(n)]),
+            From::Fixed(i) => Start::Fixed(i),
+        };
+        start_rows(links, &items[lane(w)], start, &mut rows);
+    }
+    let mut outs = vec![FabrikOut::default(); rows.len()];
+    runner.run::<Fabrik>(params, links, &rows, &mut outs)?;
+    let mut won = 0;
+    for (n, &(w, _)) in tries.iter().enumerate() {
+        let solved = &outs[lane(n)];
+        if reached(params, links, &rows[lane(n)], solved)
+            && keeps_limits(links, &items[lane(w)], solved)
+        {
+            out[lane(w)].copy_from_slice(solved);
+            done[w] = true;
+            won += 1;
+        }
+    }
+    Ok(won)
 }
 
 /// Every limited bone of a solved work item (`out`) inside its limit in
@@ -215,15 +299,17 @@ fn within_reach(links: &[FabrikLink], rows: &[FabrikJoint]) -> bool {
 /// moved to restart `start` (1-based; 0 copies them): each limited bone
 /// turned onto its restart direction in its joint's frame, as the bone
 /// into the joint has turned; everything below it carried along.
-fn start_rows(links: &[FabrikLink], rows: &[FabrikJoint], start: u8, out: &mut Vec<FabrikJoint>) {
+fn start_rows(
+    links: &[FabrikLink],
+    rows: &[FabrikJoint],
+    start: Start<'_>,
+    out: &mut Vec<FabrikJoint>,
+) {
     let first = out.len();
     out.extend_from_slice(rows);
-    let Some(i) = usize::from(start)
-        .checked_sub(1)
-        .filter(|&i| i < HINGE_AT.len())
-    else {
+    if matches!(start, Start::Fixed(i) if i >= HINGE_AT.len()) {
         return;
-    };
+    }
     let at = |k: usize| Vec3::from(rows[k].position);
     // The rotation each joint's incoming bone has turned by.
     let mut turn = vec![Quat::IDENTITY; links.len()];
@@ -237,15 +323,20 @@ fn start_rows(links: &[FabrikLink], rows: &[FabrikJoint], start: u8, out: &mut V
         let len = bone.length();
         let was = bone.try_normalize().unwrap_or(Vec3::Y);
         let limit = &links[p];
-        let dir = if limited(limit) && first_child(links, p) == Some(c) {
-            let f = &rows[limit.frame as usize];
-            let (r, h) = frame(
-                turn[p] * Vec3::from(f.position),
-                turn[p] * Vec3::from(f.target),
-            );
-            restart_dir(limit, r, h, i)
-        } else {
-            was
+        let dir = match start {
+            Start::Fixed(i) if limited(limit) && first_child(links, p) == Some(c) => {
+                let f = &rows[limit.frame as usize];
+                let (r, h) = frame(
+                    turn[p] * Vec3::from(f.position),
+                    turn[p] * Vec3::from(f.target),
+                );
+                restart_dir(limit, r, h, i)
+            }
+            Start::Fixed(_) => was,
+            Start::Like(solved) => {
+                let bone = Vec3::from(solved[c].position) - Vec3::from(solved[p].position);
+                bone.try_normalize().unwrap_or(was)
+            }
         };
         turn[c] = Quat::from_rotation_arc(was, dir);
         let moved = Vec3::from(out[first + p].position) + dir * len;
@@ -258,6 +349,16 @@ fn start_rows(links: &[FabrikLink], rows: &[FabrikJoint], start: u8, out: &mut V
             f.target = (turn[k] * Vec3::from(f.target)).to_array();
         }
     }
+}
+
+/// Where a restart starts from.
+#[derive(Clone, Copy)]
+enum Start<'a> {
+    /// Fixed start `i` (0-based) of [`HINGE_AT`] and [`CONE_TILT`].
+    Fixed(usize),
+    /// Every bone along its direction in another frame's solve (a
+    /// neighbouring frame that reached its targets).
+    Like(&'a [FabrikOut]),
 }
 
 /// The orthonormal frame of a frame row, as the kernel makes it: the rest
@@ -322,9 +423,9 @@ mod tests {
     #[test]
     fn a_start_keeps_bone_lengths_and_puts_a_hinge_on_its_arc() {
         let (links, rows) = arm();
-        for start in 1..=MAX_RESTARTS as u8 {
+        for (start, share) in HINGE_AT.iter().enumerate() {
             let mut out = Vec::new();
-            start_rows(&links, &rows, start, &mut out);
+            start_rows(&links, &rows, Start::Fixed(start), &mut out);
             let p = |k: usize| Vec3::from(out[k].position);
             assert!((p(1).distance(p(0)) - 1.0).abs() < 1e-6);
             assert!((p(2).distance(p(1)) - 1.0).abs() < 1e-6);
@@ -333,7 +434,7 @@ mod tests {
             let d = (p(2) - p(1)).normalize();
             assert!(d.dot(h).abs() < 1e-5, "start {start}: off the hinge plane");
             let angle = d.dot(h.cross(r)).atan2(d.dot(r));
-            let want = HINGE_AT[usize::from(start) - 1] * 2.5;
+            let want = share * 2.5;
             assert!(
                 (angle - want).abs() < 1e-4,
                 "start {start}: {angle} vs {want}"
@@ -342,13 +443,35 @@ mod tests {
     }
 
     #[test]
-    fn start_zero_is_the_input_and_unknown_starts_change_nothing() {
+    fn an_unknown_start_changes_nothing_and_a_solve_is_copied_bone_by_bone() {
         let (links, rows) = arm();
-        for start in [0, MAX_RESTARTS as u8 + 1] {
-            let mut out = Vec::new();
-            start_rows(&links, &rows, start, &mut out);
-            assert_eq!(out, rows);
-        }
+        let mut out = Vec::new();
+        start_rows(&links, &rows, Start::Fixed(HINGE_AT.len()), &mut out);
+        assert_eq!(out, rows);
+        // A neighbour's solve moved along: its bone directions, this root.
+        let solved: Vec<FabrikOut> = [
+            [5.0, 0.0, 0.0],
+            [5.0, 0.0, 1.0],
+            [6.0, 0.0, 1.0],
+            [0.0; 3],
+            [0.0; 3],
+        ]
+        .map(|p| FabrikOut {
+            position: p,
+            ..FabrikOut::default()
+        })
+        .to_vec();
+        out.clear();
+        start_rows(&links, &rows, Start::Like(&solved), &mut out);
+        let p = |k: usize| Vec3::from(out[k].position);
+        assert_eq!(
+            [p(0), p(1), p(2)],
+            [Vec3::ZERO, Vec3::Z, Vec3::new(1.0, 0.0, 1.0)]
+        );
+        // The cone's frame row is the root's (unturned); the hinge's turned
+        // with the bone into it, +Y onto +Z.
+        assert_eq!(out[3], rows[3]);
+        assert!(Vec3::from(out[4].position).abs_diff_eq(Vec3::Z, 1e-6));
     }
 
     /// The CPU reference, counting its runs.
@@ -378,15 +501,24 @@ mod tests {
         };
         let mut out = vec![FabrikOut::default(); rows.len()];
         let mut runner = Counting(0);
-        run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut out).unwrap();
+        run_with_restarts(&mut runner, &params, &links, &rows, 2, &[], &mut out).unwrap();
         assert_eq!(runner.0, 3, "one iteration does not reach: two restarts");
         for r in &mut rows[..3] {
             r.target = [0.0, 2.5, 0.0];
         }
         let mut runner = Counting(0);
         let (_, kept) =
-            run_with_restarts(&mut runner, &params, &links, &rows, 2, &mut out).unwrap();
+            run_with_restarts(&mut runner, &params, &links, &rows, 2, &[], &mut out).unwrap();
         assert_eq!((runner.0, kept), (1, 0), "beyond reach");
+    }
+
+    #[test]
+    fn neighbours_are_taken_within_a_sequence_only() {
+        assert!(same_sequence(&[2, 3], 0, 1));
+        assert!(!same_sequence(&[2, 3], 1, 2), "across two plans");
+        assert!(same_sequence(&[2, 3], 3, 4));
+        assert!(!same_sequence(&[2, 3], 4, 5), "past the last");
+        assert!(!same_sequence(&[], 0, 1), "every item alone");
     }
 
     #[test]
@@ -404,11 +536,11 @@ mod tests {
         };
         let mut out = vec![FabrikOut::default(); rows.len()];
         let mut runner = Counting(0);
-        run_with_restarts(&mut runner, &params, &plain, &rows, 5, &mut out).unwrap();
+        run_with_restarts(&mut runner, &params, &plain, &rows, 5, &[], &mut out).unwrap();
         assert_eq!(runner.0, 1, "no limits");
         params.tolerance = 0.0;
         let mut runner = Counting(0);
-        run_with_restarts(&mut runner, &params, &links, &rows, 5, &mut out).unwrap();
+        run_with_restarts(&mut runner, &params, &links, &rows, 5, &[], &mut out).unwrap();
         assert_eq!(runner.0, 1, "no tolerance");
     }
 }
