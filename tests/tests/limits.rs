@@ -9,7 +9,7 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use croquis_engine::import;
+use croquis_engine::import::{self, ImportedScene};
 use croquis_engine::model::clip::Clip;
 use croquis_engine::model::limits::JointLimit;
 use croquis_engine::model::pose::Pose;
@@ -691,29 +691,33 @@ fn leg_read_back(
     (world[ankle], excess)
 }
 
-/// A CMU leg aimed at 400 random points around its hip, with the proposed
-/// limits: the frames whose solve stalled and then reached from a restart
-/// read back into a pose that reaches the target and keeps the knee on its
-/// hinge's arc and plane, the thigh in its cone and its twist (the roll
-/// about the thigh from the input pose) within the hip's.
-#[test]
-fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
-    let Some(dir) = data_dir() else { return };
+/// The CMU capture's left leg with the proposed limits, held in its pose
+/// at frame 200 and aimed at `targets(hip, reach)`, one frame per target.
+struct Leg {
+    scene: ImportedScene,
+    problem: FabrikProblem,
+    /// Hip, knee, ankle.
+    joints: [usize; 3],
+    targets: Vec<Vec3>,
+    /// Thigh plus shin.
+    reach: f32,
+}
+
+fn cmu_leg(targets: impl FnOnce(Vec3, f32) -> Vec<Vec3>) -> Option<Leg> {
+    let dir = data_dir()?;
     let mut scene = import::load(
         &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
         &Default::default(),
     )
     .unwrap();
     scene.rig.set_limits(limits::propose(&scene.rig)).unwrap();
-    let (rig, clip) = (&scene.rig, &scene.clips[0]);
-    let [hip, knee, ankle] = ["LeftHip", "LeftKnee", "LeftAnkle"].map(|n| rig.require(n).unwrap());
-    let pose = clip.sample(rig, 200.0);
+    let rig = &scene.rig;
+    let joints = ["LeftHip", "LeftKnee", "LeftAnkle"].map(|n| rig.require(n).unwrap());
+    let [hip, knee, ankle] = joints;
+    let pose = scene.clips[0].sample(rig, 200.0);
     let w = pose.world_positions(rig);
     let reach = w[hip].distance(w[knee]) + w[knee].distance(w[ankle]);
-    let mut rng = Pcg32::new(31);
-    let targets: Vec<Vec3> = (0..400)
-        .map(|_| w[hip] + rng.unit_vector() * reach * rng.range(0.3, 0.95))
-        .collect();
+    let targets = targets(w[hip], reach);
     let tree = ChainTree::single(
         rig,
         ankle,
@@ -727,8 +731,34 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
         targets: targets.clone(),
     };
     let poses = vec![pose; targets.len()];
-    let p =
+    let problem =
         FabrikProblem::from_poses(rig, poses, tree, &[effector], 0, &Default::default()).unwrap();
+    Some(Leg {
+        scene,
+        problem,
+        joints,
+        targets,
+        reach,
+    })
+}
+
+/// A CMU leg aimed at 400 random points around its hip, with the proposed
+/// limits: the frames whose solve stalled and then reached from a restart
+/// read back into a pose that reaches the target and keeps the knee on its
+/// hinge's arc and plane, the thigh in its cone and its twist (the roll
+/// about the thigh from the input pose) within the hip's.
+#[test]
+fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
+    let Some(leg) = cmu_leg(|hip, reach| {
+        let mut rng = Pcg32::new(31);
+        (0..400)
+            .map(|_| hip + rng.unit_vector() * reach * rng.range(0.3, 0.95))
+            .collect()
+    }) else {
+        return;
+    };
+    let ([hip, knee, ankle], reach) = (leg.joints, leg.reach);
+    let (rig, p, targets) = (&leg.scene.rig, &leg.problem, &leg.targets);
     let solved = p.run(&mut CpuRunner::Fast).unwrap();
     let mut plain = p.clone();
     plain.set_restarts(0);
@@ -741,7 +771,7 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
             continue;
         }
         restarted += 1;
-        let (at, excess) = leg_read_back(rig, &p, &solved, f, [hip, knee, ankle]);
+        let (at, excess) = leg_read_back(rig, p, &solved, f, [hip, knee, ankle]);
         worst_miss = worst_miss.max(at.distance(*target) / reach);
         worst_off = worst_off.max(excess);
     }
@@ -768,50 +798,20 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
 /// its limits; the largest knee jump between reached frames is printed.
 #[test]
 fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
-    let Some(dir) = data_dir() else { return };
-    let mut scene = import::load(
-        &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
-        &Default::default(),
-    )
-    .unwrap();
-    scene.rig.set_limits(limits::propose(&scene.rig)).unwrap();
-    let (rig, clip) = (&scene.rig, &scene.clips[0]);
-    let [hip, knee, ankle] = ["LeftHip", "LeftKnee", "LeftAnkle"].map(|n| rig.require(n).unwrap());
-    let pose = clip.sample(rig, 200.0);
-    let w = pose.world_positions(rig);
-    let reach = w[hip].distance(w[knee]) + w[knee].distance(w[ankle]);
     let frames = 240;
-    let mut rng = Pcg32::new(77);
-    let keys: Vec<Vec3> = (0..=frames / 20)
-        .map(|_| w[hip] + rng.unit_vector() * reach * rng.range(0.4, 0.9))
-        .collect();
-    let targets: Vec<Vec3> = (0..frames)
-        .map(|f| {
-            let (k, s) = (f / 20, (f % 20) as f32 / 20.0);
-            keys[k].lerp(keys[k + 1], s)
-        })
-        .collect();
-    let tree = ChainTree::single(
-        rig,
-        ankle,
-        &ChainOptions {
-            stop: ChainStop::At(hip),
-        },
-    )
-    .unwrap();
-    let effector = EffectorTargets {
-        controller: ankle,
-        targets: targets.clone(),
+    let Some(leg) = cmu_leg(|hip, reach| {
+        let mut rng = Pcg32::new(77);
+        let keys: Vec<Vec3> = (0..=frames / 20)
+            .map(|_| hip + rng.unit_vector() * reach * rng.range(0.4, 0.9))
+            .collect();
+        (0..frames)
+            .map(|f| keys[f / 20].lerp(keys[f / 20 + 1], (f % 20) as f32 / 20.0))
+            .collect()
+    }) else {
+        return;
     };
-    let p = FabrikProblem::from_poses(
-        rig,
-        vec![pose; frames],
-        tree,
-        &[effector],
-        0,
-        &Default::default(),
-    )
-    .unwrap();
+    let ([hip, knee, ankle], reach) = (leg.joints, leg.reach);
+    let (rig, p, targets) = (&leg.scene.rig, &leg.problem, &leg.targets);
     let solve = |restarts: u32, sequences: &[usize]| {
         let mut out = vec![FabrikOut::default(); p.output_len()];
         let (_, kept) = run_with_restarts(
@@ -857,7 +857,7 @@ fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
     );
     assert!(r2 >= r1 && r1 >= r0, "restarts only add reached frames");
     let worst = (0..frames)
-        .map(|f| leg_read_back(rig, &p, &warm, f, [hip, knee, ankle]).1)
+        .map(|f| leg_read_back(rig, p, &warm, f, [hip, knee, ankle]).1)
         .fold(0.0f32, f32::max);
     eprintln!("  every frame read back within {worst:.4}° of its limits");
     assert!(worst <= 0.1, "a limit exceeded by {worst}°");
