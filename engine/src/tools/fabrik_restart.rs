@@ -116,7 +116,7 @@ pub fn run_with_restarts<R: Runner>(
             prev.into_iter()
                 .chain(next)
                 .find(|&n| done[n])
-                .map(|n| (w, From::Neighbour(n)))
+                .map(|n| (w, Origin::Neighbour(n)))
         }));
         let won = restart_round(runner, params, links, items, out, &tries, &mut done)?;
         kept += won;
@@ -130,7 +130,7 @@ pub fn run_with_restarts<R: Runner>(
             break;
         }
         tries.clear();
-        tries.extend(left.iter().map(|&w| (w, From::Fixed(i))));
+        tries.extend(left.iter().map(|&w| (w, Origin::Fixed(i))));
         kept += restart_round(runner, params, links, items, out, &tries, &mut done)?;
         left.retain(|&w| !done[w]);
     }
@@ -156,15 +156,16 @@ fn same_sequence(sequences: &[usize], a: usize, b: usize) -> bool {
 
 /// Which start a restart of a work item takes.
 #[derive(Clone, Copy)]
-enum From {
+enum Origin {
     /// The solve of this neighbouring work item.
     Neighbour(usize),
     /// Fixed start `i` (0-based).
     Fixed(usize),
 }
 
-/// One batch of restarts `(work item, start)`. Keeps each restart that reaches its targets and keeps the limits
-/// measured from the input, setting its `done` flag; returns how many.
+/// One batch of restarts `(work item, start)`. Keeps each restart that
+/// reaches its targets and keeps the limits measured from the input,
+/// setting its `done` flag; returns how many.
 #[allow(clippy::too_many_arguments)]
 fn restart_round<R: Runner>(
     runner: &mut R,
@@ -172,7 +173,7 @@ fn restart_round<R: Runner>(
     links: &[FabrikLink],
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
-    tries: &[(usize, From)],
+    tries: &[(usize, Origin)],
     done: &mut [bool],
 ) -> Result<usize, RunError> {
     if tries.is_empty() {
@@ -181,10 +182,10 @@ fn restart_round<R: Runner>(
     let stride = links.len();
     let lane = |w: usize| w * stride..(w + 1) * stride;
     let mut rows = Vec::with_capacity(tries.len() * stride);
-    for &(w, from) in tries {
-        let start = match from {
-            From::Neighbour(n) => Start::Like(&out[lane(n)]),
-            From::Fixed(i) => Start::Fixed(i),
+    for &(w, origin) in tries {
+        let start = match origin {
+            Origin::Neighbour(n) => Start::Like(&out[lane(n)]),
+            Origin::Fixed(i) => Start::Fixed(i),
         };
         start_rows(links, &items[lane(w)], start, &mut rows);
     }
