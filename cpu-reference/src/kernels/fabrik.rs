@@ -709,6 +709,15 @@ pub fn hinge_twist(d: [f32; 3], v: [f32; 3], h: [f32; 3], cone: &FabrikLink) -> 
     hinge_roll(v3(d), v3(v), v3(h), [cone.limit[2], cone.limit[3]])
 }
 
+/// The orthonormal frame a limited joint's frame row gives the solve (rest
+/// direction, axis; [`FabrikLink`]), for code that measures a solved pose
+/// in the kernel's own frame.
+pub fn limit_frame_basis(r: [f32; 3], h: [f32; 3]) -> ([f32; 3], [f32; 3]) {
+    let v3 = |a: [f32; 3]| (a[0], a[1], a[2]);
+    let (r, h) = frame_basis(v3(r), v3(h));
+    ([r.0, r.1, r.2], [h.0, h.1, h.2])
+}
+
 /// Unit bone direction `d` out of a joint with limit `link` brought
 /// inside it in the joint's orthonormal frame `(r, h)`, as the solve
 /// brings it ([`LINK_HINGE`] or [`LINK_CONE`]; `d` itself otherwise), for

@@ -26,7 +26,7 @@ use crate::model::rig::Rig;
 use crate::tools::chain::{ChainError, ChainTree};
 use crate::tools::fabrik_restart::{run_with_restarts, DEFAULT_RESTARTS};
 use croquis_reference::kernel::{Ran, RunError, Runner};
-use croquis_reference::kernels::fabrik::hinge_twist;
+use croquis_reference::kernels::fabrik::{hinge_twist, limit_frame_basis};
 use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST, FABRIK_ROOT,
     LINK_EFFECTOR, LINK_POLE,
@@ -680,12 +680,10 @@ fn hinge_roll(
     let rest_world = pose.parent_world(rig, ck) * rig.rest(ck).to_mat4();
     let child = pose.local_of(rig, tree.controllers()[end]).translation;
     let (r, h) = hinge.world_frame(&rest_world, child);
-    // The kernel's frame: the axis made square to the rest direction.
-    let r = r.try_normalize()?;
-    let h = (h - r * h.dot(r)).try_normalize()?;
+    let (_, h) = limit_frame_basis(r.to_array(), h.to_array());
     let cone = FabrikLink::cone(0, 0, f64::from(angle).to_radians())
         .with_twist(f64::from(twist).to_radians());
-    let (cos, sin) = hinge_twist(d.to_array(), v.to_array(), h.to_array(), &cone);
+    let (cos, sin) = hinge_twist(d.to_array(), v.to_array(), h, &cone);
     Some(Quat::from_axis_angle(v, sin.atan2(cos)))
 }
 

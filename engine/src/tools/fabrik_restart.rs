@@ -31,23 +31,25 @@
 //! same [`Runner`], so every backend restarts alike.
 
 use croquis_reference::kernel::{Ran, RunError, Runner};
-use croquis_reference::kernels::fabrik::{hinge_twist, limited_direction, Fabrik};
+use croquis_reference::kernels::fabrik::{
+    hinge_twist, limit_frame_basis, limited_direction, Fabrik,
+};
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_ROOT, LINK_CONE,
-    LINK_EFFECTOR, LINK_HINGE,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_MAX_JOINTS,
+    FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR, LINK_HINGE,
 };
 use glam::{Quat, Vec3};
 use std::f32::consts::TAU;
 
 /// Restarts a solve tries by default: all the start poses defined.
 pub const DEFAULT_RESTARTS: u32 = 5;
-/// Start poses defined (restart `i` uses the `i`-th of each list).
+/// Start poses defined (fixed start `i` uses the `i`-th of each list).
 pub const MAX_RESTARTS: u32 = 5;
 
-/// Where restart `i` (1-based) puts each hinge's bone, as a fraction of
+/// Where fixed start `i` puts each hinge's bone, as a fraction of
 /// its arc from min to max: the middle first, then either side.
 const HINGE_AT: [f32; 5] = [0.5, 0.2, 0.8, 0.35, 0.65];
-/// How restart `i` tilts each cone's bone from its rest direction, as a
+/// How fixed start `i` tilts each cone's bone from its rest direction, as a
 /// fraction of the cone's angle (sign: which way) and about which frame
 /// vector (`false`: the axis row, `true`: square to it and the rest).
 const CONE_TILT: [(f32, bool); 5] = [
@@ -297,9 +299,11 @@ fn within_reach(links: &[FabrikLink], rows: &[FabrikJoint]) -> bool {
 }
 
 /// Appends to `out` the rows of one work item (`rows`, table `links`)
-/// moved to restart `start` (1-based; 0 copies them): each limited bone
-/// turned onto its restart direction in its joint's frame, as the bone
-/// into the joint has turned; everything below it carried along.
+/// moved to `start` (copied as they are for an unknown fixed start): each
+/// bone turned onto its start direction (for a fixed start, only the
+/// limited bones, in their joints' frames as the bone into each has
+/// turned), everything below it carried along, and each limited joint's
+/// frame row turned with the bone into it.
 fn start_rows(
     links: &[FabrikLink],
     rows: &[FabrikJoint],
@@ -308,12 +312,14 @@ fn start_rows(
 ) {
     let first = out.len();
     out.extend_from_slice(rows);
-    if matches!(start, Start::Fixed(i) if i >= HINGE_AT.len()) {
+    // The rotation each joint's incoming bone has turned by. Joints per
+    // item are at most FABRIK_MAX_JOINTS (a longer batch is flagged bad by
+    // the first solve and never restarted).
+    let mut turn = [Quat::IDENTITY; FABRIK_MAX_JOINTS as usize];
+    if matches!(start, Start::Fixed(i) if i >= HINGE_AT.len()) || links.len() > turn.len() {
         return;
     }
     let at = |k: usize| Vec3::from(rows[k].position);
-    // The rotation each joint's incoming bone has turned by.
-    let mut turn = vec![Quat::IDENTITY; links.len()];
     for c in 0..links.len() {
         let p = links[c].parent;
         if p == FABRIK_ROOT || p as usize >= c {
@@ -362,15 +368,10 @@ enum Start<'a> {
     Like(&'a [FabrikOut]),
 }
 
-/// The orthonormal frame of a frame row, as the kernel makes it: the rest
-/// direction (+Y when zero) and the axis made square to it (a direction
-/// across the rest when the axis is zero or along it).
+/// The orthonormal frame of a frame row, as the kernel makes it.
 fn frame(r: Vec3, h: Vec3) -> (Vec3, Vec3) {
-    let r = r.try_normalize().unwrap_or(Vec3::Y);
-    let h = (h - r * h.dot(r))
-        .try_normalize()
-        .unwrap_or_else(|| r.any_orthonormal_vector());
-    (r, h)
+    let (r, h) = limit_frame_basis(r.to_array(), h.to_array());
+    (Vec3::from(r), Vec3::from(h))
 }
 
 /// The direction restart `i` (0-based) gives the bone out of a limited
@@ -475,6 +476,16 @@ mod tests {
         assert!(Vec3::from(out[4].position).abs_diff_eq(Vec3::Z, 1e-6));
     }
 
+    /// Batch parameters for [`arm`]: one iteration, `tolerance`.
+    fn params(tolerance: f32) -> FabrikParams {
+        FabrikParams {
+            joints: 5,
+            max_iterations: 1,
+            tolerance,
+            flags: 0,
+        }
+    }
+
     /// The CPU reference, counting its runs.
     struct Counting(usize);
 
@@ -494,12 +505,7 @@ mod tests {
     #[test]
     fn a_stalled_frame_restarts_unless_its_target_is_beyond_reach() {
         let (links, mut rows) = arm();
-        let params = FabrikParams {
-            joints: 5,
-            max_iterations: 1,
-            tolerance: 1e-6,
-            flags: 0,
-        };
+        let params = params(1e-6);
         let mut out = vec![FabrikOut::default(); rows.len()];
         let mut runner = Counting(0);
         run_with_restarts(&mut runner, &params, &links, &rows, 2, &[], &mut out).unwrap();
@@ -529,12 +535,7 @@ mod tests {
             .iter()
             .map(|l| FabrikLink::new(l.parent, l.flags & LINK_EFFECTOR))
             .collect();
-        let mut params = FabrikParams {
-            joints: 5,
-            max_iterations: 1,
-            tolerance: 1e-4,
-            flags: 0,
-        };
+        let mut params = params(1e-4);
         let mut out = vec![FabrikOut::default(); rows.len()];
         let mut runner = Counting(0);
         run_with_restarts(&mut runner, &params, &plain, &rows, 5, &[], &mut out).unwrap();
