@@ -280,16 +280,19 @@ fn seq_rayon_simd_and_vulkan_agree_after_the_same_iterations() {
 /// Every SIMD build this CPU runs (AVX-512, AVX2, the baseline's SSE2)
 /// solves the 100 006-chain set bit for bit as the scalar reference does,
 /// in exact and in fast mode: the builds differ only in register width.
+/// Twice: 10 iterations at tolerance 0 (most lanes of a block run them
+/// all), and up to 200 at 1e-4 (lanes stop one by one, each written out
+/// as it stops while its block goes on).
 #[test]
 fn every_simd_build_equals_the_scalar_reference_bit_for_bit() {
-    let exact = FabrikParams {
+    let runs = [(10, 0.0), (200, 1e-4)].map(|(max_iterations, tolerance)| FabrikParams {
         joints: 0,
-        max_iterations: 10,
-        tolerance: 0.0,
+        max_iterations,
+        tolerance,
         flags: 0,
-    };
+    });
     let mut builds_run = Vec::new();
-    for b in all_batches(exact) {
+    for b in runs.into_iter().flat_map(all_batches) {
         let j = b.params.joints;
         for flags in [0, FABRIK_FAST] {
             let params = FabrikParams { flags, ..b.params };

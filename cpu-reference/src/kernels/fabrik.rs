@@ -203,6 +203,9 @@ trait Shape: Copy {
     fn contributes(&self, i: usize) -> bool;
     fn pole_child(&self, i: usize) -> usize;
     fn simple(&self) -> bool;
+    /// A plain chain known at compile time ([`SimpleChain`]): its passes
+    /// place each joint straight from its neighbour ([`chain_pass`]).
+    const PLAIN: bool = false;
     /// Whether joint `i`'s target row is read (an effector's target, a
     /// pole point, a frame row's axis); the SIMD driver loads only those.
     fn reads_target(&self, _i: usize) -> bool {
@@ -320,6 +323,7 @@ impl Topology {
 struct SimpleChain<const J: usize>;
 
 impl<const J: usize> Shape for SimpleChain<J> {
+    const PLAIN: bool = true;
     #[inline(always)]
     fn joints(&self) -> usize {
         J
@@ -956,31 +960,46 @@ struct BlockRows<'a> {
 }
 
 impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRows<'_> {
-    /// A register group at a time, transposed into rows: a method, not a
+    /// A register group at a time: a group whose lanes all stop is
+    /// transposed into rows; a group where only some do (lanes stopping
+    /// one by one) writes those lanes' rows one by one. A method, not a
     /// closure, so that it is inlined into the SIMD build and its
     /// intrinsics with it.
     #[inline(always)]
     fn write(&mut self, w: &Work<Block<G, K>, N>, lanes: [G::Mask; K], iterations: Block<G, K>) {
-        let lanes = Block::<G, K>::bits(lanes);
+        let all = Block::<G, K>::bits(lanes);
         let (n, j) = (self.chains, self.joints);
+        let full = u64::MAX >> (64 - G::WIDTH);
         for g in (0..K).take_while(|g| g * G::WIDTH < n) {
-            if lanes >> (g * G::WIDTH) & (u64::MAX >> (64 - G::WIDTH)) == 0 {
+            let first = g * G::WIDTH;
+            // Lanes past the block's chains (a short last block) never write.
+            let live = all >> first & full & (u64::MAX >> (64 - (n - first).min(64)));
+            if live == 0 {
                 continue;
             }
             let counts = iterations.groups()[g].count_bits();
-            for i in 0..j {
-                let regs = [
-                    w.px[i].groups()[g],
-                    w.py[i].groups()[g],
-                    w.pz[i].groups()[g],
-                    counts,
-                ];
-                G::lanes_to_rows(regs, |l, r| {
-                    let c = g * G::WIDTH + l;
-                    if c < n && lanes >> c & 1 != 0 {
-                        self.out[c * j + i] = bytemuck::cast(r);
-                    }
-                });
+            let out = &mut self.out[first * j..(first + G::WIDTH).min(n) * j];
+            if live == full {
+                for i in 0..j {
+                    let regs = [
+                        w.px[i].groups()[g],
+                        w.py[i].groups()[g],
+                        w.pz[i].groups()[g],
+                        counts,
+                    ];
+                    G::lanes_to_rows(regs, |l, r| out[l * j + i] = bytemuck::cast(r));
+                }
+                continue;
+            }
+            let mut left = live;
+            while left != 0 {
+                let l = left.trailing_zeros() as usize;
+                left &= left - 1;
+                let count = counts.lanes()[l];
+                for (i, o) in out[l * j..(l + 1) * j].iter_mut().enumerate() {
+                    let at = |v: &[Block<G, K>; N]| v[i].groups()[g].lanes()[l];
+                    *o = bytemuck::cast([at(&w.px), at(&w.py), at(&w.pz), count]);
+                }
             }
         }
     }
@@ -993,6 +1012,9 @@ impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRow
 #[inline(always)]
 fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work<L, N>) {
     let j = t.joints();
+    if S::PLAIN {
+        return chain_pass::<L, N, FAST>(j, w);
+    }
     let zero = L::splat(0.0);
     // Children have larger indices, so a joint's pulls are all in before it
     // is placed; one pull is stored, several are summed from zero.
@@ -1057,6 +1079,65 @@ fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work
             bend_plane(t, w, p);
         }
     }
+}
+
+/// [`pass`] on a plain chain of `j` joints, the same operations in the
+/// same order: the end onto its target, each joint back to its bone
+/// length from the one after it (the root stays), then each joint out
+/// from the one before it, without the tree's pull accumulators.
+#[inline(always)]
+fn chain_pass<L: Lane, const N: usize, const FAST: bool>(j: usize, w: &mut Work<L, N>) {
+    let e = j - 1;
+    (w.px[e], w.py[e], w.pz[e]) = (w.tx[e], w.ty[e], w.tz[e]);
+    for i in (2..j).rev() {
+        chain_step::<L, N, FAST>(w, i, i - 1);
+    }
+    for i in 1..j {
+        chain_step::<L, N, FAST>(w, i - 1, i);
+    }
+}
+
+/// Joint `to` moved to its bone's length from the neighbouring joint
+/// `from`, towards where it was ([`toward`]), one register group after
+/// the other: a group's temporaries then fit in registers, where an
+/// operation at a time across the block's groups spilled them (callgrind,
+/// J = 4: 38 → 32 instructions per chain and iteration). The groups'
+/// dependency chains still overlap in the core's out-of-order window.
+#[inline(always)]
+fn chain_step<L: Lane, const N: usize, const FAST: bool>(
+    w: &mut Work<L, N>,
+    from: usize,
+    to: usize,
+) {
+    // Up to four parts (GROUPS), each called out: a loop over them, even
+    // over a constant list, was not unrolled (6.3 M instructions for 3.0 M).
+    const { assert!(L::PARTS <= 4, "chain_step calls out four parts") };
+    chain_part::<L, N, FAST>(w, from, to, 0);
+    if L::PARTS > 1 {
+        chain_part::<L, N, FAST>(w, from, to, 1);
+    }
+    if L::PARTS > 2 {
+        chain_part::<L, N, FAST>(w, from, to, 2);
+    }
+    if L::PARTS > 3 {
+        chain_part::<L, N, FAST>(w, from, to, 3);
+    }
+}
+
+/// [`chain_step`] on part `k` of the lanes.
+#[inline(always)]
+fn chain_part<L: Lane, const N: usize, const FAST: bool>(
+    w: &mut Work<L, N>,
+    from: usize,
+    to: usize,
+    k: usize,
+) {
+    let f = (w.px[from].part(k), w.py[from].part(k), w.pz[from].part(k));
+    let t = (w.px[to].part(k), w.py[to].part(k), w.pz[to].part(k));
+    let c = toward::<L::Part, FAST>(f, t, w.len[from.max(to)].part(k));
+    w.px[to].set_part(k, c.0);
+    w.py[to].set_part(k, c.1);
+    w.pz[to].set_part(k, c.2);
 }
 
 /// Turns joint `k` about the line parent → child onto the half-plane of its
@@ -1289,15 +1370,21 @@ unsafe fn simd_blocks<S: Shape, const N: usize, G: Group, const K: usize>(
             continue;
         }
         // Joint by joint, a register group at a time; a short block
-        // repeats its last chain.
+        // repeats its last chain. A full block's rows are indexed as they
+        // are, which leaves LLVM no bound to check in the loads.
         for i in 0..j {
             for g in 0..K {
-                let row = |l: usize| -> &[f32; 6] {
-                    bytemuck::cast_ref(&ib[(g * G::WIDTH + l).min(n - 1) * j + i])
-                };
-                load_group([&mut w.px[i], &mut w.py[i], &mut w.pz[i]], g, row, 0);
-                if t.reads_target(i) {
-                    load_group([&mut w.tx[i], &mut w.ty[i], &mut w.tz[i]], g, row, 3);
+                if n == Block::<G, K>::LANES {
+                    let ib = &ib[..rows];
+                    let row = |l: usize| -> &[f32; 6] {
+                        bytemuck::cast_ref(&ib[(g * G::WIDTH + l) * j + i])
+                    };
+                    load_joint(t, &mut w, i, g, row);
+                } else {
+                    let row = |l: usize| -> &[f32; 6] {
+                        bytemuck::cast_ref(&ib[(g * G::WIDTH + l).min(n - 1) * j + i])
+                    };
+                    load_joint(t, &mut w, i, g, row);
                 }
             }
         }
@@ -1307,6 +1394,22 @@ unsafe fn simd_blocks<S: Shape, const N: usize, G: Group, const K: usize>(
             joints: j,
         };
         solve(t, params, &mut w, &mut rows);
+    }
+}
+
+/// Register group `g` of joint `i`'s position (and target, where the
+/// shape reads it) from the group's rows.
+#[inline(always)]
+fn load_joint<'a, S: Shape, G: Group, const K: usize, const N: usize>(
+    t: &S,
+    w: &mut Work<Block<G, K>, N>,
+    i: usize,
+    g: usize,
+    row: impl Fn(usize) -> &'a [f32; 6] + Copy,
+) {
+    load_group([&mut w.px[i], &mut w.py[i], &mut w.pz[i]], g, row, 0);
+    if t.reads_target(i) {
+        load_group([&mut w.tx[i], &mut w.ty[i], &mut w.tz[i]], g, row, 3);
     }
 }
 

@@ -35,9 +35,36 @@ pub(super) trait Lane:
     fn not(a: Self::Mask) -> Self::Mask;
     fn any(a: Self::Mask) -> bool;
     fn all(a: Self::Mask) -> bool;
+    /// A register group of the value: [`Multi`]'s `K` groups; any other
+    /// lane type is one group, itself. The plain-chain passes work a group
+    /// at a time (`chain_step`).
+    type Part: Lane;
+    /// How many parts the value has.
+    const PARTS: usize = 1;
+    /// Part `k < PARTS`.
+    fn part(self, k: usize) -> Self::Part;
+    /// Sets part `k < PARTS`.
+    fn set_part(&mut self, k: usize, v: Self::Part);
 }
 
+/// [`Lane::Part`] of a lane type that is one register group.
+macro_rules! whole_part {
+    () => {
+        type Part = Self;
+        #[inline(always)]
+        fn part(self, _: usize) -> Self {
+            self
+        }
+        #[inline(always)]
+        fn set_part(&mut self, _: usize, v: Self) {
+            *self = v;
+        }
+    };
+}
+pub(super) use whole_part;
+
 impl Lane for f32 {
+    whole_part!();
     type Mask = bool;
     #[inline(always)]
     fn splat(v: f32) -> Self {
@@ -128,6 +155,7 @@ elementwise_ops!([const W: usize] Lanes<W>, W);
     reason = "one indexed loop over lanes compiles to one vector instruction"
 )]
 impl<const W: usize> Lane for Lanes<W> {
+    whole_part!();
     type Mask = [u32; W];
     #[inline(always)]
     fn splat(v: f32) -> Self {
@@ -231,6 +259,16 @@ elementwise_ops!([L: Lane, const K: usize] Multi<L, K>, K);
 )]
 impl<L: Lane, const K: usize> Lane for Multi<L, K> {
     type Mask = [L::Mask; K];
+    type Part = L;
+    const PARTS: usize = K;
+    #[inline(always)]
+    fn part(self, k: usize) -> L {
+        self.0[k]
+    }
+    #[inline(always)]
+    fn set_part(&mut self, k: usize, v: L) {
+        self.0[k] = v;
+    }
     #[inline(always)]
     fn splat(v: f32) -> Self {
         Multi([L::splat(v); K])

@@ -21,7 +21,7 @@
 
 #[cfg(doc)]
 use super::lanes::rsqrt_estimate4;
-use super::lanes::{Group, Lane};
+use super::lanes::{whole_part, Group, Lane};
 use std::arch::x86_64::*;
 use std::ops::{Add, Div, Mul, Sub};
 
@@ -143,6 +143,7 @@ group!(Avx16, 16, {
 
 // SAFETY (every block in both impls): see the module's soundness note.
 impl Lane for Avx8 {
+    whole_part!();
     type Mask = __m256;
     #[inline(always)]
     fn splat(v: f32) -> Self {
@@ -195,6 +196,7 @@ impl Lane for Avx8 {
 }
 
 impl Lane for Avx16 {
+    whole_part!();
     type Mask = __mmask16;
     #[inline(always)]
     fn splat(v: f32) -> Self {
