@@ -194,7 +194,8 @@ impl Topology {
 
 /// The chain shape as the solver reads it: the checked [`Topology`] of any
 /// table, or [`SimpleChain`], the same answers known at compile time so that
-/// the block driver's loops unroll and its state stays in registers.
+/// the block driver's branches on the shape fold away and its passes are
+/// the plain chain's ([`chain_pass`]).
 trait Shape: Copy {
     fn joints(&self) -> usize;
     fn parent(&self, i: usize) -> usize;
@@ -1543,7 +1544,7 @@ fn simd_shape<S: Shape, const N: usize>(
 
 /// `simd_shape::<SimpleChain<J>, J>` for `$j` = J in 2..=16, else `$other`.
 /// Longer plain chains run the table-driven kernel: each size here is four
-/// unrolled passes in three builds, and sizes past 16 cost compile minutes
+/// specialised passes in three builds, and sizes past 16 cost compile minutes
 /// for chains no rig of ours has (a CMU spine and arm is 10).
 macro_rules! simple_chain_blocks {
     ($j:expr, $other:expr, $params:ident, $items:ident, $out:ident, $build:ident) => {
@@ -1562,8 +1563,8 @@ macro_rules! simple_chain_blocks {
 
 /// The dispatch rule of the SIMD drivers: a plain simple chain (joint
 /// `i`'s parent is `i − 1`, one effector at the end, no bend-plane joint)
-/// runs the block kernel specialised for its joint count, so its loops
-/// unroll and its state stays in registers; any other shape (trees with
+/// runs the block kernel specialised for its joint count (constant loop
+/// bounds, the plain passes, no table reads); any other shape (trees with
 /// sub-bases, bend planes) runs the same solver reading the topology
 /// tables at run time.
 fn simd_dispatch(
