@@ -10,59 +10,16 @@
 //! unconstrained batch at B = 100 000, J = 4 on every backend.
 
 use criterion::{Criterion, Throughput};
-use croquis_benches::{bench_backends, engine, vulkan_kernel};
+use croquis_benches::{bench_backends, engine, fabrik_chains, vulkan_kernel};
 use croquis_engine::{BackendChoice, Engine, EngineOptions};
 use croquis_reference::kernel::{CpuRunner, Runner};
 use croquis_reference::kernels::fabrik::{fabrik_simd, Fabrik};
 use croquis_reference::layout::{
-    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_ROOT, LINK_EFFECTOR,
+    FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_ROOT,
 };
-use croquis_tests::Pcg32;
 use glam::Vec3;
 
 const ITERATIONS: u32 = 10;
-
-fn batch(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
-    let links = (0..j)
-        .map(|i| {
-            FabrikLink::new(
-                if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
-                if i == j - 1 { LINK_EFFECTOR } else { 0 },
-            )
-        })
-        .collect();
-    let mut rng = Pcg32::new((chains * 31 + j) as u64);
-    let mut items = Vec::with_capacity(chains * j);
-    for _ in 0..chains {
-        let mut p = Vec3::ZERO;
-        let mut pts = Vec::with_capacity(j);
-        let mut reach = 0.0;
-        for i in 0..j {
-            if i > 0 {
-                let d = Vec3::new(
-                    rng.range(-1.0, 1.0),
-                    rng.range(0.2, 1.0),
-                    rng.range(-1.0, 1.0),
-                );
-                let l = rng.range(0.5, 1.0);
-                p += d.normalize() * l;
-                reach += l;
-            }
-            pts.push(p);
-        }
-        // Inside half the reach: reachable, never the straight shortcut.
-        let t = Vec3::new(
-            rng.range(-0.3, 0.3),
-            rng.range(0.1, 0.4),
-            rng.range(-0.3, 0.3),
-        ) * reach;
-        items.extend(pts.iter().map(|q| FabrikJoint {
-            position: q.to_array(),
-            target: t.to_array(),
-        }));
-    }
-    (links, items)
-}
 
 fn fabrik(c: &mut Criterion) {
     let engine = engine();
@@ -75,7 +32,7 @@ fn fabrik(c: &mut Criterion) {
     group.sample_size(10);
     for (label, chains) in [("240x64", 240 * 64), ("100000", 100_000)] {
         for j in [4usize, 16] {
-            let (links, items) = batch(chains, j);
+            let (links, items) = fabrik_chains(chains, j);
             let params = FabrikParams {
                 joints: j as u32,
                 max_iterations: ITERATIONS,
@@ -140,12 +97,12 @@ fn fabrik(c: &mut Criterion) {
     group.finish();
 }
 
-/// [`batch`] with every joint but the end limited (a cone on the root,
+/// [`fabrik_chains`] with every joint but the end limited (a cone on the root,
 /// hinges after it, the cone twisting by `twist` radians), each frame row
 /// the bone's input direction and an axis across it: what a limited
 /// trajectory edit adds per item.
 fn limited_batch(chains: usize, j: usize, twist: f64) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
-    let (links, items) = batch(chains, j);
+    let (links, items) = fabrik_chains(chains, j);
     let limited = j - 1;
     let mut table: Vec<FabrikLink> = links
         .iter()
@@ -186,7 +143,7 @@ fn fabrik_limits(c: &mut Criterion) {
     let (chains, j) = (100_000, 4);
     let elements = (chains as u64) * u64::from(ITERATIONS);
     for (label, (links, items)) in [
-        ("free", batch(chains, j)),
+        ("free", fabrik_chains(chains, j)),
         ("limits", limited_batch(chains, j, 0.0)),
         ("limits-twist", limited_batch(chains, j, 60f64.to_radians())),
     ] {

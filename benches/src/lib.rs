@@ -6,6 +6,9 @@
 use criterion::{BenchmarkGroup, BenchmarkId, Throughput};
 use croquis_engine::{BackendChoice, Engine, EngineOptions, KernelSession, Ran};
 use croquis_reference::kernel::Kernel;
+use croquis_reference::layout::{FabrikJoint, FabrikLink, FABRIK_ROOT, LINK_EFFECTOR};
+use croquis_tests::Pcg32;
+use glam::Vec3;
 use std::time::{Duration, Instant};
 
 /// The engine for benches: Vulkan when present (no validation layer: it
@@ -87,4 +90,49 @@ pub fn vulkan_kernel<K: Kernel>(
             total
         })
     });
+}
+
+/// The FABRIK benches' batch: `chains` plain chains of `j` joints (random
+/// bones of length 0.5–1 going up), each with a reachable target inside
+/// half its reach (never the straight shortcut). Seeded by the sizes.
+pub fn fabrik_chains(chains: usize, j: usize) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+    let links = (0..j)
+        .map(|i| {
+            FabrikLink::new(
+                if i == 0 { FABRIK_ROOT } else { i as u32 - 1 },
+                if i == j - 1 { LINK_EFFECTOR } else { 0 },
+            )
+        })
+        .collect();
+    let mut rng = Pcg32::new((chains * 31 + j) as u64);
+    let mut items = Vec::with_capacity(chains * j);
+    for _ in 0..chains {
+        let mut p = Vec3::ZERO;
+        let mut pts = Vec::with_capacity(j);
+        let mut reach = 0.0;
+        for i in 0..j {
+            if i > 0 {
+                let d = Vec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(0.2, 1.0),
+                    rng.range(-1.0, 1.0),
+                );
+                let l = rng.range(0.5, 1.0);
+                p += d.normalize() * l;
+                reach += l;
+            }
+            pts.push(p);
+        }
+        // Inside half the reach: reachable, never the straight shortcut.
+        let t = Vec3::new(
+            rng.range(-0.3, 0.3),
+            rng.range(0.1, 0.4),
+            rng.range(-0.3, 0.3),
+        ) * reach;
+        items.extend(pts.iter().map(|q| FabrikJoint {
+            position: q.to_array(),
+            target: t.to_array(),
+        }));
+    }
+    (links, items)
 }
