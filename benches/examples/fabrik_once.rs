@@ -6,7 +6,7 @@
 
 use croquis_benches::fabrik_chains;
 use croquis_reference::kernels::fabrik::fabrik_simd;
-use croquis_reference::layout::{FabrikOut, FabrikParams, FABRIK_FAST};
+use croquis_reference::layout::{FabrikOut, FabrikParams, FABRIK_FAST, FABRIK_MAX_JOINTS};
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -17,6 +17,12 @@ fn main() -> Result<(), String> {
         a.parse().map_err(|e| format!("{a}: {e}"))
     };
     let (chains, joints, iterations) = (number(0)?, number(1)?, number(2)?);
+    // The batch is built whole in memory: bounded, as the kernel's joints are.
+    if !(1..=1_000_000).contains(&chains) || !(2..=FABRIK_MAX_JOINTS).contains(&joints) {
+        return Err(format!(
+            "CHAINS must be 1..=1000000 and JOINTS 2..={FABRIK_MAX_JOINTS}"
+        ));
+    }
     let (links, items) = fabrik_chains(chains as usize, joints as usize);
     let params = FabrikParams {
         joints,
