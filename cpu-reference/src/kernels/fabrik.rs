@@ -904,7 +904,7 @@ fn solve<L: Lane, S: Shape, const N: usize>(
         }
     }
 
-    let mut iters = zero;
+    let mut iters = 0;
     let mut active = L::and(L::not(straight), L::not(converged(t, w, tol2)));
     if !L::all(active) {
         rows.write(w, L::not(active), iters);
@@ -918,7 +918,7 @@ fn solve<L: Lane, S: Shape, const N: usize>(
         } else {
             pass::<L, S, N, false>(t, w);
         }
-        iters = iters + one;
+        iters += 1;
         let still = L::and(active, L::not(converged(t, w, tol2)));
         if !L::all(still) {
             let done = L::and(active, L::not(still));
@@ -936,17 +936,17 @@ fn solve<L: Lane, S: Shape, const N: usize>(
 /// Where [`solve`] writes its lanes, each once, when it stops iterating.
 trait Rows<L: Lane, const N: usize> {
     /// Writes the lanes set in `lanes`, solved in `iterations`.
-    fn write(&mut self, w: &Work<L, N>, lanes: L::Mask, iterations: L);
+    fn write(&mut self, w: &Work<L, N>, lanes: L::Mask, iterations: u32);
 }
 
 /// One item's output rows.
 impl<const N: usize> Rows<f32, N> for &mut [FabrikOut] {
     #[inline(always)]
-    fn write(&mut self, w: &Work<f32, N>, _: bool, iterations: f32) {
+    fn write(&mut self, w: &Work<f32, N>, _: bool, iterations: u32) {
         for (i, o) in self.iter_mut().enumerate() {
             *o = FabrikOut {
                 position: [w.px[i], w.py[i], w.pz[i]],
-                iterations: iterations as u32,
+                iterations,
             };
         }
     }
@@ -961,26 +961,28 @@ struct BlockRows<'a> {
 }
 
 impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRows<'_> {
-    /// A register group at a time: a group whose lanes all stop is
-    /// transposed into rows; a group where only some do (lanes stopping
-    /// one by one) writes those lanes' rows one by one. A method, not a
-    /// closure, so that it is inlined into the SIMD build and its
-    /// intrinsics with it.
+    /// The stopping lanes found one after the other from the block's mask
+    /// bits: a register group whose lanes all stop is transposed into rows,
+    /// any other lane writes its own rows. Lanes stop one or two at a time
+    /// in a block that goes on, so walking the set bits costs a few
+    /// instructions per lane where a walk over the groups cost ~100 per
+    /// event (callgrind). A method, not a closure, so that it is inlined
+    /// into the SIMD build and its intrinsics with it.
     #[inline(always)]
-    fn write(&mut self, w: &Work<Block<G, K>, N>, lanes: [G::Mask; K], iterations: Block<G, K>) {
-        let all = Block::<G, K>::bits(lanes);
+    fn write(&mut self, w: &Work<Block<G, K>, N>, lanes: [G::Mask; K], iterations: u32) {
         let (n, j) = (self.chains, self.joints);
         let full = u64::MAX >> (64 - G::WIDTH);
-        for g in (0..K).take_while(|g| g * G::WIDTH < n) {
-            let first = g * G::WIDTH;
-            // Lanes past the block's chains (a short last block) never write.
-            let live = all >> first & full & (u64::MAX >> (64 - (n - first).min(64)));
-            if live == 0 {
-                continue;
-            }
-            let counts = iterations.groups()[g].count_bits();
-            let out = &mut self.out[first * j..(first + G::WIDTH).min(n) * j];
-            if live == full {
+        // Lanes past the block's chains (a short last block) never write.
+        let mut left = Block::<G, K>::bits(lanes) & (u64::MAX >> (64 - n.clamp(1, 64)));
+        while left != 0 {
+            let l = left.trailing_zeros() as usize;
+            let (g, k) = (l / G::WIDTH, l % G::WIDTH);
+            // `l` is the lowest bit left: a group's first lane when all its
+            // lanes stop.
+            if k == 0 && left >> l & full == full {
+                left &= !(full << l);
+                let out = &mut self.out[l * j..(l + G::WIDTH) * j];
+                let counts = G::splat(f32::from_bits(iterations));
                 for i in 0..j {
                     let regs = [
                         w.px[i].groups()[g],
@@ -988,19 +990,17 @@ impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRow
                         w.pz[i].groups()[g],
                         counts,
                     ];
-                    G::lanes_to_rows(regs, |l, r| out[l * j + i] = bytemuck::cast(r));
+                    G::lanes_to_rows(regs, |r, row| out[r * j + i] = bytemuck::cast(row));
                 }
                 continue;
             }
-            let mut left = live;
-            while left != 0 {
-                let l = left.trailing_zeros() as usize;
-                left &= left - 1;
-                let count = counts.lanes()[l];
-                for (i, o) in out[l * j..(l + 1) * j].iter_mut().enumerate() {
-                    let at = |v: &[Block<G, K>; N]| v[i].groups()[g].lanes()[l];
-                    *o = bytemuck::cast([at(&w.px), at(&w.py), at(&w.pz), count]);
-                }
+            left &= left - 1;
+            for (i, o) in self.out[l * j..(l + 1) * j].iter_mut().enumerate() {
+                let at = |v: &[Block<G, K>; N]| v[i].groups()[g].lanes()[k];
+                *o = FabrikOut {
+                    position: [at(&w.px), at(&w.py), at(&w.pz)],
+                    iterations,
+                };
             }
         }
     }

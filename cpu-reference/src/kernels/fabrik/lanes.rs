@@ -405,16 +405,6 @@ pub(super) trait Group: Lane {
             put(l, regs.map(|r| r.lanes()[l]));
         }
     }
-
-    /// Each lane, a whole number below 2^24, as the bits of that `u32`.
-    #[inline(always)]
-    fn count_bits(self) -> Self {
-        let mut r = self;
-        for x in r.lanes_mut() {
-            *x = f32::from_bits(*x as u32);
-        }
-        r
-    }
 }
 
 impl<const W: usize> Group for Lanes<W> {

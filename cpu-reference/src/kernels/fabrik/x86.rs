@@ -128,11 +128,6 @@ group!(Avx8, 8, {
             }
         }
     }
-    #[inline(always)]
-    fn count_bits(self) -> Self {
-        // SAFETY: AVX (the module's soundness note).
-        Avx8(unsafe { _mm256_castsi256_ps(_mm256_cvttps_epi32(self.0)) })
-    }
 });
 group!(Avx16, 16, {
     #[inline(always)]
