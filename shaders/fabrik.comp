@@ -25,28 +25,7 @@ layout(std430, binding = 1) readonly buffer Items { FabrikJoint items[]; };
 layout(std430, binding = 2) writeonly buffer Outs { FabrikOut outs[]; };
 DECLARE_PUSH(FabrikParams)
 
-#ifdef JOINTS
-// Whether the table is the plain simple chain of JOINTS joints (joint i's
-// parent is i - 1, the only effector the end, no pole on an inner joint,
-// no limit): what the engine sends this variant, and what the CPU's
-// `Topology::is_plain_chain` accepts of a valid table. Checked per
-// invocation with the links read in unrolled code (the general
-// fabrik_topology keeps its arrays in memory on lavapipe).
-bool fabrik_variant_table_ok(uint j) {
-    uint rows = uint(links.length());
-    bool ok = j == uint(JOINTS) && rows >= j;
-    [[unroll]] for (int i = 0; i < JOINTS; i++) {
-        FabrikLink l = links[min(uint(i), max(rows, 1u) - 1u)];
-        uint parent = i == 0 ? FABRIK_ROOT : uint(i - 1);
-        bool effector = (l.flags & LINK_EFFECTOR) != 0u;
-        bool inner = i > 0 && i < JOINTS - 1;
-        ok = ok && l.parent == parent && effector == (i == JOINTS - 1)
-            && (l.flags & (LINK_HINGE | LINK_CONE)) == 0u
-            && !(inner && (l.flags & LINK_POLE) != 0u);
-    }
-    return ok;
-}
-#elif defined(LIMITED_JOINTS)
+#ifdef LIMITED_JOINTS
 // Whether the table is a plain chain of LIMITED_JOINTS joints followed by
 // frame rows (roots, no effector or limit) only, every limited joint naming one of
 // them: what the engine sends this variant (the CPU's
@@ -76,7 +55,7 @@ bool fabrik_limited_table_ok(uint j, out uint kind[LIMITED_JOINTS], out vec4 lim
     }
     return ok;
 }
-#else
+#elif !defined(JOINTS)
 // Reads the table and derives the shape; false when the batch is malformed.
 bool fabrik_read_shape(uint j) {
     bool ok = j > 0u && j <= FABRIK_MAX_JOINTS && uint(links.length()) >= j;
@@ -131,8 +110,11 @@ void main() {
         return;
     }
 #ifdef JOINTS
-    bool served = fabrik_variant_table_ok(j);
-    // Rows per item (the table check made j equal to it).
+    // The engine sends this variant only a table that the seam validated
+    // and the CPU's `Topology::is_plain_chain` accepted (Fabrik::variant):
+    // it is not read again here (per invocation, on lavapipe, that cost
+    // 8 % of the kernel at JOINTS = 16).
+    bool served = j == uint(JOINTS);
     uint stride = uint(JOINTS);
 #else
     uint frame[LIMITED_JOINTS];

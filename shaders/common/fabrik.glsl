@@ -543,19 +543,21 @@ uint fabrik_solve(uint j, FabrikParams params) {
 #define FABRIK_CHAIN LIMITED_JOINTS
 #endif
 
-// The point at distance d from q towards p (+Y when they coincide).
+// The point at distance d from q towards p (+Y when they coincide), with
+// selects for the unrolled variants. The scale of a coincident pair is
+// inf or NaN and never selected, so it needs no guard of its own.
 vec3 fabrik_toward_sel(vec3 q, vec3 p, float d) {
     precise vec3 v = p - q;
     if (f_fast) {
         precise float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
         bool tiny = l2 <= MIN_SEGMENT * MIN_SEGMENT;
-        precise float sf = d * inversesqrt(tiny ? 1.0 : l2);
+        precise float sf = d * inversesqrt(l2);
         precise vec3 rf = q + (tiny ? vec3(0.0, d, 0.0) : v * sf);
         return rf;
     }
     float len = fabrik_length(v);
     bool bad = len <= MIN_SEGMENT;
-    precise float s = d / (bad ? 1.0 : len);
+    precise float s = d / len;
     precise vec3 r = q + (bad ? vec3(0.0, d, 0.0) : v * s);
     return r;
 }
@@ -685,19 +687,22 @@ void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][FABRIK_CHAIN], vec3 te[FABR
         if (!any_running) {
             break;
         }
+        // The forward pass proposes positions beside the chain's; the
+        // backward pass keeps a stopped chain's joints with one select per
+        // joint instead of one per joint and pass.
+        vec3 fwd[FABRIK_WORKS][FABRIK_CHAIN];
         [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-            cp[w][FABRIK_CHAIN - 1] = running[w] ? te[w] : cp[w][FABRIK_CHAIN - 1];
+            fwd[w][FABRIK_CHAIN - 1] = te[w];
         }
         [[unroll]] for (int i = FABRIK_CHAIN - 1; i >= 2; i--) {
             [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
-                vec3 r = fabrik_chain_parent(w, i - 1, cp[w][i - 1], cp[w][i], cl[w][i]);
-                cp[w][i - 1] = running[w] ? r : cp[w][i - 1];
+                fwd[w][i - 1] = fabrik_chain_parent(w, i - 1, cp[w][i - 1], fwd[w][i], cl[w][i]);
             }
         }
         [[unroll]] for (int i = 1; i < FABRIK_CHAIN; i++) {
             [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
                 vec3 q = cp[w][max(i - 2, 0)];
-                vec3 r = fabrik_chain_child(w, i - 1, q, cp[w][i - 1], cp[w][i], cl[w][i]);
+                vec3 r = fabrik_chain_child(w, i - 1, q, cp[w][i - 1], fwd[w][i], cl[w][i]);
                 cp[w][i] = running[w] ? r : cp[w][i];
             }
         }
