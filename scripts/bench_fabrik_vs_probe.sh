@@ -18,8 +18,11 @@ cargo build --release --locked --manifest-path "$probe/Cargo.toml" --target-dir 
 # --workspace, not -p: the same feature set as the test build, so nothing
 # is rebuilt (-p re-resolves features and recompiles every crate).
 cargo bench --locked --workspace --bench kernels --no-run
+# The probe's four-chains-per-invocation shader layouts beside its plain
+# AoS one: the lavapipe ratio is to the best of them at each size.
 probe_run() {
-  LIMITS_B=15360,100000 LIMITS_J=4,16 LIMITS_VARIANTS="AoS,AoS4 x4+constN" \
+  LIMITS_B=15360,100000 LIMITS_J=4,16 \
+    LIMITS_VARIANTS="AoS,AoS x4,AoS4 x4,AoS x4+constN,AoS4 x4+constN" \
     target/limits-probe/release/limits fabrik | tee "$out/probe-$1.txt"
 }
 # The probe runs before and after Croquis, and its better figure of the

@@ -66,9 +66,15 @@ fn run() -> Result<(), String> {
                 define.as_ref(),
                 works,
             )?;
-            let module = validate(&words, name)?;
-            let variant = define.as_ref().map(|(d, v)| (d.as_str(), *v));
-            write_entry(&mut table, name, stem, variant, works, &words, &module)?;
+            let (module, scalar_layout) = validate(&words, name, &source)?;
+            let build = Build {
+                name,
+                stem,
+                variant: define.as_ref().map(|(d, v)| (d.as_str(), *v)),
+                works,
+                scalar_layout,
+            };
+            write_entry(&mut table, &build, &words, &module)?;
         }
     }
     table.push_str("];\n");
@@ -178,17 +184,33 @@ fn compile(
     Ok(artifact.as_binary().to_vec())
 }
 
-fn validate(words: &[u32], name: &str) -> Result<Module, String> {
+/// naga-validates the module. A source that declares
+/// `GL_EXT_scalar_block_layout` may lay its buffers out beyond naga's
+/// std430 rules (a `vec3` at offset 12): then every check but the struct
+/// layouts runs, the layout test compares each row with its Rust type, and
+/// the module is marked as needing the `scalarBlockLayout` feature (`true`).
+fn validate(words: &[u32], name: &str, source: &str) -> Result<(Module, bool), String> {
     let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
     let module = naga::front::spv::parse_u8_slice(&bytes, &naga::front::spv::Options::default())
         .map_err(|e| format!("{name}.comp: naga could not read the SPIR-V: {e}"))?;
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::all(),
-    )
-    .validate(&module)
-    .map_err(|e| format!("{name}.comp: naga validation failed: {e:?}"))?;
-    Ok(module)
+    let check = |flags| {
+        naga::valid::Validator::new(flags, naga::valid::Capabilities::all())
+            .validate(&module)
+            .map(|_| ())
+            .map_err(|e| format!("{name}.comp: naga validation failed: {e:?}"))
+    };
+    let strict = check(naga::valid::ValidationFlags::all());
+    let scalar = match strict {
+        Ok(()) => false,
+        Err(e) if !source.contains("GL_EXT_scalar_block_layout") => return Err(e),
+        Err(_) => {
+            check(
+                naga::valid::ValidationFlags::all() - naga::valid::ValidationFlags::STRUCT_LAYOUTS,
+            )?;
+            true
+        }
+    };
+    Ok((module, scalar))
 }
 
 /// The layout of a struct type as Rust source for a `StructLayout`.
@@ -217,15 +239,28 @@ fn struct_layout(
     Ok(s)
 }
 
+/// What one table entry records besides the module.
+struct Build<'a> {
+    name: &'a str,
+    stem: &'a str,
+    variant: Option<(&'a str, u32)>,
+    works: u32,
+    scalar_layout: bool,
+}
+
 fn write_entry(
     out: &mut String,
-    name: &str,
-    stem: &str,
-    variant: Option<(&str, u32)>,
-    works: u32,
+    build: &Build,
     words: &[u32],
     module: &Module,
 ) -> Result<(), String> {
+    let &Build {
+        name,
+        stem,
+        variant,
+        works,
+        scalar_layout,
+    } = build;
     let entry = module
         .entry_points
         .first()
@@ -265,6 +300,7 @@ fn write_entry(
         None => out.push_str("        variant: None,\n"),
     }
     let _ = writeln!(out, "        works_per_invocation: {works},");
+    let _ = writeln!(out, "        scalar_layout: {scalar_layout},");
     let _ = write!(out, "        spirv: &[");
     for (i, w) in words.iter().enumerate() {
         if i % 8 == 0 {

@@ -3,6 +3,7 @@
 // croquis:works_per_invocation 4
 #if defined(JOINTS) || defined(LIMITED_JOINTS)
 #extension GL_EXT_control_flow_attributes : require
+#extension GL_EXT_scalar_block_layout : require
 #endif
 // Batched FABRIK: one invocation = one chain (tree) at one frame, reading
 // params.joints item rows and writing as many output rows; the table is the
@@ -21,7 +22,25 @@ layout(local_size_x = WG_SIZE) in;
 #include "fabrik.glsl"
 
 layout(std430, binding = 0) readonly buffer Table { FabrikLink links[]; };
+#if defined(JOINTS) || defined(LIMITED_JOINTS)
+// FabrikJoint's bytes in the scalar block layout (position at 0, target
+// at 12, 24 per row: the layout test holds it to the Rust type), so that
+// a row's position is one three-float load: lavapipe loads a buffer
+// value lane by lane, and three one-float loads cost it a tenth of the
+// kernel. Only the variants need the scalarBlockLayout feature (the
+// engine runs the plain build on a device without it).
+struct FabrikJointRow {
+    vec3 position;
+    vec3 target;
+};
+layout(scalar, binding = 1) readonly buffer Items { FabrikJointRow items[]; };
+#define ITEM_POSITION(r) items[r].position
+#define ITEM_TARGET(r) items[r].target
+#else
 layout(std430, binding = 1) readonly buffer Items { FabrikJoint items[]; };
+#define ITEM_POSITION(r) vec3(items[r].position[0], items[r].position[1], items[r].position[2])
+#define ITEM_TARGET(r) vec3(items[r].target[0], items[r].target[1], items[r].target[2])
+#endif
 layout(std430, binding = 2) writeonly buffer Outs { FabrikOut outs[]; };
 DECLARE_PUSH(FabrikParams)
 
@@ -75,9 +94,7 @@ bool fabrik_read_shape(uint j) {
 void fabrik_reject(uint work, uint j) {
     uint base = work * j;
     for (uint i = 0u; i < j; i++) {
-        FabrikJoint row = items[base + i];
-        outs[base + i] = FabrikOut(
-            vec3(row.position[0], row.position[1], row.position[2]), FABRIK_BAD_BATCH);
+        outs[base + i] = FabrikOut(ITEM_POSITION(base + i), FABRIK_BAD_BATCH);
     }
 }
 
@@ -90,9 +107,8 @@ void fabrik_general(uint work, uint j, bool ok) {
         return;
     }
     for (uint i = 0u; i < j; i++) {
-        FabrikJoint row = items[base + i];
-        f_p[i] = vec3(row.position[0], row.position[1], row.position[2]);
-        f_t[i] = vec3(row.target[0], row.target[1], row.target[2]);
+        f_p[i] = ITEM_POSITION(base + i);
+        f_t[i] = ITEM_TARGET(base + i);
     }
     uint iters = fabrik_solve(j, pc.params);
     for (uint i = 0u; i < j; i++) {
@@ -128,18 +144,15 @@ void main() {
         [[unroll]] for (int w = 0; w < FABRIK_WORKS; w++) {
             uint base = min(first + uint(w), count - 1u) * stride;
             [[unroll]] for (int i = 0; i < FABRIK_CHAIN; i++) {
-                FabrikJoint row = items[base + uint(i)];
-                cp[w][i] = vec3(row.position[0], row.position[1], row.position[2]);
+                cp[w][i] = ITEM_POSITION(base + uint(i));
 #ifdef LIMITED_JOINTS
                 if (fc_kind[i] != 0u) {
-                    FabrikJoint f = items[base + frame[i]];
-                    fc_r0[w][i] = vec3(f.position[0], f.position[1], f.position[2]);
-                    fc_h0[w][i] = vec3(f.target[0], f.target[1], f.target[2]);
+                    fc_r0[w][i] = ITEM_POSITION(base + frame[i]);
+                    fc_h0[w][i] = ITEM_TARGET(base + frame[i]);
                 }
 #endif
             }
-            FabrikJoint last = items[base + uint(FABRIK_CHAIN - 1)];
-            te[w] = vec3(last.target[0], last.target[1], last.target[2]);
+            te[w] = ITEM_TARGET(base + uint(FABRIK_CHAIN - 1));
         }
         uint iters[FABRIK_WORKS];
         fabrik_solve_chains(cp, te, pc.params, iters);
@@ -153,9 +166,7 @@ void main() {
 #ifdef LIMITED_JOINTS
                 // The frame rows are roots: copied through.
                 for (uint i = uint(FABRIK_CHAIN); i < j; i++) {
-                    FabrikJoint row = items[base + i];
-                    outs[base + i] = FabrikOut(
-                        vec3(row.position[0], row.position[1], row.position[2]), iters[w]);
+                    outs[base + i] = FabrikOut(ITEM_POSITION(base + i), iters[w]);
                 }
 #endif
             }

@@ -57,6 +57,10 @@ pub struct Shader {
     /// Consecutive work items one invocation handles (1 for plain builds;
     /// see `// croquis:works_per_invocation` in `build.rs`).
     pub works_per_invocation: u32,
+    /// Whether its buffers use the scalar block layout
+    /// (`GL_EXT_scalar_block_layout`): a device runs it only with the
+    /// `scalarBlockLayout` feature enabled.
+    pub scalar_layout: bool,
     /// SPIR-V words.
     pub spirv: &'static [u32],
     /// `local_size_x/y/z`.

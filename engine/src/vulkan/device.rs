@@ -47,6 +47,9 @@ pub struct DeviceInfo {
     pub unified_memory: bool,
     /// Whether the validation layer is on.
     pub validation: bool,
+    /// Whether `scalarBlockLayout` is enabled (when the device has it):
+    /// shaders built with the scalar block layout run only then.
+    pub scalar_block_layout: bool,
     /// `vendorID`, `deviceID` and `pipelineCacheUUID`: which saved
     /// pipeline caches this device can read.
     pub cache_identity: CacheIdentity,
@@ -235,7 +238,19 @@ impl Device {
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
-        let create = vk::DeviceCreateInfo::default().queue_create_infos(&queue_info);
+        // The scalar block layout lets the FABRIK variants read a row's
+        // position as one vec3 (lavapipe: a tenth of the kernel's time);
+        // enabled whenever the device has it.
+        let mut has12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut has = vk::PhysicalDeviceFeatures2::default().push_next(&mut has12);
+        // SAFETY: a plain query on a live physical device of a 1.2+ instance.
+        unsafe { instance.get_physical_device_features2(physical, &mut has) };
+        let scalar = has12.scalar_block_layout == vk::TRUE;
+        let mut enable12 =
+            vk::PhysicalDeviceVulkan12Features::default().scalar_block_layout(scalar);
+        let create = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_info)
+            .push_next(&mut enable12);
         // SAFETY: physical device and create info are valid.
         let raw = match unsafe { instance.create_device(physical, &create, None) } {
             Ok(d) => d,
@@ -252,7 +267,7 @@ impl Device {
         };
         // SAFETY: family and index 0 exist by construction.
         let queue = unsafe { raw.get_device_queue(queue_family, 0) };
-        let info = describe(&instance, physical, queue_family, validate);
+        let info = describe(&instance, physical, queue_family, validate, scalar);
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
             device: raw.clone(),
@@ -396,6 +411,7 @@ fn describe(
     pd: vk::PhysicalDevice,
     family: u32,
     validation: bool,
+    scalar_block_layout: bool,
 ) -> DeviceInfo {
     // SAFETY: plain queries on a live instance.
     let (props, mem, families) = unsafe {
@@ -436,6 +452,7 @@ fn describe(
             .then_some(l.timestamp_period),
         unified_memory: unified,
         validation,
+        scalar_block_layout,
         cache_identity: CacheIdentity {
             vendor_id: props.vendor_id,
             device_id: props.device_id,

@@ -26,6 +26,12 @@ impl Pipeline {
         shader: &'static Shader,
         cache: vk::PipelineCache,
     ) -> Result<Self, EngineError> {
+        if shader.scalar_layout && !device.info.scalar_block_layout {
+            return Err(EngineError::Unavailable(format!(
+                "shader `{}` needs the scalarBlockLayout feature, which {} lacks",
+                shader.name, device.info.name
+            )));
+        }
         if shader.push_constant_size > device.info.max_push_constants {
             return Err(EngineError::TooLarge {
                 kernel: shader.name,

@@ -164,8 +164,8 @@ impl<K: Kernel> VulkanSession<K> {
 
     /// The pipeline a run with `params` uses: the variant that
     /// [`Kernel::variant`] names for the resident table when the shader
-    /// table has it (built, checked and warmed with an empty dispatch on
-    /// first use), else the plain build.
+    /// table has it and the device can run it (built, checked and warmed
+    /// with an empty dispatch on first use), else the plain build.
     fn pipeline_for(&mut self, params: &K::Params) -> Result<Arc<Pipeline>, EngineError> {
         let Some(variant) = K::variant(params, &self.resident) else {
             return Ok(self.pipeline.clone());
@@ -173,7 +173,9 @@ impl<K: Kernel> VulkanSession<K> {
         if let Some((_, p)) = self.variants.iter().find(|(v, _)| *v == variant) {
             return Ok(p.clone());
         }
-        let Some(shader) = croquis_shaders::shader_variant(K::NAME, variant.0, variant.1) else {
+        let Some(shader) = croquis_shaders::shader_variant(K::NAME, variant.0, variant.1)
+            .filter(|s| !s.scalar_layout || self.device.info.scalar_block_layout)
+        else {
             return Ok(self.pipeline.clone());
         };
         check_kernel_layout::<K>(shader).map_err(|detail| EngineError::LayoutMismatch {
