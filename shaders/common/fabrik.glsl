@@ -592,38 +592,22 @@ void fabrik_chain_frame(int w, int k, vec3 q, vec3 p, out vec3 v) {
 }
 #endif
 
-// Sets up chain w's limited joints (none for JOINTS); false when its
-// effector starts farther than its reach and the chain is laid straight
-// towards it instead (JOINTS only: limited chains are not simple chains).
-bool fabrik_chain_init(int w, inout vec3 cp[FABRIK_WORKS][FABRIK_CHAIN], vec3 te,
-                       float cl[FABRIK_WORKS][FABRIK_CHAIN], float reach) {
 #ifdef LIMITED_JOINTS
-    [[unroll]] for (int k = 0; k < FABRIK_CHAIN - 1; k++) {
-        if (fc_kind[k] != 0u) {
-            fabrik_frame_basis(fc_r0[w][k], fc_h0[w][k], fc_r[w][k], fc_h[w][k]);
-            if (k > 0) {
-                precise vec3 into = cp[w][k] - cp[w][k - 1];
-                fc_u[w][k] = fabrik_unit(into, cl[w][k], vec3(0.0, 1.0, 0.0));
-            }
-            vec3 v;
-            fabrik_chain_frame(w, k, cp[w][max(k - 1, 0)], cp[w][k], v);
-        }
+// Sets up limited joint k of chain w as the chain starts: k at p, its
+// parent at q, the bone between them of length len. Per joint, not per
+// chain: a function that takes the chains' arrays copies them in and out
+// on lavapipe.
+void fabrik_chain_limit_init(int w, int k, vec3 q, vec3 p, float len) {
+    fabrik_frame_basis(fc_r0[w][k], fc_h0[w][k], fc_r[w][k], fc_h[w][k]);
+    if (k > 0) {
+        precise vec3 into = p - q;
+        fc_u[w][k] = fabrik_unit(into, len, vec3(0.0, 1.0, 0.0));
     }
-    return true;
-#else
-    precise vec3 d = te - cp[w][0];
-    float dist = fabrik_length(d);
-    bool straight = dist > reach;
-    precise float s = 1.0 / (straight ? dist : 1.0);
-    precise vec3 u = d * s;
-    [[unroll]] for (int i = 1; i < FABRIK_CHAIN; i++) {
-        precise vec3 r = cp[w][i - 1] + u * cl[w][i];
-        cp[w][i] = straight ? r : cp[w][i];
-    }
-    return !straight;
-#endif
+    vec3 v;
+    fabrik_chain_frame(w, k, q, p, v);
 }
 
+#endif
 // Forward pass: where joint k of chain w goes, pulled by its placed child
 // at c (bone of length len), from where it is at p.
 vec3 fabrik_chain_parent(int w, int k, vec3 p, vec3 c, float len) {
@@ -673,7 +657,27 @@ void fabrik_solve_chains(inout vec3 cp[FABRIK_WORKS][FABRIK_CHAIN], vec3 te[FABR
         precise float tol = params.tolerance * reach;
         precise float t2 = tol * tol;
         tol2[w] = t2;
-        bool bent = fabrik_chain_init(w, cp, te[w], cl, reach);
+#ifdef LIMITED_JOINTS
+        [[unroll]] for (int k = 0; k < FABRIK_CHAIN - 1; k++) {
+            if (fc_kind[k] != 0u) {
+                fabrik_chain_limit_init(w, k, cp[w][max(k - 1, 0)], cp[w][k], cl[w][k]);
+            }
+        }
+        // Limited chains are not simple chains: no straight shortcut.
+        bool bent = true;
+#else
+        // Unreachable: laid straight from the root towards the target.
+        precise vec3 d = te[w] - cp[w][0];
+        float dist = fabrik_length(d);
+        bool straight = dist > reach;
+        precise float s = 1.0 / (straight ? dist : 1.0);
+        precise vec3 u = d * s;
+        [[unroll]] for (int i = 1; i < FABRIK_CHAIN; i++) {
+            precise vec3 r = cp[w][i - 1] + u * cl[w][i];
+            cp[w][i] = straight ? r : cp[w][i];
+        }
+        bool bent = !straight;
+#endif
         precise vec3 m = cp[w][FABRIK_CHAIN - 1] - te[w];
         precise float m2 = m.x * m.x + m.y * m.y + m.z * m.z;
         running[w] = bent && !(m2 <= t2);
