@@ -291,14 +291,57 @@ pub fn work_count<K: Kernel>(
     Ok(input.len() / K::inputs_per_work(params))
 }
 
+/// A batch that passed [`validate`], with its work count: a runner that
+/// checks a batch at its seam hands this on ([`CpuRunner::run_checked`]),
+/// so no layer below checks it again (the item scan reads the whole
+/// batch: at 100 000 chains of 16 joints, about a tenth of a FABRIK run).
+pub struct Checked<'a, K: Kernel> {
+    params: &'a K::Params,
+    table: &'a [K::Table],
+    items: &'a [K::Item],
+    works: usize,
+}
+
+impl<'a, K: Kernel> Checked<'a, K> {
+    /// Validates the batch for an output of `out_len` rows ([`validate`]).
+    pub fn new(
+        params: &'a K::Params,
+        table: &'a [K::Table],
+        items: &'a [K::Item],
+        out_len: usize,
+    ) -> Result<Self, BatchError> {
+        let works = validate::<K>(params, table, items, out_len)?;
+        Ok(Self {
+            params,
+            table,
+            items,
+            works,
+        })
+    }
+
+    /// Work items in the batch.
+    pub fn works(&self) -> usize {
+        self.works
+    }
+
+    /// The batch's parameters.
+    pub fn params(&self) -> &'a K::Params {
+        self.params
+    }
+
+    /// The batch's item rows.
+    pub fn items(&self) -> &'a [K::Item] {
+        self.items
+    }
+}
+
 /// Runs a kernel on one thread: the reference order.
-pub(crate) fn run_seq<K: Kernel>(
+fn seq_eval<K: Kernel>(
     params: &K::Params,
     table: &[K::Table],
     input: &[K::Item],
     out: &mut [K::Out],
-) -> Result<(), BatchError> {
-    validate::<K>(params, table, input, out.len())?;
+) {
     let (per_in, per_out) = (K::inputs_per_work(params), K::outputs_per_work(params));
     for (i, o) in input
         .chunks_exact(per_in)
@@ -306,22 +349,9 @@ pub(crate) fn run_seq<K: Kernel>(
     {
         K::eval(params, table, i, o);
     }
-    Ok(())
 }
 
 /// Runs a kernel with rayon over the same per-item function.
-pub(crate) fn run_par<K: Kernel>(
-    params: &K::Params,
-    table: &[K::Table],
-    input: &[K::Item],
-    out: &mut [K::Out],
-) -> Result<(), BatchError> {
-    validate::<K>(params, table, input, out.len())?;
-    par_eval::<K>(params, table, input, out);
-    Ok(())
-}
-
-/// [`run_par`] on a batch that already passed [`validate`].
 fn par_eval<K: Kernel>(
     params: &K::Params,
     table: &[K::Table],
@@ -426,6 +456,28 @@ impl CpuRunner {
             Self::Fast => Ran::Cpu,
         }
     }
+
+    /// Runs a batch checked already into `out`, which must have the
+    /// length it was checked for (only the lengths are compared again).
+    pub fn run_checked<K: Kernel>(
+        self,
+        batch: &Checked<K>,
+        out: &mut [K::Out],
+    ) -> Result<Ran, RunError> {
+        let &Checked {
+            params,
+            table,
+            items,
+            ..
+        } = batch;
+        work_count::<K>(params, items, out.len())?;
+        match self {
+            Self::Seq => seq_eval::<K>(params, table, items, out),
+            Self::Rayon => par_eval::<K>(params, table, items, out),
+            Self::Fast => K::run_cpu_fast(params, table, items, out)?,
+        }
+        Ok(self.ran())
+    }
 }
 
 impl Runner for CpuRunner {
@@ -436,14 +488,6 @@ impl Runner for CpuRunner {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<Ran, RunError> {
-        match self {
-            Self::Seq => run_seq::<K>(params, table, items, out)?,
-            Self::Rayon => run_par::<K>(params, table, items, out)?,
-            Self::Fast => {
-                validate::<K>(params, table, items, out.len())?;
-                K::run_cpu_fast(params, table, items, out)?
-            }
-        }
-        Ok(self.ran())
+        self.run_checked(&Checked::<K>::new(params, table, items, out.len())?, out)
     }
 }

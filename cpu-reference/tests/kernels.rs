@@ -100,6 +100,36 @@ mod fabrik {
     }
 
     #[test]
+    fn a_checked_batch_runs_as_a_checked_run_and_its_output_length_is_checked_again() {
+        use croquis_reference::kernel::{Checked, CpuRunner, RunError};
+        let (links, items) = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]);
+        let p = params(3);
+        let batch = Checked::<Fabrik>::new(&p, &links, &items, 3).unwrap();
+        assert_eq!(batch.works(), 1);
+        let mut want = vec![FabrikOut::default(); 3];
+        run_seq::<Fabrik>(&p, &links, &items, &mut want).unwrap();
+        for runner in [CpuRunner::Seq, CpuRunner::Rayon, CpuRunner::Fast] {
+            let mut out = vec![FabrikOut::default(); 3];
+            assert_eq!(runner.run_checked(&batch, &mut out).unwrap(), runner.ran());
+            assert!(out == want, "{runner:?}: {out:?} != {want:?}");
+            let mut short = vec![FabrikOut::default(); 2];
+            assert!(
+                matches!(
+                    runner.run_checked(&batch, &mut short),
+                    Err(RunError::Batch(BatchError::OutputSize { .. }))
+                ),
+                "{runner:?} ran into a short output"
+            );
+        }
+        let mut wrong = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]).1;
+        wrong[1].position[0] = f32::NAN;
+        assert!(
+            Checked::<Fabrik>::new(&p, &links, &wrong, 3).is_err(),
+            "NaN accepted"
+        );
+    }
+
+    #[test]
     fn two_bones_reach_a_reachable_target() {
         let (links, items) = chain(&[1.0, 1.0], [1.0, 1.0, 0.0]);
         let mut out = vec![FabrikOut::default(); 3];

@@ -7,7 +7,7 @@ use crate::error::EngineError;
 use crate::vulkan::device::{Device, DeviceInfo, Validation};
 use crate::vulkan::session::{GpuRunStats, VulkanSession};
 use crate::vulkan::VulkanBackend;
-use croquis_reference::kernel::{validate, CpuRunner, Kernel, Ran, RunError, Runner};
+use croquis_reference::kernel::{Checked, CpuRunner, Kernel, Ran, RunError, Runner};
 use std::any::{Any, TypeId};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -396,12 +396,13 @@ impl Runner for Engine {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<Ran, RunError> {
-        let works = validate::<K>(params, table, items, out.len())?;
+        let batch = Checked::<K>::new(params, table, items, out.len())?;
+        let works = batch.works();
         let ran = self.route(works);
         match ran {
             Ran::Vulkan => self.run_resident::<K>(params, table, items, out)?,
             cpu => {
-                cpu_runner(cpu).run::<K>(params, table, items, out)?;
+                cpu_runner(cpu).run_checked(&batch, out)?;
             }
         }
         if self.steps.len() < MAX_STEPS {
@@ -463,9 +464,14 @@ impl<K: Kernel> KernelSession<K> {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<RunReport, EngineError> {
-        let works = validate::<K>(params, &self.table, items, out.len())?;
-        let ran = route(self.choice, self.gpu.is_some(), works, self.gpu_min_works);
-        self.run_on(ran, params, items, out)
+        let batch = Checked::<K>::new(params, &self.table, items, out.len())?;
+        let ran = route(
+            self.choice,
+            self.gpu.is_some(),
+            batch.works(),
+            self.gpu_min_works,
+        );
+        run_checked_on(&mut self.gpu, ran, &batch, out)
     }
 
     /// Runs on the named backend, whatever the routing would pick.
@@ -476,35 +482,34 @@ impl<K: Kernel> KernelSession<K> {
         items: &[K::Item],
         out: &mut [K::Out],
     ) -> Result<RunReport, EngineError> {
-        validate::<K>(params, &self.table, items, out.len())?;
-        let gpu = match ran {
-            Ran::Vulkan => {
-                let g = self
-                    .gpu
-                    .as_mut()
-                    .ok_or(EngineError::Unavailable("no Vulkan device is open".into()))?;
-                Some(g.run(params, items, out)?)
-            }
-            cpu => {
-                cpu_run::<K>(cpu, params, &self.table, items, out)?;
-                None
-            }
-        };
-        Ok(RunReport { ran, gpu })
+        let batch = Checked::<K>::new(params, &self.table, items, out.len())?;
+        run_checked_on(&mut self.gpu, ran, &batch, out)
     }
 }
 
-/// A CPU run for a [`KernelSession`], with the batch error kept typed.
-fn cpu_run<K: Kernel>(
+/// A [`KernelSession`]'s run of a batch it checked (its resident table)
+/// on `ran`, with the batch error kept typed.
+fn run_checked_on<K: Kernel>(
+    gpu: &mut Option<VulkanSession<K>>,
     ran: Ran,
-    params: &K::Params,
-    table: &[K::Table],
-    items: &[K::Item],
+    batch: &Checked<K>,
     out: &mut [K::Out],
-) -> Result<(), EngineError> {
-    match cpu_runner(ran).run::<K>(params, table, items, out) {
-        Ok(_) => Ok(()),
-        Err(RunError::Batch(b)) => Err(EngineError::Batch(b)),
-        Err(other) => Err(EngineError::Unavailable(other.to_string())),
-    }
+) -> Result<RunReport, EngineError> {
+    let gpu = match ran {
+        Ran::Vulkan => {
+            let g = gpu
+                .as_mut()
+                .ok_or(EngineError::Unavailable("no Vulkan device is open".into()))?;
+            Some(g.run(batch.params(), batch.items(), out)?)
+        }
+        cpu => {
+            match cpu_runner(cpu).run_checked(batch, out) {
+                Ok(_) => {}
+                Err(RunError::Batch(b)) => return Err(EngineError::Batch(b)),
+                Err(other) => return Err(EngineError::Unavailable(other.to_string())),
+            }
+            None
+        }
+    };
+    Ok(RunReport { ran, gpu })
 }

@@ -4,7 +4,7 @@
 //! [`crate::layout::FabrikLink`]).
 //!
 //! The solver is written once, generic over a *lane* type: `f32` gives the
-//! per-item function behind [`Kernel::eval`] (and so `run_seq`/`run_par`),
+//! per-item function behind [`Kernel::eval`] (and so `CpuRunner::Seq`/`Rayon`),
 //! and register groups of lanes give [`fabrik_simd`], a blocked
 //! structure-of-arrays driver with lanes across chains. Both run the same
 //! operations in the same order (fused multiply-adds in fast mode only,
@@ -1591,7 +1591,7 @@ fn simd_dispatch(
 /// The FABRIK batch on one thread, a block of chains per step (lanes
 /// across chains, blocked structure of arrays; see `simd_dispatch` for
 /// which shapes get the specialised block kernel); bit-identical to
-/// `run_seq::<Fabrik>`.
+/// `CpuRunner::Seq`.
 pub fn fabrik_simd(
     params: &FabrikParams,
     table: &[FabrikLink],
