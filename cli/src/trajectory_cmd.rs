@@ -174,7 +174,8 @@ pub(crate) struct TrajectoryArgs {
     no_limits: bool,
     /// Most restarts of a limited frame whose solve stalls against a limit
     /// short of its target, each from another start pose, after trying its
-    /// neighbouring frames' solves (0 to 5; 0: no restart at all).
+    /// neighbouring frames' solves and a search in the limits' coordinates
+    /// from as many start poses (0 to 5; 0: no restart at all).
     #[arg(long, default_value_t = DEFAULT_RESTARTS,
           value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_RESTARTS)))]
     ik_restarts: u32,

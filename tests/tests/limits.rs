@@ -421,12 +421,12 @@ fn limits_hold_on_a_hundred_thousand_random_chains() {
     assert!(chains >= 100_000);
     assert!(singular * 1000 < chains, "half turns are rare: {singular}");
     // Limited FABRIK can stall against a limit on the way to a target its
-    // limits allow (no global search), most where the limits leave exactly
+    // limits allow (no global search), most where the limits leave about
     // as many degrees of freedom as the target needs (a cone then a hinge);
-    // a cone's twist adds one, restarts from other start poses find some
-    // of the rest (those that keep the twists measured from the input). The shares reached are measured and kept from getting
-    // worse, not yet the 99 % asked for.
-    for (t, floor) in [(0, 0.85), (1, 0.945)] {
+    // the search in the limits' coordinates that restarts run
+    // (`fabrik_search`) finds nearly all of the rest (99.98 % and 99.96 %
+    // measured).
+    for (t, floor) in [(0, 0.998), (1, 0.998)] {
         assert!(
             reached[t] as f64 >= floor * aimed[t] as f64,
             "only {:.2} % of reachable targets reached (twists: {})",

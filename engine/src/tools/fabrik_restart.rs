@@ -7,9 +7,12 @@
 //! targets within its reach is solved again: first from a neighbouring
 //! frame's solve that reached (a stalled stretch of an edit is entered
 //! from both ends, one frame per round, which keeps the frames of an edit
-//! alike), then from fixed start poses that spread the limited bones over
-//! their limits — each hinge at a point of its arc, each cone's bone at
-//! its rest direction or tilted to one side.
+//! alike), then from the pose a search in the limits' own coordinates
+//! finds ([`crate::tools::fabrik_search`]: a limb's hinge angles, cone
+//! tilts and rolls, started from the stalled solve, the input pose and the
+//! fixed start poses), then from those fixed start poses themselves, which
+//! spread the limited bones over their limits — each hinge at a point of
+//! its arc, each cone's bone at its rest direction or tilted to one side.
 //!
 //! A start pose changes the input rows only: the limited bones' new
 //! directions, the joints below moved with them (every other bone keeps
@@ -30,6 +33,7 @@
 //! Only the frames that need it run again, batched per start through the
 //! same [`Runner`], so every backend restarts alike.
 
+use crate::tools::fabrik_search::Limb;
 use croquis_reference::kernel::{Ran, RunError, Runner};
 use croquis_reference::kernels::fabrik::{
     hinge_twist, limit_frame_basis, limited_direction, Fabrik,
@@ -38,7 +42,7 @@ use croquis_reference::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_MAX_JOINTS,
     FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR, LINK_HINGE,
 };
-use glam::{Quat, Vec3};
+use glam::{DVec3, Quat, Vec3};
 use std::f32::consts::TAU;
 
 /// Restarts a solve tries by default: all the start poses defined.
@@ -69,6 +73,8 @@ const MAX_EXCESS: f32 = 8.727e-4;
 /// that ran all its iterations short of targets within its reach: from a
 /// neighbouring work item's solve in the same frame sequence (`sequences`:
 /// their lengths, in order; none: every item alone), then from up to
+/// a search in the limits' coordinates (from the stalled solve, the input
+/// pose and the first `restarts` fixed start poses), then from up to
 /// `restarts` fixed starts (at most [`MAX_RESTARTS`]; 0: no restart at
 /// all), keeping the first restart that reaches its targets and keeps the
 /// limits measured from the input;
@@ -120,12 +126,17 @@ pub fn run_with_restarts<R: Runner>(
                 .find(|&n| done[n])
                 .map(|n| (w, Origin::Neighbour(n)))
         }));
-        let won = restart_round(runner, params, links, items, out, &tries, &mut done)?;
+        let won = restart_round(runner, params, links, items, out, &tries, &[], &mut done)?;
         kept += won;
         left.retain(|&w| !done[w]);
         if won == 0 {
             break;
         }
+    }
+    if restarts > 0 && !left.is_empty() {
+        let starts = restarts.min(MAX_RESTARTS) as usize;
+        kept += search_round(runner, params, links, items, out, &left, starts, &mut done)?;
+        left.retain(|&w| !done[w]);
     }
     for i in 0..restarts.min(MAX_RESTARTS) as usize {
         if left.is_empty() {
@@ -133,7 +144,7 @@ pub fn run_with_restarts<R: Runner>(
         }
         tries.clear();
         tries.extend(left.iter().map(|&w| (w, Origin::Fixed(i))));
-        kept += restart_round(runner, params, links, items, out, &tries, &mut done)?;
+        kept += restart_round(runner, params, links, items, out, &tries, &[], &mut done)?;
         left.retain(|&w| !done[w]);
     }
     Ok((ran, kept))
@@ -163,9 +174,12 @@ enum Origin {
     Neighbour(usize),
     /// Fixed start `i` (0-based).
     Fixed(usize),
+    /// Work item `i` of the poses a search found.
+    Searched(usize),
 }
 
-/// One batch of restarts `(work item, start)`. Keeps each restart that
+/// One batch of restarts `(work item, start)` (`searched`: the poses
+/// [`Origin::Searched`] names, a work item each). Keeps each restart that
 /// reaches its targets and keeps the limits measured from the input,
 /// setting its `done` flag; returns how many.
 #[allow(clippy::too_many_arguments)]
@@ -176,6 +190,7 @@ fn restart_round<R: Runner>(
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
     tries: &[(usize, Origin)],
+    searched: &[FabrikOut],
     done: &mut [bool],
 ) -> Result<usize, RunError> {
     if tries.is_empty() {
@@ -188,6 +203,7 @@ fn restart_round<R: Runner>(
         let start = match origin {
             Origin::Neighbour(n) => Start::Like(&out[lane(n)]),
             Origin::Fixed(i) => Start::Fixed(i),
+            Origin::Searched(i) => Start::Like(&searched[lane(i)]),
         };
         start_rows(links, &items[lane(w)], start, &mut rows);
     }
@@ -205,6 +221,73 @@ fn restart_round<R: Runner>(
         }
     }
     Ok(won)
+}
+
+/// The stalled work items `left` searched in their limits' coordinates
+/// ([`Limb::search`]) from their stalled solve, their input pose and the
+/// first `starts` fixed start poses, until a search brings the end onto
+/// the target in a pose that keeps the limits; those found run from that
+/// pose, in one batch ([`restart_round`]). Returns how many were kept.
+#[allow(clippy::too_many_arguments)]
+fn search_round<R: Runner>(
+    runner: &mut R,
+    params: &FabrikParams,
+    links: &[FabrikLink],
+    items: &[FabrikJoint],
+    out: &mut [FabrikOut],
+    left: &[usize],
+    starts: usize,
+    done: &mut [bool],
+) -> Result<usize, RunError> {
+    let stride = links.len();
+    let lane = |w: usize| w * stride..(w + 1) * stride;
+    let (mut tries, mut searched) = (Vec::new(), Vec::new());
+    let (mut at, mut fixed) = (vec![DVec3::ZERO; stride], Vec::new());
+    let mut found = vec![FabrikOut::default(); stride];
+    for &w in left {
+        let rows = &items[lane(w)];
+        let Some(mut limb) = Limb::new(links, rows) else {
+            continue;
+        };
+        let joints = limb.joints();
+        // Half the kernel's tolerance: the pose is rounded to f32 after.
+        let tol = 0.5 * f64::from(params.tolerance) * limb.reach();
+        for start in 0..2 + starts {
+            let pose = match start {
+                0 => points(out[lane(w)].iter().map(|o| o.position), joints),
+                1 => points(rows.iter().map(|r| r.position), joints),
+                i => {
+                    fixed.clear();
+                    start_rows(links, rows, Start::Fixed(i - 2), &mut fixed);
+                    points(fixed.iter().map(|r| r.position), joints)
+                }
+            };
+            let Some(mut x) = limb.start(&pose) else {
+                continue;
+            };
+            if !limb.search(&mut x, tol, &mut at[..joints]) {
+                continue;
+            }
+            found.copy_from_slice(&out[lane(w)]);
+            for (o, p) in found.iter_mut().zip(&at[..joints]) {
+                o.position = p.as_vec3().to_array();
+            }
+            if reached(params, links, rows, &found) && keeps_limits(links, rows, &found) {
+                tries.push((w, Origin::Searched(tries.len())));
+                searched.extend_from_slice(&found);
+                break;
+            }
+        }
+    }
+    restart_round(runner, params, links, items, out, &tries, &searched, done)
+}
+
+/// The first `n` of `positions`, in f64.
+fn points(positions: impl Iterator<Item = [f32; 3]>, n: usize) -> Vec<DVec3> {
+    positions
+        .take(n)
+        .map(|p| Vec3::from(p).as_dvec3())
+        .collect()
 }
 
 /// Every limited bone of a solved work item (`out`) inside its limit in
@@ -394,15 +477,24 @@ fn restart_dir(link: &FabrikLink, r: Vec3, h: Vec3, i: usize) -> Vec3 {
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use croquis_reference::kernel::CpuRunner;
 
-    /// A hinge then a cone: joint 0 → 1 → 2, frame rows 3 and 4.
-    fn arm() -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+    /// A straight arm up +Y from the origin: a shoulder cone of `cone`
+    /// radians twisting by `twist` at joint 0, an elbow hinge on `0…hinge`
+    /// radians about +Z at joint 1 (1 from the shoulder), the wrist (joint
+    /// 2, `forearm` from the elbow) aimed at `target`; frame rows 3 and 4.
+    pub(crate) fn arm_aimed(
+        cone: f64,
+        twist: f64,
+        hinge: f64,
+        forearm: f32,
+        target: [f32; 3],
+    ) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
         let links = vec![
-            FabrikLink::cone(FABRIK_ROOT, 3, 0.5),
-            FabrikLink::hinge(0, 4, 0.0, 2.5),
+            FabrikLink::cone(FABRIK_ROOT, 3, cone).with_twist(twist),
+            FabrikLink::hinge(0, 4, 0.0, hinge),
             FabrikLink::new(1, LINK_EFFECTOR),
             FabrikLink::new(FABRIK_ROOT, 0),
             FabrikLink::new(FABRIK_ROOT, 0),
@@ -411,15 +503,20 @@ mod tests {
             position: p,
             target: t,
         };
-        let target = [0.3, 1.2, 0.1];
         let rows = vec![
             row([0.0; 3], target),
             row([0.0, 1.0, 0.0], target),
-            row([0.0, 2.0, 0.0], target),
+            row([0.0, 1.0 + forearm, 0.0], target),
             row([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
             row([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
         ];
         (links, rows)
+    }
+
+    /// A cone then a hinge ([`arm_aimed`]), its wrist aimed out of reach
+    /// of its limits.
+    fn arm() -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+        arm_aimed(0.5, 0.0, 2.5, 1.0, [0.3, 1.2, 0.1])
     }
 
     #[test]

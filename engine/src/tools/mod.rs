@@ -23,6 +23,7 @@ pub mod contact_pose;
 pub mod contact_spec;
 pub mod fabrik;
 pub mod fabrik_restart;
+pub mod fabrik_search;
 pub mod ghost;
 pub mod ghost_pose;
 pub mod hold;
