@@ -31,6 +31,10 @@ use std::f64::consts::TAU;
 const MAX_STEPS: usize = 200;
 /// Step of the finite differences that give the end's derivatives.
 const DIFF: f64 = 1e-7;
+/// Most coordinates a searched limb has: a step costs about their cube,
+/// and a frame that no pose reaches runs up to seven full searches (a
+/// 12-joint chain with every joint limited has at most 22).
+const MAX_COORDINATES: usize = 24;
 
 /// What bounds the bone out of one joint.
 #[derive(Clone, Copy)]
@@ -83,7 +87,8 @@ fn f64v(a: [f32; 3]) -> DVec3 {
 impl Limb {
     /// The limb of one work item (`rows`, table `links`), or `None` when
     /// the table is not a plain chain with limits and one effector at its
-    /// end followed by root rows only.
+    /// end followed by root rows only, or has more than
+    /// [`MAX_COORDINATES`] coordinates.
     pub(crate) fn new(links: &[FabrikLink], rows: &[FabrikJoint]) -> Option<Self> {
         let joints = links.iter().position(|l| l.flags & LINK_EFFECTOR != 0)? + 1;
         let limited = |l: &FabrikLink| l.flags & (LINK_HINGE | LINK_CONE) != 0;
@@ -152,13 +157,14 @@ impl Limb {
                 cone,
             });
         }
-        Some(Self {
+        let limb = Self {
             root: at(0),
             target: f64v(rows[joints - 1].target),
             base: vec![[DVec3::Y, DVec3::X, DVec3::Z]; joints - 1],
             bones,
             joints,
-        })
+        };
+        (limb.bounds().len() <= MAX_COORDINATES).then_some(limb)
     }
 
     /// The summed bone lengths.
@@ -558,6 +564,31 @@ mod tests {
         assert!(
             Limb::new(&links, &rows[..4]).is_none(),
             "rows and table disagree"
+        );
+        // A chain of `cones` cones up +Y, then its end: two coordinates each.
+        let chain = |cones: usize| {
+            let mut links: Vec<FabrikLink> = (0..cones)
+                .map(|i| {
+                    let parent = if i == 0 { FABRIK_ROOT } else { i as u32 - 1 };
+                    FabrikLink::cone(parent, (cones + 1 + i) as u32, 0.5)
+                })
+                .collect();
+            links.push(FabrikLink::new(cones as u32 - 1, LINK_EFFECTOR));
+            links.extend((0..cones).map(|_| FabrikLink::new(FABRIK_ROOT, 0)));
+            let row = |p: [f32; 3], t: [f32; 3]| FabrikJoint {
+                position: p,
+                target: t,
+            };
+            let rows: Vec<FabrikJoint> = (0..=cones)
+                .map(|i| row([0.0, i as f32, 0.0], [1.0, 1.0, 0.0]))
+                .chain((0..cones).map(|_| row([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])))
+                .collect();
+            Limb::new(&links, &rows)
+        };
+        assert!(chain(MAX_COORDINATES / 2).is_some());
+        assert!(
+            chain(MAX_COORDINATES / 2 + 1).is_none(),
+            "too many coordinates"
         );
     }
 }
