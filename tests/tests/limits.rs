@@ -672,15 +672,25 @@ fn leg_read_back(
     let rest_world = posed.parent_world(rig, hip) * rig.rest(hip).to_mat4();
     let (r, _) = cone.world_frame(&rest_world, posed.local[knee].translation);
     let tilt = (world[knee] - world[hip]).angle_between(r).to_degrees();
-    let u = (was[knee] - was[hip]).normalize();
-    let v = (world[knee] - world[hip]).normalize();
     let rotation = |pose: &Pose| {
         pose.world_matrices(rig)[hip]
             .to_scale_rotation_translation()
             .1
     };
-    let roll =
-        rotation(&posed) * rotation(input).inverse() * Quat::from_rotation_arc(u, v).inverse();
+    // The turn of the hip's parent (none for a leg from its hip; an arm
+    // from its collar turns with the collar), which carries the cone's
+    // frame and the input bone with it.
+    let above = |pose: &Pose| {
+        pose.parent_world(rig, hip)
+            .to_scale_rotation_translation()
+            .1
+    };
+    let carried = above(&posed) * above(input).inverse();
+    let u = carried * (was[knee] - was[hip]).normalize();
+    let v = (world[knee] - world[hip]).normalize();
+    let roll = rotation(&posed)
+        * (carried * rotation(input)).inverse()
+        * Quat::from_rotation_arc(u, v).inverse();
     let rolled = (2.0 * roll.xyz().dot(v).atan2(roll.w)).to_degrees().abs();
     let rolled = rolled.min((360.0 - rolled).abs());
     let excess = (min - flex)
@@ -703,7 +713,25 @@ struct Leg {
     reach: f32,
 }
 
-fn cmu_leg(targets: impl FnOnce(Vec3, f32) -> Vec<Vec3>) -> Option<Leg> {
+/// `p` solved on the CPU route with up to `restarts` restarts (frame
+/// sequences `sequences`): the output and the restarts kept.
+fn restarted(p: &FabrikProblem, restarts: u32, sequences: &[usize]) -> (Vec<FabrikOut>, usize) {
+    let mut out = vec![FabrikOut::default(); p.output_len()];
+    let (_, kept) = run_with_restarts(
+        &mut CpuRunner::Fast,
+        &p.params,
+        &p.links,
+        &p.items,
+        restarts,
+        sequences,
+        &mut out,
+    )
+    .unwrap();
+    (out, kept)
+}
+
+/// The CMU 131_01 capture with the limits `croquis rig limits` proposes.
+fn cmu_with_limits() -> Option<ImportedScene> {
     let dir = data_dir()?;
     let mut scene = import::load(
         &dir.join("bvh/cmu_131_01_start_walk_stop.bvh"),
@@ -711,6 +739,11 @@ fn cmu_leg(targets: impl FnOnce(Vec3, f32) -> Vec<Vec3>) -> Option<Leg> {
     )
     .unwrap();
     scene.rig.set_limits(limits::propose(&scene.rig)).unwrap();
+    Some(scene)
+}
+
+fn cmu_leg(targets: impl FnOnce(Vec3, f32) -> Vec<Vec3>) -> Option<Leg> {
+    let scene = cmu_with_limits()?;
     let rig = &scene.rig;
     let joints = ["LeftHip", "LeftKnee", "LeftAnkle"].map(|n| rig.require(n).unwrap());
     let [hip, knee, ankle] = joints;
@@ -812,20 +845,7 @@ fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
     };
     let ([hip, knee, ankle], reach) = (leg.joints, leg.reach);
     let (rig, p, targets) = (&leg.scene.rig, &leg.problem, &leg.targets);
-    let solve = |restarts: u32, sequences: &[usize]| {
-        let mut out = vec![FabrikOut::default(); p.output_len()];
-        let (_, kept) = run_with_restarts(
-            &mut CpuRunner::Fast,
-            &p.params,
-            &p.links,
-            &p.items,
-            restarts,
-            sequences,
-            &mut out,
-        )
-        .unwrap();
-        (out, kept)
-    };
+    let solve = |restarts: u32, sequences: &[usize]| restarted(p, restarts, sequences);
     let stride = p.stride();
     let measure = |out: &[FabrikOut]| {
         let (mut reached, mut jump) = (0, 0.0f32);
@@ -860,6 +880,77 @@ fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
         .map(|f| leg_read_back(rig, p, &warm, f, [hip, knee, ankle]).1)
         .fold(0.0f32, f32::max);
     eprintln!("  every frame read back within {worst:.4}° of its limits");
+    assert!(worst <= 0.1, "a limit exceeded by {worst}°");
+}
+
+/// CMU arms with the proposed limits, held in the pose of frame 200 and
+/// aimed at 200 random points around each shoulder: the search in the
+/// limits' coordinates takes a tree too, so restarts add frames reached
+/// on both arms off the upper spine (Chest2 → collar → shoulder cone →
+/// elbow hinge → wrist, the tree the engine builds for two wrists) and on
+/// the left arm from its shoulder, which reads back inside its limits.
+#[test]
+fn cmu_arms_restart_onto_more_targets_and_keep_their_limits() {
+    let Some(scene) = cmu_with_limits() else {
+        return;
+    };
+    let rig = &scene.rig;
+    let arm = |side: &str| {
+        ["Shoulder", "Elbow", "Wrist"].map(|n| rig.require(&format!("{side}{n}")).unwrap())
+    };
+    let pose = scene.clips[0].sample(rig, 200.0);
+    let w = pose.world_positions(rig);
+    let reach = |[s, e, h]: [usize; 3]| w[s].distance(w[e]) + w[e].distance(w[h]);
+    let frames = 200;
+    // Frames where every wrist reached, without and with restarts; the
+    // restarts kept; the worst limit excess read back with them.
+    let solve = |arms: &[[usize; 3]], stop: &str| {
+        let mut rng = Pcg32::new(57);
+        let targets: Vec<EffectorTargets> = arms
+            .iter()
+            .map(|&a| EffectorTargets {
+                controller: a[2],
+                targets: (0..frames)
+                    .map(|_| w[a[0]] + rng.unit_vector() * reach(a) * rng.range(0.3, 0.95))
+                    .collect(),
+            })
+            .collect();
+        let ends: Vec<usize> = arms.iter().map(|a| a[2]).collect();
+        let stop = ChainStop::At(rig.require(stop).unwrap());
+        let tree = ChainTree::new(rig, &ends, &ChainOptions { stop }).unwrap();
+        let poses = vec![pose.clone(); frames];
+        let p =
+            FabrikProblem::from_poses(rig, poses, tree, &targets, 0, &Default::default()).unwrap();
+        let ((plain, _), (restarted, kept)) =
+            (restarted(&p, 0, &[]), restarted(&p, DEFAULT_RESTARTS, &[]));
+        let (mut reached, mut worst) = ([0; 2], 0.0f32);
+        for f in 0..frames {
+            for (n, out) in [&plain, &restarted].into_iter().enumerate() {
+                let mut hit = true;
+                for (a, t) in arms.iter().zip(&targets) {
+                    let (at, excess) = leg_read_back(rig, &p, out, f, *a);
+                    hit &= at.distance(t.targets[f]) <= 1e-3 * reach(*a);
+                    if n == 1 {
+                        worst = worst.max(excess);
+                    }
+                }
+                reached[n] += usize::from(hit);
+            }
+        }
+        (reached, kept, worst)
+    };
+    let (both, both_kept, _) = solve(&[arm("Left"), arm("Right")], "Chest2");
+    let (left, left_kept, worst) = solve(&[arm("Left")], "LeftShoulder");
+    eprintln!(
+        "CMU arms, {frames} frames: both wrists off Chest2 reached without restarts {}, with {} \
+         ({both_kept} kept); the left wrist from its shoulder {} -> {} ({left_kept} kept), worst \
+         limit excess read back {worst:.4}° (elbow arc and plane, shoulder cone and twist)",
+        both[0], both[1], left[0], left[1]
+    );
+    assert!(
+        both[1] > both[0] && left[1] > left[0],
+        "restarts add frames reached"
+    );
     assert!(worst <= 0.1, "a limit exceeded by {worst}°");
 }
 

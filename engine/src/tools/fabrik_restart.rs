@@ -225,8 +225,8 @@ fn restart_round<R: Runner>(
 
 /// The stalled work items `left` searched in their limits' coordinates
 /// ([`Limb::search`]) from their stalled solve, their input pose and the
-/// first `starts` fixed start poses, until a search brings the end onto
-/// the target in a pose that keeps the limits; those found run from that
+/// first `starts` fixed start poses, until a search brings the effectors
+/// onto their targets in a pose that keeps the limits; those found run from that
 /// pose, in one batch ([`restart_round`]). Returns how many were kept.
 #[allow(clippy::too_many_arguments)]
 fn search_round<R: Runner>(
@@ -249,27 +249,26 @@ fn search_round<R: Runner>(
         let Some(mut limb) = Limb::new(links, rows) else {
             continue;
         };
-        let joints = limb.joints();
         // Half the kernel's tolerance: the pose is rounded to f32 after.
         let tol = 0.5 * f64::from(params.tolerance) * limb.reach();
         for start in 0..2 + starts {
             let pose = match start {
-                0 => points(out[lane(w)].iter().map(|o| o.position), joints),
-                1 => points(rows.iter().map(|r| r.position), joints),
+                0 => points(out[lane(w)].iter().map(|o| o.position)),
+                1 => points(rows.iter().map(|r| r.position)),
                 i => {
                     fixed.clear();
                     start_rows(links, rows, Start::Fixed(i - 2), &mut fixed);
-                    points(fixed.iter().map(|r| r.position), joints)
+                    points(fixed.iter().map(|r| r.position))
                 }
             };
             let Some(mut x) = limb.start(&pose) else {
                 continue;
             };
-            if !limb.search(&mut x, tol, &mut at[..joints]) {
+            if !limb.search(&mut x, tol, &mut at) {
                 continue;
             }
             found.copy_from_slice(&out[lane(w)]);
-            for (o, p) in found.iter_mut().zip(&at[..joints]) {
+            for (o, p) in found.iter_mut().zip(&at) {
                 o.position = p.as_vec3().to_array();
             }
             if reached(params, links, rows, &found) && keeps_limits(links, rows, &found) {
@@ -282,12 +281,9 @@ fn search_round<R: Runner>(
     restart_round(runner, params, links, items, out, &tries, &searched, done)
 }
 
-/// The first `n` of `positions`, in f64.
-fn points(positions: impl Iterator<Item = [f32; 3]>, n: usize) -> Vec<DVec3> {
-    positions
-        .take(n)
-        .map(|p| Vec3::from(p).as_dvec3())
-        .collect()
+/// `positions` in f64.
+fn points(positions: impl Iterator<Item = [f32; 3]>) -> Vec<DVec3> {
+    positions.map(|p| Vec3::from(p).as_dvec3()).collect()
 }
 
 /// Every limited bone of a solved work item (`out`) inside its limit in

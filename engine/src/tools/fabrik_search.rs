@@ -1,5 +1,5 @@
-//! A search in the limits' own coordinates for a limited limb that FABRIK
-//! left short of a target within its reach.
+//! A search in the limits' own coordinates for a limited chain (tree)
+//! that FABRIK left short of targets within its reach.
 //!
 //! FABRIK moves joints and brings each bone back inside its limit; where
 //! the limits leave about as much freedom as the target needs (a cone then
@@ -7,17 +7,18 @@
 //! a target the limits allow. This search moves the limits' coordinates
 //! instead — each hinge's angle on its arc, each cone's tilt and its
 //! direction, the roll a twisting cone gives the hinge after it, a free
-//! bone's direction — and drives the end onto its target by damped least
-//! squares (Levenberg–Marquardt), every coordinate kept inside its bounds.
-//! Each joint's frame is its input frame turned straight onto the bone into
-//! the joint, as [`super::fabrik_restart`] measures limits, so a pose found
-//! keeps the limits by construction; that measure still decides whether
-//! the pose is kept, after the kernel has run from it through the
+//! bone's direction — and drives the effectors onto their targets by damped
+//! least squares (Levenberg–Marquardt), every coordinate kept inside its
+//! bounds. Each joint's frame is its input frame turned straight onto the
+//! bone into the joint, as [`super::fabrik_restart`] measures limits, so a
+//! pose found keeps the limits by construction; that measure still decides
+//! whether the pose is kept, after the kernel has run from it through the
 //! [`croquis_reference::kernel::Runner`] like any restart.
 //!
-//! Written for the limbs a rig's limits make: a plain chain (each joint
-//! the parent of the next) with its one effector at the end and its frame
-//! rows after it; other shapes are not searched.
+//! Written for what a rig's limits make: a chain or tree (an arm, a leg,
+//! both arms off a spine) whose joints come after their parents, roots
+//! fixed, frame rows among the roots; a table with a bend plane (a pole on
+//! a joint that is not a root) is not searched.
 
 use croquis_reference::kernels::fabrik::{hinge_twist, limit_frame_basis};
 use croquis_reference::layout::{
@@ -29,14 +30,16 @@ use std::f64::consts::TAU;
 
 /// Most damped steps one search takes.
 const MAX_STEPS: usize = 200;
-/// Step of the finite differences that give the end's derivatives.
+/// Step of the finite differences that give the effectors' derivatives.
 const DIFF: f64 = 1e-7;
-/// Most coordinates a searched limb has: a step costs about their cube,
+/// Most coordinates a searched table has: a step costs about their cube,
 /// and a frame that no pose reaches runs up to seven full searches (a
 /// 12-joint chain with every joint limited has at most 22).
 const MAX_COORDINATES: usize = 24;
+/// Joints per work item (the kernel's bound).
+const MAXJ: usize = FABRIK_MAX_JOINTS as usize;
 
-/// What bounds the bone out of one joint.
+/// What bounds one bone.
 #[derive(Clone, Copy)]
 enum Kind {
     /// No limit: a direction, two coordinates about a base direction.
@@ -53,27 +56,33 @@ enum Kind {
     Cone { angle: f64 },
 }
 
-/// One bone of a limb: its joint's limit and frame.
+/// One bone, from joint `from` to joint `to`, and the limit of `from`.
 struct Bone {
+    from: usize,
+    to: usize,
     len: f64,
     kind: Kind,
-    /// The joint's orthonormal frame in the input (rest direction, axis).
+    /// The limited joint's orthonormal frame in the input (rest
+    /// direction, axis).
     r: DVec3,
     h: DVec3,
-    /// The input direction of the bone into the joint (none at the root).
+    /// The input direction of the bone into `from` (none at a root).
     into: Option<DVec3>,
     /// The cone above a hinge with a roll: its link, for the kernel's
     /// roll rule.
     cone: Option<FabrikLink>,
 }
 
-/// A plain limited chain of one work item, set up for the search.
+/// The bones and effectors of one work item, set up for the search.
 pub(crate) struct Limb {
-    root: DVec3,
-    target: DVec3,
+    /// Every row's input position (roots, frame rows among them, stay).
+    rest: Vec<DVec3>,
+    /// Each joint's parent (`None`: a root).
+    parent: Vec<Option<usize>>,
+    /// The effectors and their targets.
+    effectors: Vec<(usize, DVec3)>,
+    /// In the order of the joints they reach (a parent's bone first).
     bones: Vec<Bone>,
-    /// The joints in the chain (the effector is the last).
-    joints: usize,
     /// Per free bone: the direction its coordinates turn about, and two
     /// directions square to it (set from each start pose).
     base: Vec<[DVec3; 3]>,
@@ -85,48 +94,55 @@ fn f64v(a: [f32; 3]) -> DVec3 {
 }
 
 impl Limb {
-    /// The limb of one work item (`rows`, table `links`), or `None` when
-    /// the table is not a plain chain with limits and one effector at its
-    /// end followed by root rows only, or has more than
-    /// [`MAX_COORDINATES`] coordinates.
+    /// The search's set-up for one work item (`rows`, table `links`), or
+    /// `None` when it has no limit, a bend plane, a joint before its
+    /// parent, a bone of zero length, or more than [`MAX_COORDINATES`]
+    /// coordinates.
     pub(crate) fn new(links: &[FabrikLink], rows: &[FabrikJoint]) -> Option<Self> {
-        let joints = links.iter().position(|l| l.flags & LINK_EFFECTOR != 0)? + 1;
         let limited = |l: &FabrikLink| l.flags & (LINK_HINGE | LINK_CONE) != 0;
-        let plain = links.len() == rows.len()
-            && links.len() <= FABRIK_MAX_JOINTS as usize
-            && joints >= 2
-            && links.iter().enumerate().all(|(i, l)| {
-                if i >= joints {
-                    // Frame rows: roots (a pole flag on a root is ignored).
-                    return l.parent == FABRIK_ROOT && l.flags & LINK_EFFECTOR == 0 && !limited(l);
-                }
-                let parent = if i == 0 { FABRIK_ROOT } else { i as u32 - 1 };
-                l.parent == parent
-                    && (i + 1 == joints) == (l.flags & LINK_EFFECTOR != 0)
-                    && (i == 0 || l.flags & LINK_POLE == 0)
-                    && (!limited(l) || (i + 1 < joints && (l.frame as usize) < rows.len()))
-            });
-        if !plain || !links[..joints].iter().any(limited) {
+        let parent: Vec<Option<usize>> = links
+            .iter()
+            .map(|l| (l.parent != FABRIK_ROOT).then_some(l.parent as usize))
+            .collect();
+        let ordered = parent
+            .iter()
+            .enumerate()
+            .all(|(i, p)| p.is_none_or(|p| p < i));
+        let bend = links
+            .iter()
+            .zip(&parent)
+            .any(|(l, p)| p.is_some() && l.flags & LINK_POLE != 0);
+        if links.len() != rows.len() || links.len() > MAXJ || !ordered || bend {
             return None;
         }
-        let at = |i: usize| f64v(rows[i].position);
-        let mut bones = Vec::with_capacity(joints - 1);
-        for k in 0..joints - 1 {
-            let link = &links[k];
-            let len = at(k + 1).distance(at(k));
-            let into = (k > 0)
-                .then(|| (at(k) - at(k - 1)).try_normalize())
-                .flatten();
-            if len <= 0.0 || (k > 0 && into.is_none()) {
+        if !links.iter().any(limited) {
+            return None;
+        }
+        let rest: Vec<DVec3> = rows.iter().map(|r| f64v(r.position)).collect();
+        let effectors: Vec<(usize, DVec3)> = (0..links.len())
+            .filter(|&i| links[i].flags & LINK_EFFECTOR != 0)
+            .map(|i| (i, f64v(rows[i].target)))
+            .collect();
+        let angle = |s: f32, c: f32| f64::from(s).atan2(f64::from(c));
+        let mut bones = Vec::new();
+        for (to, &from) in parent.iter().enumerate() {
+            let Some(from) = from else {
+                continue;
+            };
+            let len = rest[to].distance(rest[from]);
+            let into = match parent[from] {
+                Some(p) => Some((rest[from] - rest[p]).try_normalize()?),
+                None => None,
+            };
+            if len <= 0.0 {
                 return None;
             }
-            let (mut r, mut h) = (DVec3::Y, DVec3::X);
-            let mut cone = None;
-            let angle = |s: f32, c: f32| f64::from(s).atan2(f64::from(c));
-            let kind = if link.flags & (LINK_HINGE | LINK_CONE) == 0 {
+            let link = &links[from];
+            let (mut r, mut h, mut cone) = (DVec3::Y, DVec3::X, None);
+            let kind = if !limited(link) {
                 Kind::Free
             } else {
-                let f = &rows[link.frame as usize];
+                let f = rows.get(link.frame as usize)?;
                 let (fr, fh) = limit_frame_basis(f.position, f.target);
                 (r, h) = (f64v(fr), f64v(fh));
                 let [c0, s0, c1, s1] = link.limit;
@@ -136,11 +152,10 @@ impl Limb {
                     if max < min {
                         max += TAU;
                     }
-                    let twisting = (k > 0).then(|| links[k - 1]).filter(|p| {
+                    cone = parent[from].map(|p| links[p]).filter(|p| {
                         p.flags & LINK_CONE != 0 && (p.limit[2] != 0.0 || p.limit[3] != 0.0)
                     });
-                    cone = twisting;
-                    let roll = twisting.map(|p| angle(p.limit[3], 1.0 - p.limit[2]));
+                    let roll = cone.map(|p| angle(p.limit[3], 1.0 - p.limit[2]));
                     Kind::Hinge { min, max, roll }
                 } else {
                     Kind::Cone {
@@ -149,6 +164,8 @@ impl Limb {
                 }
             };
             bones.push(Bone {
+                from,
+                to,
                 len,
                 kind,
                 r,
@@ -158,23 +175,19 @@ impl Limb {
             });
         }
         let limb = Self {
-            root: at(0),
-            target: f64v(rows[joints - 1].target),
-            base: vec![[DVec3::Y, DVec3::X, DVec3::Z]; joints - 1],
+            base: vec![[DVec3::Y, DVec3::X, DVec3::Z]; bones.len()],
+            rest,
+            parent,
+            effectors,
             bones,
-            joints,
         };
-        (limb.bounds().len() <= MAX_COORDINATES).then_some(limb)
+        let coordinates = limb.bounds().len();
+        (!limb.effectors.is_empty() && coordinates <= MAX_COORDINATES).then_some(limb)
     }
 
     /// The summed bone lengths.
     pub(crate) fn reach(&self) -> f64 {
         self.bones.iter().map(|b| b.len).sum()
-    }
-
-    /// The joints in the chain (the rows after them are its frames).
-    pub(crate) fn joints(&self) -> usize {
-        self.joints
     }
 
     /// Bone `k`'s frame turned straight onto the bone into its joint, `v`.
@@ -189,11 +202,14 @@ impl Limb {
         }
     }
 
-    /// The chain's joint positions for coordinates `x`, into `at`; the end.
-    fn pose(&self, x: &[f64], at: &mut [DVec3]) -> DVec3 {
-        let (mut p, mut v, mut i) = (self.root, None, 0);
-        at[0] = p;
+    /// Every row's position for coordinates `x`, into `at`.
+    fn pose(&self, x: &[f64], at: &mut [DVec3]) {
+        at.copy_from_slice(&self.rest);
+        // The direction of the bone into each joint, as placed.
+        let mut dirs = [None; MAXJ];
+        let mut i = 0;
         for (k, b) in self.bones.iter().enumerate() {
+            let v = dirs[b.from];
             let d = match b.kind {
                 Kind::Free => {
                     let [base, e1, e2] = self.base[k];
@@ -223,11 +239,16 @@ impl Limb {
                     r * t.cos() + (h * phi.cos() + h.cross(r) * phi.sin()) * t.sin()
                 }
             };
-            p += d * b.len;
-            at[k + 1] = p;
-            v = Some(d);
+            at[b.to] = at[b.from] + d * b.len;
+            dirs[b.to] = Some(d);
         }
-        p
+    }
+
+    /// Each effector's distance vector from its target in the pose `at`.
+    fn misses(&self, at: &[DVec3], out: &mut [DVec3]) {
+        for (o, &(e, t)) in out.iter_mut().zip(&self.effectors) {
+            *o = at[e] - t;
+        }
     }
 
     /// Each coordinate's bounds, in the order of [`Limb::pose`].
@@ -247,13 +268,17 @@ impl Limb {
         out
     }
 
-    /// The coordinates of the pose `at` (the chain's joint positions),
-    /// each brought inside its bounds; `None` when two joints coincide.
+    /// The coordinates of the pose `at` (every row's position), each
+    /// brought inside its bounds; `None` when two joints coincide.
     pub(crate) fn start(&mut self, at: &[DVec3]) -> Option<Vec<f64>> {
         let mut x = Vec::new();
-        let mut v = None;
         for k in 0..self.bones.len() {
-            let d = (at[k + 1] - at[k]).try_normalize()?;
+            let (from, to) = (self.bones[k].from, self.bones[k].to);
+            let d = (at[to] - at[from]).try_normalize()?;
+            let v = match self.parent[from] {
+                Some(p) => Some((at[from] - at[p]).try_normalize()?),
+                None => None,
+            };
             match self.bones[k].kind {
                 Kind::Free => {
                     let (e1, e2) = d.any_orthonormal_pair();
@@ -287,60 +312,71 @@ impl Limb {
                     x.extend([t, d.dot(h.cross(r)).atan2(d.dot(h))]);
                 }
             }
-            v = Some(d);
         }
         Some(x)
     }
 
-    /// Moves `x` until the end is within `tol` of the target, every
-    /// coordinate inside its bounds; whether it got there. The joint
-    /// positions of the last `x` are left in `at`.
+    /// Moves `x` until every effector is within `tol` of its target,
+    /// every coordinate inside its bounds; whether it got there. The
+    /// positions of the last `x` are left in `at` (a row each).
     pub(crate) fn search(&self, x: &mut [f64], tol: f64, at: &mut [DVec3]) -> bool {
-        let n = x.len();
+        let (n, e) = (x.len(), self.effectors.len());
         let bounds = self.bounds();
         let clamp = |y: &mut [f64]| {
             for (v, &(lo, hi)) in y.iter_mut().zip(&bounds) {
                 *v = v.clamp(lo, hi);
             }
         };
+        let cost = |m: &[DVec3]| m.iter().map(|v| v.length_squared()).sum::<f64>();
+        let reached = |m: &[DVec3]| m.iter().all(|v| v.length_squared() <= tol * tol);
         clamp(x);
         let mut scratch = vec![DVec3::ZERO; at.len()];
-        let mut miss = self.pose(x, at) - self.target;
-        let mut cost = miss.length_squared();
+        let (mut miss, mut trial) = (vec![DVec3::ZERO; e], vec![DVec3::ZERO; e]);
+        self.pose(x, at);
+        self.misses(at, &mut miss);
+        let mut now = cost(&miss);
         let mut damping = 1e-3;
-        let (mut jac, mut y) = (vec![DVec3::ZERO; n], vec![0.0; n]);
+        // Column i of the Jacobian: each effector's derivative along x[i].
+        let (mut jac, mut y) = (vec![DVec3::ZERO; n * e], vec![0.0; n]);
         let (mut a, mut g, mut step) = (vec![0.0; n * n], vec![0.0; n], vec![0.0; n]);
+        let mut held = vec![false; n];
         for _ in 0..MAX_STEPS {
-            if cost <= tol * tol {
+            if reached(&miss) {
                 break;
             }
             y.copy_from_slice(x);
             for i in 0..n {
                 y[i] = x[i] + DIFF;
-                jac[i] = (self.pose(&y, &mut scratch) - self.target - miss) / DIFF;
+                self.pose(&y, &mut scratch);
+                self.misses(&scratch, &mut trial);
+                for (c, (t, m)) in jac[i * e..][..e].iter_mut().zip(trial.iter().zip(&miss)) {
+                    *c = (*t - *m) / DIFF;
+                }
                 y[i] = x[i];
             }
-            // A coordinate at a bound that the descent would push past it
-            // is held there for this step.
-            let held: Vec<bool> = (0..n)
-                .map(|i| {
-                    let (lo, hi) = bounds[i];
-                    let down = -jac[i].dot(miss);
-                    (x[i] <= lo && down < 0.0) || (x[i] >= hi && down > 0.0)
-                })
-                .collect();
+            let column = |i: usize| &jac[i * e..][..e];
+            let dot =
+                |a: &[DVec3], b: &[DVec3]| a.iter().zip(b).map(|(a, b)| a.dot(*b)).sum::<f64>();
+            for i in 0..n {
+                g[i] = -dot(column(i), &miss);
+                // A coordinate at a bound that the descent would push past
+                // it is held there for this step.
+                let (lo, hi) = bounds[i];
+                held[i] = (x[i] <= lo && g[i] < 0.0) || (x[i] >= hi && g[i] > 0.0);
+            }
             let mut better = false;
             while !better && damping < 1e9 {
                 for i in 0..n {
-                    g[i] = if held[i] { 0.0 } else { -jac[i].dot(miss) };
                     for j in 0..n {
                         a[i * n + j] = if held[i] || held[j] {
                             f64::from(u8::from(i == j))
                         } else {
-                            jac[i].dot(jac[j])
+                            dot(column(i), column(j))
                         };
                     }
-                    if !held[i] {
+                    if held[i] {
+                        g[i] = 0.0;
+                    } else {
                         a[i * n + i] += damping * (a[i * n + i] + 1e-9);
                     }
                 }
@@ -349,10 +385,12 @@ impl Limb {
                         y[i] = x[i] + step[i];
                     }
                     clamp(&mut y);
-                    let m = self.pose(&y, &mut scratch) - self.target;
-                    if m.length_squared() < cost {
+                    self.pose(&y, &mut scratch);
+                    self.misses(&scratch, &mut trial);
+                    if cost(&trial) < now {
                         x.copy_from_slice(&y);
-                        (miss, cost) = (m, m.length_squared());
+                        miss.copy_from_slice(&trial);
+                        now = cost(&miss);
                         damping = (damping / 3.0).max(1e-12);
                         better = true;
                         continue;
@@ -365,7 +403,7 @@ impl Limb {
             }
         }
         self.pose(x, at);
-        cost <= tol * tol
+        reached(&miss)
     }
 }
 
@@ -444,19 +482,129 @@ mod tests {
             .collect()
     }
 
+    /// Two arms ([`arm_aimed`]'s, 45° cones and 0°…150° hinges) off a
+    /// spine root at the origin, their shoulders at ±X, up +Y; wrists
+    /// (joints 3 and 6) aimed at `left` and `right`; frame rows 7…10.
+    fn arms(twist: f64, left: [f32; 3], right: [f32; 3]) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
+        let (cone, hinge) = (45f64.to_radians(), 150f64.to_radians());
+        let mut links = vec![FabrikLink::new(FABRIK_ROOT, 0)];
+        let mut rows = vec![FabrikJoint {
+            position: [0.0; 3],
+            target: [0.0; 3],
+        }];
+        for (side, target, frames) in [(-1.0f32, left, 7), (1.0, right, 9)] {
+            let at = links.len() as u32;
+            links.extend([
+                FabrikLink::cone(0, frames, cone).with_twist(twist),
+                FabrikLink::hinge(at, frames + 1, 0.0, hinge),
+                FabrikLink::new(at + 1, LINK_EFFECTOR),
+            ]);
+            for y in [0.0, 1.0, 1.8] {
+                rows.push(FabrikJoint {
+                    position: [side * 0.3, y + 0.2, 0.0],
+                    target,
+                });
+            }
+        }
+        for _ in 0..4 {
+            links.push(FabrikLink::new(FABRIK_ROOT, 0));
+            rows.push(FabrikJoint {
+                position: [0.0, 1.0, 0.0],
+                target: [0.0, 0.0, 1.0],
+            });
+        }
+        (links, rows)
+    }
+
     #[test]
     fn coordinates_read_from_a_pose_give_that_pose_back() {
         for twist in [0.0, 0.5] {
-            let (links, rows) = arm(twist, [0.0; 3]);
-            let mut limb = Limb::new(&links, &rows).unwrap();
-            let (mut at, mut again) = ([DVec3::ZERO; 3], [DVec3::ZERO; 3]);
-            for x in inside(&limb, 500) {
-                limb.pose(&x, &mut at);
-                let y = limb.start(&at).unwrap();
-                limb.pose(&y, &mut again);
-                for (a, b) in at.iter().zip(&again) {
-                    assert!(a.distance(*b) < 1e-5, "twist {twist}: {x:?} -> {y:?}");
+            for (links, rows) in [arm(twist, [0.0; 3]), arms(twist, [0.0; 3], [0.0; 3])] {
+                let mut limb = Limb::new(&links, &rows).unwrap();
+                let (mut at, mut again) =
+                    (vec![DVec3::ZERO; rows.len()], vec![DVec3::ZERO; rows.len()]);
+                for x in inside(&limb, 500) {
+                    limb.pose(&x, &mut at);
+                    let y = limb.start(&at).unwrap();
+                    limb.pose(&y, &mut again);
+                    for (a, b) in at.iter().zip(&again) {
+                        assert!(a.distance(*b) < 1e-5, "twist {twist}: {x:?} -> {y:?}");
+                    }
                 }
+            }
+        }
+    }
+
+    /// Solves `rows` (a work item) aimed at the effector positions of
+    /// every coordinate set inside the bounds of `inside`, with and
+    /// without restarts; asserts that every target is reached after them
+    /// (some not before) in a pose inside the limits.
+    fn reaches_what_fabrik_stalls_on(links: &[FabrikLink], rows: &[FabrikJoint], name: &str) {
+        let limb = Limb::new(links, rows).unwrap();
+        let stride = rows.len();
+        let mut at = vec![DVec3::ZERO; stride];
+        let mut items = Vec::new();
+        for x in inside(&limb, 400) {
+            limb.pose(&x, &mut at);
+            items.extend(rows.iter().enumerate().map(|(i, r)| FabrikJoint {
+                target: if links[i].flags & LINK_EFFECTOR != 0 {
+                    at[i].as_vec3().to_array()
+                } else {
+                    r.target
+                },
+                ..*r
+            }));
+        }
+        let lanes = items.len() / stride;
+        let params = FabrikParams {
+            joints: stride as u32,
+            max_iterations: 400,
+            tolerance: 1e-4,
+            flags: 0,
+        };
+        let solve = |restarts: u32| {
+            let mut out = vec![FabrikOut::default(); items.len()];
+            let mut runner = CpuRunner::Seq;
+            run_with_restarts(&mut runner, &params, links, &items, restarts, &[], &mut out)
+                .unwrap();
+            out
+        };
+        let tol = 1e-4 * limb.reach() * 1.0001;
+        let reached = |out: &[FabrikOut]| {
+            (0..lanes)
+                .filter(|w| {
+                    limb.effectors.iter().all(|&(e, _)| {
+                        let end = Vec3::from(out[w * stride + e].position);
+                        end.distance(Vec3::from(items[w * stride + e].target)) as f64 <= tol
+                    })
+                })
+                .count()
+        };
+        let (plain, restarted) = (solve(0), solve(5));
+        let (before, after) = (reached(&plain), reached(&restarted));
+        eprintln!("{name}: {before} -> {after} of {lanes} reached");
+        assert!(before < lanes, "{name}: FABRIK alone reaches every target");
+        assert_eq!(after, lanes, "{name}: a target inside the limits missed");
+        // Every solved pose keeps its limits: its coordinates, read inside
+        // the bounds, give its joints back (frame rows come out as the
+        // solve's start turned them).
+        let mut limb = limb;
+        let joints: Vec<usize> = (0..stride)
+            .filter(|&i| i == 0 || links[i].parent != FABRIK_ROOT)
+            .collect();
+        for w in 0..lanes {
+            let pose: Vec<DVec3> = restarted[w * stride..][..stride]
+                .iter()
+                .map(|o| Vec3::from(o.position).as_dvec3())
+                .collect();
+            let x = limb.start(&pose).unwrap();
+            limb.pose(&x, &mut at);
+            for &i in &joints {
+                let off = at[i].distance(pose[i]);
+                assert!(
+                    off < 1e-4,
+                    "{name}: pose {w}, joint {i} {off} outside its limits"
+                );
             }
         }
     }
@@ -465,83 +613,14 @@ mod tests {
     fn the_search_reaches_the_targets_fabrik_stalls_on_inside_the_limits() {
         for twist in [0.0, 0.5] {
             let (links, rows) = arm(twist, [0.0; 3]);
-            let limb = Limb::new(&links, &rows).unwrap();
-            let mut at = [DVec3::ZERO; 3];
-            let mut items = Vec::new();
-            let targets: Vec<DVec3> = inside(&limb, 400)
-                .iter()
-                .map(|x| limb.pose(x, &mut at))
-                .collect();
-            for t in &targets {
-                let (_, lane) = arm(twist, t.as_vec3().to_array());
-                items.extend(lane);
-            }
-            let params = FabrikParams {
-                joints: links.len() as u32,
-                max_iterations: 400,
-                tolerance: 1e-4,
-                flags: 0,
-            };
-            let solve = |restarts: u32| {
-                let mut out = vec![FabrikOut::default(); items.len()];
-                let mut runner = CpuRunner::Seq;
-                run_with_restarts(
-                    &mut runner,
-                    &params,
-                    &links,
-                    &items,
-                    restarts,
-                    &[],
-                    &mut out,
-                )
-                .unwrap();
-                out
-            };
-            let reached = |out: &[FabrikOut]| {
-                targets
-                    .iter()
-                    .enumerate()
-                    .filter(|(w, t)| {
-                        let end = Vec3::from(out[w * links.len() + 2].position).as_dvec3();
-                        end.distance(**t) <= 1e-4 * limb.reach() * 1.0001
-                    })
-                    .count()
-            };
-            let (plain, restarted) = (solve(0), solve(5));
-            let (before, after) = (reached(&plain), reached(&restarted));
-            eprintln!(
-                "twist {twist}: {before} -> {after} of {} reached",
-                targets.len()
-            );
-            assert!(
-                before < targets.len(),
-                "FABRIK alone reaches every target: nothing searched"
-            );
-            assert_eq!(
-                after,
-                targets.len(),
-                "twist {twist}: a target inside the limits missed"
-            );
-            // Every solved arm keeps its limits: its coordinates, read
-            // inside the bounds, give the solved pose back.
-            let mut limb = limb;
-            for w in 0..targets.len() {
-                let lane = &restarted[w * links.len()..][..3];
-                let pose: Vec<DVec3> = lane
-                    .iter()
-                    .map(|o| Vec3::from(o.position).as_dvec3())
-                    .collect();
-                let x = limb.start(&pose).unwrap();
-                limb.pose(&x, &mut at);
-                for (a, b) in at.iter().zip(&pose) {
-                    assert!(a.distance(*b) < 1e-4, "arm {w} is outside its limits");
-                }
-            }
+            reaches_what_fabrik_stalls_on(&links, &rows, &format!("arm, twist {twist}"));
+            let (links, rows) = arms(twist, [0.0; 3], [0.0; 3]);
+            reaches_what_fabrik_stalls_on(&links, &rows, &format!("two arms, twist {twist}"));
         }
     }
 
     #[test]
-    fn only_a_limb_is_searched() {
+    fn what_is_not_searched() {
         let (links, rows) = arm(0.0, [0.0; 3]);
         assert!(Limb::new(&links, &rows).is_some());
         let unlimited: Vec<FabrikLink> = links
@@ -549,9 +628,15 @@ mod tests {
             .map(|l| FabrikLink::new(l.parent, l.flags & LINK_EFFECTOR))
             .collect();
         assert!(Limb::new(&unlimited, &rows).is_none(), "no limit");
-        let mut tree = links.clone();
-        tree[3] = FabrikLink::new(1, LINK_EFFECTOR);
-        assert!(Limb::new(&tree, &rows).is_none(), "a second effector");
+        let mut none = links.clone();
+        none[2].flags = 0;
+        assert!(Limb::new(&none, &rows).is_none(), "no effector");
+        let mut unordered = links.clone();
+        unordered[1].parent = 2;
+        assert!(
+            Limb::new(&unordered, &rows).is_none(),
+            "a joint before its parent"
+        );
         let mut pole = links.clone();
         pole[1].flags |= LINK_POLE;
         assert!(Limb::new(&pole, &rows).is_none(), "a pole on the elbow");
