@@ -672,25 +672,15 @@ fn leg_read_back(
     let rest_world = posed.parent_world(rig, hip) * rig.rest(hip).to_mat4();
     let (r, _) = cone.world_frame(&rest_world, posed.local[knee].translation);
     let tilt = (world[knee] - world[hip]).angle_between(r).to_degrees();
+    let u = (was[knee] - was[hip]).normalize();
+    let v = (world[knee] - world[hip]).normalize();
     let rotation = |pose: &Pose| {
         pose.world_matrices(rig)[hip]
             .to_scale_rotation_translation()
             .1
     };
-    // The turn of the hip's parent (none for a leg from its hip; an arm
-    // from its collar turns with the collar), which carries the cone's
-    // frame and the input bone with it.
-    let above = |pose: &Pose| {
-        pose.parent_world(rig, hip)
-            .to_scale_rotation_translation()
-            .1
-    };
-    let carried = above(&posed) * above(input).inverse();
-    let u = carried * (was[knee] - was[hip]).normalize();
-    let v = (world[knee] - world[hip]).normalize();
-    let roll = rotation(&posed)
-        * (carried * rotation(input)).inverse()
-        * Quat::from_rotation_arc(u, v).inverse();
+    let roll =
+        rotation(&posed) * rotation(input).inverse() * Quat::from_rotation_arc(u, v).inverse();
     let rolled = (2.0 * roll.xyz().dot(v).atan2(roll.w)).to_degrees().abs();
     let rolled = rolled.min((360.0 - rolled).abs());
     let excess = (min - flex)
@@ -888,7 +878,11 @@ fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
 /// limits' coordinates takes a tree too, so restarts add frames reached
 /// on both arms off the upper spine (Chest2 → collar → shoulder cone →
 /// elbow hinge → wrist, the tree the engine builds for two wrists) and on
-/// the left arm from its shoulder, which reads back inside its limits.
+/// the left arm from its shoulder; both read back inside their limits —
+/// off the spine too, where the collars turn: the read-back rolls each
+/// limited joint's parent onto the frame the kernel turned straight from
+/// the input (before, elbows read back up to 153° outside their limits
+/// there, bent backwards or off their planes).
 #[test]
 fn cmu_arms_restart_onto_more_targets_and_keep_their_limits() {
     let Some(scene) = cmu_with_limits() else {
@@ -939,12 +933,14 @@ fn cmu_arms_restart_onto_more_targets_and_keep_their_limits() {
         }
         (reached, kept, worst)
     };
-    let (both, both_kept, _) = solve(&[arm("Left"), arm("Right")], "Chest2");
-    let (left, left_kept, worst) = solve(&[arm("Left")], "LeftShoulder");
+    let (both, both_kept, worst_both) = solve(&[arm("Left"), arm("Right")], "Chest2");
+    let (left, left_kept, worst_left) = solve(&[arm("Left")], "LeftShoulder");
+    let worst = worst_both.max(worst_left);
     eprintln!(
         "CMU arms, {frames} frames: both wrists off Chest2 reached without restarts {}, with {} \
-         ({both_kept} kept); the left wrist from its shoulder {} -> {} ({left_kept} kept), worst \
-         limit excess read back {worst:.4}° (elbow arc and plane, shoulder cone and twist)",
+         ({both_kept} kept, worst limit excess read back {worst_both:.4}°); the left wrist from \
+         its shoulder {} -> {} ({left_kept} kept, {worst_left:.4}°) (elbow arcs and planes, \
+         shoulder cones and twists)",
         both[0], both[1], left[0], left[1]
     );
     assert!(

@@ -635,23 +635,28 @@ pub fn pose_from_positions_into(
             scratch.pairs.push((now - origin, want - origin));
         }
         out.rotate_under(rig, &parent, c, best_rotation(&scratch.pairs));
-        if let Some(roll) = hinge_roll(rig, tree, positions, out, j) {
+        if let Some(roll) = frame_roll(rig, tree, positions, pose, out, j) {
             out.rotate_under(rig, &parent, c, roll);
         }
     }
 }
 
-/// The roll about the bone out of tree joint `j` that the kernel gave the
-/// hinge below it, as a world rotation: where `j`'s controller is a cone
-/// with a twist whose one child joint is a hinge bounding one bone (the
-/// kernel's rule, [`hinge_twist`]), read from the solved positions and the
-/// hinge's axis as `pose` (`j` already turned onto its bone) carries it;
-/// `None` elsewhere.
-fn hinge_roll(
+/// The roll about the bone out of tree joint `j` into its one child `k`
+/// that brings the frame of `k`'s limit, as `out` (`j` already turned onto
+/// its bone) carries it, onto the frame the kernel solved in: the input's
+/// frame turned straight onto that bone — the kernel turns a limited
+/// joint's frame by the minimal rotation of the bone into it, where a
+/// rotation hierarchy composes the turns of every bone above (an elbow's
+/// frame turns with the collar too) — and, for a hinge below a cone with a
+/// twist, rolled by the kernel's rule ([`hinge_twist`]). A hinge is
+/// matched by its axis, a cone by its rest direction. `None` where `k` is
+/// not limited or has no one child (`input`: the pose solved from).
+fn frame_roll(
     rig: &Rig,
     tree: &ChainTree,
     positions: &[Vec3],
-    pose: &Pose,
+    input: &Pose,
+    out: &Pose,
     j: usize,
 ) -> Option<Quat> {
     let only = |k: usize| {
@@ -661,30 +666,51 @@ fn hinge_roll(
             _ => None,
         }
     };
-    let (c, k) = (tree.controllers()[j], only(j)?);
-    let Some(&JointLimit::Cone {
-        angle,
-        twist: Some(twist),
-        ..
-    }) = rig.limit(c)
-    else {
-        return None;
-    };
-    let (ck, end) = (tree.controllers()[k], only(k)?);
-    let hinge @ JointLimit::Hinge { .. } = rig.limit(ck)? else {
-        return None;
-    };
+    let k = only(j)?;
+    let end = only(k)?;
+    let [cj, ck, ce] = [j, k, end].map(|i| tree.controllers()[i]);
+    let limit = rig.limit(ck)?;
     let at = |i: usize| positions.get(i).copied();
     let v = (at(k)? - at(j)?).try_normalize()?;
-    let d = (at(end)? - at(k)?).try_normalize()?;
-    let rest_world = pose.parent_world(rig, ck) * rig.rest(ck).to_mat4();
-    let child = pose.local_of(rig, tree.controllers()[end]).translation;
-    let (r, h) = hinge.world_frame(&rest_world, child);
-    let (_, h) = limit_frame_basis(r.to_array(), h.to_array());
-    let cone = FabrikLink::cone(0, 0, f64::from(angle).to_radians())
-        .with_twist(f64::from(twist).to_radians());
-    let (cos, sin) = hinge_twist(d.to_array(), v.to_array(), h, &cone);
-    Some(Quat::from_axis_angle(v, sin.atan2(cos)))
+    let world = |pose: &Pose, c: usize| {
+        (pose.parent_world(rig, c) * pose.local_of(rig, c).to_mat4())
+            .w_axis
+            .truncate()
+    };
+    let u = (world(input, ck) - world(input, cj)).try_normalize()?;
+    let frame = |pose: &Pose| {
+        let rest_world = pose.parent_world(rig, ck) * rig.rest(ck).to_mat4();
+        let (r, h) = limit.world_frame(&rest_world, pose.local_of(rig, ce).translation);
+        let (r, h) = limit_frame_basis(r.to_array(), h.to_array());
+        (Vec3::from(r), Vec3::from(h))
+    };
+    let turn = Quat::from_rotation_arc(u, v);
+    let (r, h) = frame(input);
+    let (mut r, mut h) = (turn * r, turn * h);
+    if let (
+        JointLimit::Hinge { .. },
+        Some(&JointLimit::Cone {
+            angle,
+            twist: Some(twist),
+            ..
+        }),
+    ) = (limit, rig.limit(cj))
+    {
+        let d = (at(end)? - at(k)?).try_normalize()?;
+        let cone = FabrikLink::cone(0, 0, f64::from(angle).to_radians())
+            .with_twist(f64::from(twist).to_radians());
+        let (cos, sin) = hinge_twist(d.to_array(), v.to_array(), h.to_array(), &cone);
+        let roll = Quat::from_axis_angle(v, sin.atan2(cos));
+        (r, h) = (roll * r, roll * h);
+    }
+    let (now_r, now_h) = frame(out);
+    let (from, to) = match limit {
+        JointLimit::Hinge { .. } => (now_h, h),
+        JointLimit::Cone { .. } => (now_r, r),
+    };
+    let across = |x: Vec3| (x - v * v.dot(x)).try_normalize();
+    let (a, b) = (across(from)?, across(to)?);
+    Some(Quat::from_axis_angle(v, v.dot(a.cross(b)).atan2(a.dot(b))))
 }
 
 #[cfg(test)]
