@@ -226,8 +226,9 @@ fn restart_round<R: Runner>(
 /// The stalled work items `left` searched in their limits' coordinates
 /// ([`Limb::search`]) from their stalled solve, their input pose and the
 /// first `starts` fixed start poses, until a search brings the effectors
-/// onto their targets in a pose that keeps the limits; those found run from that
-/// pose, in one batch ([`restart_round`]). Returns how many were kept.
+/// onto their targets in a pose that keeps the limits; those found run
+/// from that pose, in one batch ([`restart_round`]). Returns how many
+/// were kept.
 #[allow(clippy::too_many_arguments)]
 fn search_round<R: Runner>(
     runner: &mut R,
