@@ -638,12 +638,14 @@ fn flexion_of(rig: &Rig, pose: &Pose, joint: usize, child: usize) -> (f32, f32) 
     )
 }
 
-/// Frame `f` of a solved CMU leg batch (`joints`: hip, knee, ankle, the
-/// tree's joints) read back into rotations: where the ankle lands and the
-/// most degrees by which a limit is exceeded — the knee's arc and plane,
-/// the thigh's cone, and its twist (the roll about the thigh from the
-/// input pose: the hip's turn less the swing carrying the thigh over).
-fn leg_read_back(
+/// Frame `f` of a solved CMU limb batch (controllers: a cone joint, the
+/// hinge below it, its end — hip, knee, ankle or shoulder, elbow, wrist)
+/// read back into rotations: where the end lands and the most degrees by
+/// which a limit is exceeded — the hinge's arc and plane, the cone's tilt,
+/// and its twist (the roll about the bone out of the cone from the input
+/// pose: the cone joint's turn less the swing carrying that bone over, as
+/// the kernel measures it).
+fn limb_read_back(
     rig: &Rig,
     p: &FabrikProblem,
     out: &[FabrikOut],
@@ -794,7 +796,7 @@ fn a_restarted_cmu_leg_reads_back_inside_its_limits() {
             continue;
         }
         restarted += 1;
-        let (at, excess) = leg_read_back(rig, p, &solved, f, [hip, knee, ankle]);
+        let (at, excess) = limb_read_back(rig, p, &solved, f, [hip, knee, ankle]);
         worst_miss = worst_miss.max(at.distance(*target) / reach);
         worst_off = worst_off.max(excess);
     }
@@ -867,7 +869,7 @@ fn a_stalled_sweep_restarts_from_its_neighbouring_frames() {
     );
     assert!(r2 >= r1 && r1 >= r0, "restarts only add reached frames");
     let worst = (0..frames)
-        .map(|f| leg_read_back(rig, p, &warm, f, [hip, knee, ankle]).1)
+        .map(|f| limb_read_back(rig, p, &warm, f, [hip, knee, ankle]).1)
         .fold(0.0f32, f32::max);
     eprintln!("  every frame read back within {worst:.4}° of its limits");
     assert!(worst <= 0.1, "a limit exceeded by {worst}°");
@@ -922,7 +924,7 @@ fn cmu_arms_restart_onto_more_targets_and_keep_their_limits() {
             for (n, out) in [&plain, &restarted].into_iter().enumerate() {
                 let mut hit = true;
                 for (a, t) in arms.iter().zip(&targets) {
-                    let (at, excess) = leg_read_back(rig, &p, out, f, *a);
+                    let (at, excess) = limb_read_back(rig, &p, out, f, *a);
                     hit &= at.distance(t.targets[f]) <= 1e-3 * reach(*a);
                     if n == 1 {
                         worst = worst.max(excess);

@@ -627,25 +627,20 @@ mod tests {
             .iter()
             .map(|l| FabrikLink::new(l.parent, l.flags & LINK_EFFECTOR))
             .collect();
-        assert!(Limb::new(&unlimited, &rows).is_none(), "no limit");
-        let mut none = links.clone();
-        none[2].flags = 0;
-        assert!(Limb::new(&none, &rows).is_none(), "no effector");
-        let mut unordered = links.clone();
-        unordered[1].parent = 2;
-        assert!(
-            Limb::new(&unordered, &rows).is_none(),
-            "a joint before its parent"
-        );
-        let mut pole = links.clone();
-        pole[1].flags |= LINK_POLE;
-        assert!(Limb::new(&pole, &rows).is_none(), "a pole on the elbow");
-        let mut far = links.clone();
-        far[1].frame = 9;
-        assert!(
-            Limb::new(&far, &rows).is_none(),
-            "a frame row past the item"
-        );
+        let changed = |change: fn(&mut Vec<FabrikLink>)| {
+            let mut table = links.clone();
+            change(&mut table);
+            table
+        };
+        for (table, why) in [
+            (unlimited, "no limit"),
+            (changed(|t| t[2].flags = 0), "no effector"),
+            (changed(|t| t[1].parent = 2), "a joint before its parent"),
+            (changed(|t| t[1].flags |= LINK_POLE), "a pole on the elbow"),
+            (changed(|t| t[1].frame = 9), "a frame row past the item"),
+        ] {
+            assert!(Limb::new(&table, &rows).is_none(), "{why}");
+        }
         assert!(
             Limb::new(&links, &rows[..4]).is_none(),
             "rows and table disagree"
