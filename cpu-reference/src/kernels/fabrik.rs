@@ -41,7 +41,7 @@ use crate::layout::{
     FabrikJoint, FabrikLink, FabrikOut, FabrikParams, FABRIK_BAD_BATCH, FABRIK_FAST,
     FABRIK_MAX_JOINTS, FABRIK_ROOT, LINK_CONE, LINK_EFFECTOR, LINK_HINGE, LINK_POLE, MIN_SEGMENT,
 };
-use lanes::{Block, Group, Lane, Lanes, GROUPS};
+use lanes::{Block, Group, Lane, Lanes, GROUPS, PLAIN_GROUPS};
 use rayon::prelude::*;
 
 mod lanes;
@@ -1110,19 +1110,18 @@ fn chain_step<L: Lane, const N: usize, const FAST: bool>(
     from: usize,
     to: usize,
 ) {
-    // Up to four parts (GROUPS), each called out: a loop over them, even
-    // over a constant list, was not unrolled (6.3 M instructions for 3.0 M).
-    const { assert!(L::PARTS <= 4, "chain_step calls out four parts") };
-    chain_part::<L, N, FAST>(w, from, to, 0);
-    if L::PARTS > 1 {
-        chain_part::<L, N, FAST>(w, from, to, 1);
+    // Up to eight parts (PLAIN_GROUPS), each called out: a loop over them,
+    // even over a constant list, was not unrolled (6.3 M instructions for
+    // 3.0 M).
+    const { assert!(L::PARTS <= 8, "chain_step calls out eight parts") };
+    macro_rules! parts {
+        ($($k:literal)*) => {$(
+            if L::PARTS > $k {
+                chain_part::<L, N, FAST>(w, from, to, $k);
+            }
+        )*};
     }
-    if L::PARTS > 2 {
-        chain_part::<L, N, FAST>(w, from, to, 2);
-    }
-    if L::PARTS > 3 {
-        chain_part::<L, N, FAST>(w, from, to, 3);
-    }
+    parts!(0 1 2 3 4 5 6 7);
 }
 
 /// [`chain_step`] on part `k` of the lanes.
@@ -1434,22 +1433,22 @@ fn load_group<'a, G: Group, const K: usize>(
     }
 }
 
-/// [`simd_blocks`] compiled for AVX2 and FMA: four 8-lane registers per
-/// value, 32 chains per block (FMA only where the scalar path fuses too:
+/// [`simd_blocks`] compiled for AVX2 and FMA: `K` 8-lane registers per
+/// value, `8 K` chains per block (FMA only where the scalar path fuses too:
 /// rounding stays that of the scalar path).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn simd_blocks_avx2<S: Shape, const N: usize>(
+unsafe fn simd_blocks_avx2<S: Shape, const N: usize, const K: usize>(
     t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
     out: &mut [FabrikOut],
 ) {
     // SAFETY: the caller guarantees AVX2 and FMA.
-    unsafe { simd_blocks::<S, N, x86::Avx8, GROUPS>(t, params, items, out) }
+    unsafe { simd_blocks::<S, N, x86::Avx8, K>(t, params, items, out) }
 }
 
 /// [`simd_blocks`] compiled for AVX-512: four 16-lane registers per value,
@@ -1476,7 +1475,7 @@ pub enum SimdBuild {
     Avx512,
     /// 8-lane registers (AVX2 and FMA).
     Avx2,
-    /// The baseline target's code for the same 32-lane blocks.
+    /// The baseline target's code for 32-lane blocks.
     Baseline,
 }
 
@@ -1518,8 +1517,10 @@ impl SimdBuild {
 }
 
 /// [`simd_blocks`] for one shape in `build`, which must be
-/// [supported](SimdBuild::supported) (an unsupported one runs the baseline).
-fn simd_shape<S: Shape, const N: usize>(
+/// [supported](SimdBuild::supported) (an unsupported one runs the
+/// baseline); `AVX2_GROUPS` register groups per block in the AVX2 build
+/// ([`PLAIN_GROUPS`] for a plain chain, else [`GROUPS`]).
+fn simd_shape<S: Shape, const N: usize, const AVX2_GROUPS: usize>(
     t: &S,
     params: &FabrikParams,
     items: &[FabrikJoint],
@@ -1535,14 +1536,15 @@ fn simd_shape<S: Shape, const N: usize>(
         // SAFETY: AVX2 support is checked at run time.
         #[cfg(target_arch = "x86_64")]
         SimdBuild::Avx2 if build.supported() => unsafe {
-            simd_blocks_avx2::<S, N>(t, params, items, out)
+            simd_blocks_avx2::<S, N, AVX2_GROUPS>(t, params, items, out)
         },
         // SAFETY: `Lanes` run the target's baseline instructions.
         _ => unsafe { simd_blocks::<S, N, Lanes<8>, GROUPS>(t, params, items, out) },
     }
 }
 
-/// `simd_shape::<SimpleChain<J>, J>` for `$j` = J in 2..=16, else `$other`.
+/// `simd_shape::<SimpleChain<J>, J, PLAIN_GROUPS>` for `$j` = J in 2..=16,
+/// else `$other`.
 /// Longer plain chains run the table-driven kernel: each size here is four
 /// specialised passes in three builds, and sizes past 16 cost compile minutes
 /// for chains no rig of ours has (a CMU spine and arm is 10).
@@ -1554,7 +1556,7 @@ macro_rules! simple_chain_blocks {
     (@arms $j:expr, $other:expr, $params:ident, $items:ident, $out:ident, $build:ident;
      $($n:literal)*) => {
         match $j {
-            $($n => simd_shape::<SimpleChain<$n>, $n>(
+            $($n => simd_shape::<SimpleChain<$n>, $n, PLAIN_GROUPS>(
                 &SimpleChain::<$n>, $params, $items, $out, $build),)*
             _ => $other,
         }
@@ -1577,14 +1579,14 @@ fn simd_dispatch(
     if t.is_plain_chain() {
         simple_chain_blocks!(
             t.joints,
-            simd_shape::<Topology, MAXJ>(t, params, items, out, build),
+            simd_shape::<Topology, MAXJ, GROUPS>(t, params, items, out, build),
             params,
             items,
             out,
             build
         )
     } else {
-        simd_shape::<Topology, MAXJ>(t, params, items, out, build)
+        simd_shape::<Topology, MAXJ, GROUPS>(t, params, items, out, build)
     }
 }
 

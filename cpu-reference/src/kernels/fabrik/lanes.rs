@@ -1,7 +1,8 @@
 //! Lane types of the FABRIK solver: `f32` (one item), and for the SIMD
 //! driver, register groups of lanes across chains ([`Lanes`] everywhere,
 //! [`super::x86`]'s AVX2 and AVX-512 registers on x86-64), put side by
-//! side in a [`Block`] of [`GROUPS`] groups.
+//! side in a [`Block`] of [`GROUPS`] groups ([`PLAIN_GROUPS`] for a plain
+//! chain in AVX2).
 
 use std::ops::{Add, Div, Mul, Sub};
 
@@ -10,6 +11,18 @@ use std::ops::{Add, Div, Mul, Sub};
 /// waiting on latency; four independent groups keep it busy (measured in
 /// the probe and here: one group runs at about half the speed).
 pub(super) const GROUPS: usize = 4;
+
+/// Register groups per block of a plain chain in the AVX2 build: its step
+/// (a subtraction, a length, a scale, a step per coordinate) keeps few
+/// values live, so eight groups fit without spilling and hide the
+/// ~45-cycle step latency that four leave exposed (B = 100 000, AVX2 +
+/// rayon, one sitting: J = 4 2.51 → 2.22 ms, J = 16 13.9 → 12.4 ms, fast
+/// mode alike). A limited or tree step holds frames and sums: eight groups
+/// spilled there (J = 4 with limits 13.4 → 18.1 ms), so those shapes keep
+/// [`GROUPS`].
+/// 64 lanes is also the most a block's `u64` lane mask holds, so the
+/// 16-lane AVX-512 build keeps four.
+pub(super) const PLAIN_GROUPS: usize = 8;
 
 /// What the solver needs of a lane: IEEE arithmetic (a multiply-add is
 /// fused in every lane type or in none, so every lane type rounds alike),
@@ -445,6 +458,7 @@ impl<G: Group, const K: usize> Block<G, K> {
     /// Bit `l` set where lane `l` of `m` is set.
     #[inline(always)]
     pub(super) fn bits(m: [G::Mask; K]) -> u64 {
+        const { assert!(Self::LANES <= 64, "a block's lanes fit its u64 mask") };
         m.iter().rev().fold(0, |b, &g| b << G::WIDTH | G::bits(g))
     }
 }
