@@ -857,10 +857,12 @@ fn converged<L: Lane, S: Shape, const N: usize>(t: &S, w: &Work<L, N>, tol2: L) 
 }
 
 /// Solves the item(s) held in `w.p*` / `w.t*`, writing each lane to `rows`
-/// once, when it stops. The passes run on every lane of a block, those
-/// that stopped too: a select that keeps a stopped lane's stored value
-/// compiles to a masked store (`vmaskmovps`), which AMD cores run in microcode (the
-/// SIMD driver ran 1.3–1.8× slower with it).
+/// once, when it stops. The passes run on every lane of a register group
+/// that has a lane still iterating, those that stopped too: a select that
+/// keeps a stopped lane's stored value compiles to a masked store
+/// (`vmaskmovps`), which AMD cores run in microcode (the SIMD driver ran
+/// 1.3–1.8× slower with it). A plain chain's passes skip the groups whose
+/// lanes all stopped (`live`, see [`chain_step`]).
 #[inline(always)]
 fn solve<L: Lane, S: Shape, const N: usize>(
     t: &S,
@@ -914,9 +916,9 @@ fn solve<L: Lane, S: Shape, const N: usize>(
             break;
         }
         if params.flags & FABRIK_FAST != 0 {
-            pass::<L, S, N, true>(t, w);
+            pass::<L, S, N, true>(t, w, L::live_parts(active));
         } else {
-            pass::<L, S, N, false>(t, w);
+            pass::<L, S, N, false>(t, w, L::live_parts(active));
         }
         iters += 1;
         let still = L::and(active, L::not(converged(t, w, tol2)));
@@ -1009,12 +1011,13 @@ impl<G: Group, const K: usize, const N: usize> Rows<Block<G, K>, N> for BlockRow
 /// One FABRIK iteration on the active lanes: the forward pass (effectors to
 /// their targets, leaves → roots, a sub-base at the centroid of its pulling
 /// children's proposals) then the backward pass (roots stay, every other
-/// joint follows its parent at its bone length).
+/// joint follows its parent at its bone length). Bit `k` of `live` is set
+/// where register group `k` has a lane still iterating.
 #[inline(always)]
-fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work<L, N>) {
+fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work<L, N>, live: u64) {
     let j = t.joints();
     if S::PLAIN {
-        return chain_pass::<L, N, FAST>(j, w);
+        return chain_pass::<L, N, FAST>(j, w, live);
     }
     let zero = L::splat(0.0);
     // Children have larger indices, so a joint's pulls are all in before it
@@ -1085,16 +1088,17 @@ fn pass<L: Lane, S: Shape, const N: usize, const FAST: bool>(t: &S, w: &mut Work
 /// [`pass`] on a plain chain of `j` joints, the same operations in the
 /// same order: the end onto its target, each joint back to its bone
 /// length from the one after it (the root stays), then each joint out
-/// from the one before it, without the tree's pull accumulators.
+/// from the one before it, without the tree's pull accumulators, on the
+/// register groups set in `live`.
 #[inline(always)]
-fn chain_pass<L: Lane, const N: usize, const FAST: bool>(j: usize, w: &mut Work<L, N>) {
+fn chain_pass<L: Lane, const N: usize, const FAST: bool>(j: usize, w: &mut Work<L, N>, live: u64) {
     let e = j - 1;
     (w.px[e], w.py[e], w.pz[e]) = (w.tx[e], w.ty[e], w.tz[e]);
     for i in (2..j).rev() {
-        chain_step::<L, N, FAST>(w, i, i - 1);
+        chain_step::<L, N, FAST>(w, i, i - 1, live);
     }
     for i in 1..j {
-        chain_step::<L, N, FAST>(w, i - 1, i);
+        chain_step::<L, N, FAST>(w, i - 1, i, live);
     }
 }
 
@@ -1104,11 +1108,16 @@ fn chain_pass<L: Lane, const N: usize, const FAST: bool>(j: usize, w: &mut Work<
 /// operation at a time across the block's groups spilled them (callgrind,
 /// J = 4: 38 → 32 instructions per chain and iteration). The groups'
 /// dependency chains still overlap in the core's out-of-order window.
+/// A group not set in `live` (every lane of it stopped and written) is
+/// skipped: with early stop a block otherwise iterates all its groups
+/// until its slowest lane converges (B = 100 000 random J = 4 chains,
+/// tolerance 1e-4, ≤ 64 iterations: 1 064 → 687 instructions per chain).
 #[inline(always)]
 fn chain_step<L: Lane, const N: usize, const FAST: bool>(
     w: &mut Work<L, N>,
     from: usize,
     to: usize,
+    live: u64,
 ) {
     // Up to eight parts (PLAIN_GROUPS), each called out: a loop over them,
     // even over a constant list, was not unrolled (6.3 M instructions for
@@ -1116,7 +1125,7 @@ fn chain_step<L: Lane, const N: usize, const FAST: bool>(
     const { assert!(L::PARTS <= 8, "chain_step calls out eight parts") };
     macro_rules! parts {
         ($($k:literal)*) => {$(
-            if L::PARTS > $k {
+            if L::PARTS > $k && live >> $k & 1 != 0 {
                 chain_part::<L, N, FAST>(w, from, to, $k);
             }
         )*};

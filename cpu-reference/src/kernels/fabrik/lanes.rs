@@ -17,9 +17,10 @@ pub(super) const GROUPS: usize = 4;
 /// values live, so eight groups fit without spilling and hide the
 /// ~45-cycle step latency that four leave exposed (B = 100 000, AVX2 +
 /// rayon, one sitting: J = 4 2.51 → 2.22 ms, J = 16 13.9 → 12.4 ms, fast
-/// mode alike). A limited or tree step holds frames and sums: eight groups
-/// spilled there (J = 4 with limits 13.4 → 18.1 ms), so those shapes keep
-/// [`GROUPS`].
+/// mode alike). Its passes skip the groups whose lanes all stopped, so a
+/// larger block does not wait longer for its slowest lane. A limited or
+/// tree step holds frames and sums: eight groups spilled there (J = 4 with
+/// limits 13.4 → 18.1 ms), so those shapes keep [`GROUPS`].
 /// 64 lanes is also the most a block's `u64` lane mask holds, so the
 /// 16-lane AVX-512 build keeps four.
 pub(super) const PLAIN_GROUPS: usize = 8;
@@ -58,6 +59,11 @@ pub(super) trait Lane:
     fn part(self, k: usize) -> Self::Part;
     /// Sets part `k < PARTS`.
     fn set_part(&mut self, k: usize, v: Self::Part);
+    /// Bit `k` set where part `k` of `m` has a lane set.
+    #[inline(always)]
+    fn live_parts(m: Self::Mask) -> u64 {
+        u64::from(Self::any(m))
+    }
 }
 
 /// [`Lane::Part`] of a lane type that is one register group.
@@ -361,6 +367,12 @@ impl<L: Lane, const K: usize> Lane for Multi<L, K> {
     #[inline(always)]
     fn any(a: Self::Mask) -> bool {
         a.iter().any(|&m| L::any(m))
+    }
+    #[inline(always)]
+    fn live_parts(a: Self::Mask) -> u64 {
+        a.iter()
+            .rev()
+            .fold(0, |b, &m| b << 1 | u64::from(L::any(m)))
     }
     #[inline(always)]
     fn all(a: Self::Mask) -> bool {
