@@ -179,6 +179,41 @@ mod fabrik {
         }
     }
 
+    /// A block of 64 chains (eight AVX2 register groups) plus a short tail
+    /// whose first register group starts on its targets (0 iterations)
+    /// while the others iterate: the passes skip that group, and every row
+    /// and count still equals the scalar reference's.
+    #[test]
+    fn simd_skips_a_stopped_register_group_and_still_equals_scalar() {
+        let lengths = [1.0, 0.5, 0.25];
+        let reach: f32 = lengths.iter().sum();
+        let mut links = Vec::new();
+        let mut items = Vec::new();
+        for k in 0..67 {
+            let target = if k < 8 {
+                [reach, 0.0, 0.0]
+            } else {
+                [0.4, 0.1 + 0.02 * k as f32, 0.3]
+            };
+            let (l, i) = chain(&lengths, target);
+            links = l;
+            items.extend(i);
+        }
+        let p = params(4);
+        let mut a = vec![FabrikOut::default(); items.len()];
+        run_seq::<Fabrik>(&p, &links, &items, &mut a).unwrap();
+        let counts: Vec<u32> = a.chunks(4).map(|c| c[0].iterations).collect();
+        assert!(counts[..8].iter().all(|&n| n == 0), "{counts:?}");
+        assert!(counts[8..].iter().all(|&n| n > 1), "{counts:?}");
+        for build in [SimdBuild::Avx512, SimdBuild::Avx2, SimdBuild::Baseline] {
+            if build.supported() {
+                let mut b = vec![FabrikOut::default(); items.len()];
+                fabrik_simd_in(build, &p, &links, &items, &mut b).unwrap();
+                assert!(a == b, "{build:?} build differs from scalar");
+            }
+        }
+    }
+
     /// Hip → knee → ankle along −Y, the knee hinged about +X between 0°
     /// and 150° (positive angles swing the shin from −Y towards −Z).
     fn leg(target: [f32; 3]) -> (Vec<FabrikLink>, Vec<FabrikJoint>) {
