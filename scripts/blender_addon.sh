@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Packages the Blender add-on with a built wheel: OUT/croquis_blender/ (a
-# legacy add-on folder for Blender 3.4+) and OUT/croquis_blender.zip (a
-# Blender 4.2+ extension: blender_manifest.toml lists the wheel).
+# Packages the Blender add-on with a built wheel as OUT/croquis_blender.zip,
+# a Blender 4.2+ extension (blender_manifest.toml lists the wheel), staged
+# in OUT/croquis_blender/.
 # Usage: scripts/blender_addon.sh WHEEL OUT
 set -euo pipefail
 cd "$(dirname "$0")/.."

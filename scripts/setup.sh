@@ -23,9 +23,11 @@ if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
   # The C host of the session ABI is compiled with cc and run under valgrind.
   command -v cc >/dev/null 2>&1 || missing+=(gcc libc6-dev)
   command -v valgrind >/dev/null 2>&1 || missing+=(valgrind)
-  # The Blender add-on is tested in Debian's Blender, on its system NumPy.
-  command -v blender >/dev/null 2>&1 || missing+=(blender)
-  dpkg-query -W -f='${Status}' python3-numpy 2>/dev/null | grep -q "install ok installed" || missing+=(python3-numpy)
+  # The Blender add-on is tested in PyPI's bpy builds (headless Blender as
+  # a Python 3.11 module), which link these X11/GL client libraries.
+  for p in libgl1 libx11-6 libxext6 libxfixes3 libxi6 libxrender1 libxxf86vm1 libxkbcommon0 libsm6 libice6 libgomp1; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
 fi
 if [ ${#missing[@]} -gt 0 ]; then
   echo "croquis setup: installing ${missing[*]}" >&2
@@ -46,6 +48,8 @@ if [ -z "${VK_ICD_FILENAMES:-}${VK_DRIVER_FILES:-}" ] && [ -n "$lvp" ]; then
 fi
 export LP_NUM_THREADS="${LP_NUM_THREADS:-2}"
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# The Blender builds the add-on is tested in (scripts/test_blender.sh).
+export CROQUIS_BLENDERS="4.2.23 4.5.18 5.0.1"
 if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
   # openjd-cli (Open Job Description) in a virtual environment of its own.
   if [ ! -x "$repo/.venv-openjd/bin/openjd" ]; then
@@ -60,6 +64,17 @@ if [ -n "${CROQUIS_TEST_TOOLS:-}" ]; then
     python3 -m venv "$repo/.venv-python" >&2
     "$repo/.venv-python/bin/pip" install --quiet --disable-pip-version-check maturin==1.16.0 pytest==9.2.0 numpy==2.4.6 >&2
   fi
+  # Blender 4.2 LTS, 4.5 LTS and 5.0 (PyPI bpy, Python 3.11), a venv each;
+  # a build that fails to install fails the setup, so the run never skips it.
+  for bpy_version in $CROQUIS_BLENDERS; do
+    venv_dir="$repo/.venv-bpy-${bpy_version%.*}"
+    if ! "$venv_dir/bin/python" -c "import bpy" >/dev/null 2>&1; then
+      echo "croquis setup: bpy==$bpy_version into .venv-bpy-${bpy_version%.*}" >&2
+      rm -rf "$venv_dir"
+      python3 -m venv "$venv_dir" >&2
+      "$venv_dir/bin/pip" install --quiet --disable-pip-version-check "bpy==$bpy_version" >&2
+    fi
+  done
   # The npm packages of tests/js, at the versions of its package-lock.json.
   if [ ! -d "$repo/tests/js/node_modules/three" ] || [ ! -d "$repo/tests/js/node_modules/gltf-validator" ]; then
     echo "croquis setup: npm ci in tests/js" >&2

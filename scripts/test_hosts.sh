@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The Python module and the Blender add-on in their real hosts: builds the
 # wheel with maturin, runs the pytest suite in .venv-python (PyPI NumPy),
-# then the add-on test in Debian's Blender (its system NumPy), with the
-# wheel installed the way a legacy add-on carries it (wheels/ folder).
+# then the add-on test in each Blender of $CROQUIS_BLENDERS
+# (scripts/test_blender.sh).
 # Run by scripts/test.sh after `. scripts/setup.sh` with CROQUIS_TEST_TOOLS.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,9 +15,4 @@ echo "wheel: $wheel"
 "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps "$wheel"
 "$venv/bin/python" -m pytest -q -rA -s hosts/python/tests
 
-stage=$(mktemp -d)
-trap 'rm -rf "$stage"' EXIT
-scripts/blender_addon.sh "$wheel" "$stage"
-mkdir -p "$stage/user"
-BLENDER_USER_SCRIPTS="$stage/user" blender -b --factory-startup --python-exit-code 1 \
-  --python tests/blender/test_addon.py -- "$stage"
+scripts/test_blender.sh "$wheel"

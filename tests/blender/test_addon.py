@@ -1,18 +1,23 @@
-"""The Blender add-on in Blender itself (run by scripts/test_hosts.sh):
+"""The Blender add-on inside Blender, as users install it (run by
+scripts/test_blender.sh in each PyPI ``bpy`` build, 4.2 LTS, 4.5 LTS, 5.0):
 
-    blender -b --factory-startup --python-exit-code 1 \
-        --python tests/blender/test_addon.py -- ADDONS_DIR
+    BLENDER_USER_RESOURCES=DIR python tests/blender/test_addon.py ZIP
 
-CesiumMan.glb comes in through Blender's own glTF importer, a CMU BVH
-through the add-on's importer (Blender 3.4's BVH importer fails on Python
-3.11). A stroke is made from the wrist's projected trail 40 px down (within the arm's reach), the
-trajectory operator runs, and Blender's own evaluation (depsgraph, every
-frame) checks that the wrist follows the stroke through the scene camera,
-the arm keeps its bone lengths and frames outside the interval are
-unchanged. Bad input must give an error report and leave the action as it
+The extension zip goes through Blender's own installer (the path of
+"Install from Disk"). CesiumMan.glb comes in through Blender's glTF
+importer, a CMU BVH through the add-on's importer (checked against the
+Croquis session's own pose). A test stroke is the wrist's projected trail
+40 px away (an annotation in 4.2; a Grease Pencil v3 drawing from 4.3 on,
+where annotation strokes cannot be made from Python); the trajectory
+operator runs, and Blender's own evaluation (depsgraph, every frame)
+checks that the wrist follows the stroke through the scene camera, the
+arm keeps its bone lengths and every frame outside the interval is
+unchanged bit for bit. Then a line-of-action pose, a bodyline pick, and
+bad input, which must give an error report and leave the action as it
 was. Exits non-zero on any failure.
 """
 
+import importlib
 import json
 import math
 import os
@@ -21,19 +26,16 @@ import sys
 import time
 
 import bpy
-import numpy
+import numpy as np
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Quaternion, Vector
 
-numpy.bool = bool  # NumPy 1.24 dropped the alias Blender 3.4's glTF importer uses.
-
-import addon_utils  # noqa: E402
-import numpy as np  # noqa: E402
-from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
-from mathutils import Matrix, Vector  # noqa: E402
-
-sys.path.insert(0, sys.argv[sys.argv.index("--") + 1])
+ZIP = pathlib.Path(sys.argv[1]).resolve()
 DATA = pathlib.Path(os.environ["CROQUIS_TEST_DATA"])
 FAILURES = []
-MAX_PX, MAX_LENGTH_CHANGE, MAX_OUTSIDE = 0.5, 1e-4, 1e-5
+MAX_PX, MAX_LENGTH_CHANGE = 0.5, 1e-4
+ADDON = None  # the installed extension's package: set by install()
+STROKES = None  # the test stroke's holder: one at a time
 
 
 def check(ok, message):
@@ -43,11 +45,69 @@ def check(ok, message):
 
 
 def clear_scene():
+    global STROKES
+    STROKES = None
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     for action in list(bpy.data.actions):
         bpy.data.actions.remove(action)
-    bpy.context.scene.grease_pencil = None
+    if ADDON.compat.annotation(bpy.context.scene) is not None:
+        setattr(bpy.context.scene, ANNOTATION, None)
+
+
+ANNOTATION = "annotation" if "annotation" in bpy.types.Scene.bl_rna.properties else "grease_pencil"
+
+
+class TestStrokes:
+    """Strokes as an animator leaves them: annotation strokes in 4.2,
+    the drawing of a Grease Pencil v3 object from 4.3 on (what Blender
+    draws there; Python can no longer add annotation strokes)."""
+
+    def __init__(self, scene, points):
+        self.scene = scene
+        if hasattr(bpy.data, "grease_pencils_v3") or hasattr(bpy.data, "annotations"):
+            store = bpy.data.grease_pencils_v3 if hasattr(bpy.data, "grease_pencils_v3") else bpy.data.grease_pencils
+            data = store.new("Strokes")
+            self.obj = bpy.data.objects.new("Strokes", data)
+            scene.collection.objects.link(self.obj)
+            self.obj.select_set(True)
+            layer = data.layers.new("Lines", set_active=True)
+            # Off the origin, so that the object's and layer's transforms count.
+            self.obj.location, self.obj.rotation_euler = (0.3, -0.2, 0.1), (0.1, 0.0, 0.2)
+            layer.translation = (0.05, 0.02, -0.03)
+            bpy.context.view_layer.update()
+            self.to_local = np.linalg.inv(np.array(self.obj.matrix_world) @ np.array(layer.matrix_local))
+            self.frame = layer.frames.new(scene.frame_current)
+        else:
+            data = bpy.data.grease_pencils.new("Annotations")
+            setattr(scene, ANNOTATION, data)
+            self.obj = None
+            self.frame = data.layers.new("Note", set_active=True).frames.new(scene.frame_current)
+        self.add(points)
+
+    def add(self, points):
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self.obj is None:
+            stroke = self.frame.strokes.new()
+            stroke.points.add(len(points))
+            stroke.points.foreach_set("co", points.ravel())
+        else:
+            self.frame.drawing.add_strokes([len(points)])
+            local = points @ self.to_local[:3, :3].T + self.to_local[:3, 3]
+            for point, p in zip(self.frame.drawing.strokes[-1].points, local):
+                point.position = p
+
+    def first_point(self):
+        if self.obj is None:
+            return np.array(self.frame.strokes[-1].points[0].co)
+        world = np.linalg.inv(self.to_local)
+        return world[:3, :3] @ np.array(self.frame.drawing.strokes[-1].points[0].position) + world[:3, 3]
+
+    def remove_last(self):
+        if self.obj is None:
+            self.frame.strokes.remove(self.frame.strokes[-1])
+        else:
+            self.frame.drawing.remove_strokes(indices=[len(self.frame.drawing.strokes) - 1])
 
 
 def evaluated_heads(obj, names, frames):
@@ -112,12 +172,10 @@ def stroke_at(scene, cam, pixels, depths):
         local = (bl + u * (br - bl) + v * (tl - bl)) * (d / d0)
         pts.append(np.array(cam.matrix_world @ Vector(local)))
     pts = np.array(pts)
-    gp = bpy.data.grease_pencils.new("Annotations")
-    scene.grease_pencil = gp
-    layer = gp.layers.new("Note", set_active=True)
-    stroke = layer.frames.new(scene.frame_current).strokes.new()
-    stroke.points.add(len(pts))
-    stroke.points.foreach_set("co", pts.ravel())
+    global STROKES
+    if STROKES is not None and STROKES.obj is not None:
+        bpy.data.objects.remove(STROKES.obj)
+    STROKES = TestStrokes(scene, pts)
     return pts
 
 
@@ -136,25 +194,32 @@ def select_bone(obj, name):
     obj.data.bones.active = obj.data.bones[name]
 
 
-def action_fingerprint(action):
+def action_fingerprint(obj, action):
+    """Every key and handle of the curves driving ``obj``, as bytes."""
     out = []
-    for fc in action.fcurves:
-        co = np.empty(2 * len(fc.keyframe_points))
-        fc.keyframe_points.foreach_get("co", co)
-        out.append((fc.data_path, fc.array_index, co.tobytes()))
+    for fc in ADDON.compat.pose_curves(obj, action):
+        keys = []
+        for attribute in ("co", "handle_left", "handle_right"):
+            co = np.empty(2 * len(fc.keyframe_points))
+            fc.keyframe_points.foreach_get(attribute, co)
+            keys.append(co.tobytes())
+        out.append((fc.data_path, fc.array_index, *keys))
     return out
 
 
-def expect_error(what, text, action=None):
-    before = action_fingerprint(action) if action else None
+def expect_error(what, text, obj=None, operator=None):
+    """``operator`` (Redraw Trajectory by default) reports an error with
+    ``text`` and leaves ``obj``'s action bit for bit as it was."""
+    action = obj.animation_data.action if obj else None
+    before = action_fingerprint(obj, action) if action else None
     try:
-        bpy.ops.croquis.redraw_trajectory()
+        (operator or bpy.ops.croquis.redraw_trajectory)()
     except RuntimeError as e:
         check(text in str(e), f"{what}: error report ({str(e).strip()})")
     else:
         check(False, f"{what}: no error report")
     if action:
-        check(action_fingerprint(action) == before, f"{what}: the action is untouched")
+        check(action_fingerprint(obj, action) == before, f"{what}: the action is untouched")
 
 
 def trajectory_case(label, obj, wrist, chain, first, last, offset):
@@ -176,6 +241,7 @@ def trajectory_case(label, obj, wrist, chain, first, last, offset):
     pixels = np.array([to_pixel(scene, cam, p) for p in trail]) + offset
     inv = np.array(cam.matrix_world.inverted())
     depths = -(trail @ inv[:3, :3].T + inv[:3, 3])[:, 2]
+    scene.frame_current = first  # drawn where the animator stands
     points = stroke_at(scene, cam, pixels, depths)
     back = np.array([to_pixel(scene, cam, p) for p in points])
     check(np.abs(back - pixels).max() < 1e-3, f"{label}: the test stroke projects onto its pixels")
@@ -185,6 +251,8 @@ def trajectory_case(label, obj, wrist, chain, first, last, offset):
     result = bpy.ops.croquis.redraw_trajectory()
     check(result == {"FINISHED"}, f"{label}: operator finished ({result})")
     timing = dict(scene["croquis_last_timing"])
+    print(f"{label}: read {timing['read_ms']:.1f} ms, solve {timing['solve_ms']:.1f} ms, "
+          f"write {timing['write_ms']:.1f} ms")
     print(f"{label}: {dict(scene['croquis_last_edit'])}")
     after = pose_matrices(obj, every)
     names = [b.name for b in obj.pose.bones]
@@ -203,8 +271,51 @@ def trajectory_case(label, obj, wrist, chain, first, last, offset):
     check(moved > 1e-3, f"{label}: the edit moved the arm")
     check(worst_px <= MAX_PX, f"{label}: wrist within {MAX_PX} px of the stroke ({worst_px:.3f})")
     check(worst_len / reach <= MAX_LENGTH_CHANGE, f"{label}: bone lengths kept ({worst_len:.2e})")
-    check(worst_out <= MAX_OUTSIDE, f"{label}: frames outside the interval unchanged ({worst_out:.1e})")
+    check(worst_out == 0.0, f"{label}: frames outside the interval unchanged bit for bit ({worst_out:.1e})")
+    if os.environ.get("CROQUIS_BLENDER_PICTURE") and label.startswith("CesiumMan") and STROKES.obj:
+        picture(pathlib.Path(os.environ["CROQUIS_BLENDER_PICTURE"]), trail, after_heads[:, 0], (first + last) // 2)
     return timing, cam
+
+
+def picture(path, before, after, frame):
+    """docs/blender.md's picture: Blender's Workbench render through the
+    scene camera at ``frame``, with the stroke (blue), the wrist's trail
+    before (grey) and after (orange) as Grease Pencil strokes."""
+    def material(name, rgba):
+        m = bpy.data.materials.new(name)
+        bpy.data.materials.create_gpencil_data(m)
+        m.grease_pencil.color = rgba
+        return m
+
+    STROKES.obj.data.materials.append(material("Stroke", (0.1, 0.35, 1.0, 1.0)))
+    data = (bpy.data.grease_pencils_v3 if hasattr(bpy.data, "grease_pencils_v3") else bpy.data.grease_pencils).new("Trails")
+    obj = bpy.data.objects.new("Trails", data)
+    bpy.context.scene.collection.objects.link(obj)
+    data.materials.append(material("Before", (0.45, 0.45, 0.45, 1.0)))
+    data.materials.append(material("After", (1.0, 0.45, 0.0, 1.0)))
+    drawing = data.layers.new("Trails").frames.new(frame).drawing
+    for index, trail in enumerate((before, after)):
+        drawing.add_strokes([len(trail)])
+        stroke = drawing.strokes[-1]
+        stroke.material_index = index
+        for point, p in zip(stroke.points, trail):
+            point.position, point.radius = p, 0.008
+    for point in STROKES.frame.drawing.strokes[-1].points:
+        point.radius = 0.008
+    scene = bpy.context.scene
+    camera = scene.camera
+    centre = np.concatenate([before, after]).mean(axis=0)
+    framing_camera(scene, np.concatenate([before, after, centre + 2.5 * (before - centre)]))
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.show_xray, scene.display.shading.xray_alpha = True, 0.35
+    scene.render.resolution_percentage = 60
+    scene.render.filepath = str(path)
+    scene.frame_set(frame)
+    bpy.ops.render.render(write_still=True)
+    scene.render.resolution_percentage = 100
+    bpy.data.objects.remove(scene.camera)
+    scene.camera = camera
+    bpy.data.objects.remove(obj)
 
 
 def line_of_action_case(obj, frame):
@@ -223,7 +334,7 @@ def line_of_action_case(obj, frame):
     stroke_at(scene, cam, pixels, [depth] * len(pixels))
     bpy.context.view_layer.objects.active = obj
     check(bpy.ops.croquis.pick_bodyline() == {"FINISHED"}, "Pick Bodyline finished")
-    picked = {b.name for b in obj.data.bones if b.select}
+    picked = {b.name for b in obj.data.bones if ADDON.compat.bone_selected(obj, b.name)}
     check({"Head", "Hips", "RightKnee"} <= picked and "LeftKnee" not in picked,
           f"Pick Bodyline selects the head-to-right-toe bodyline ({len(picked)} bones)")
     around = list(range(frame - 10, frame + 11))
@@ -238,52 +349,83 @@ def line_of_action_case(obj, frame):
     print(f"line of action at frame {frame}: the pose moved by {moved:.3f}, frames {around[0]}-{around[-1]} "
           f"besides it by at most {elsewhere:.1e}")
     check(moved > 1e-2, "the line of action poses the bodyline")
-    check(elsewhere <= MAX_OUTSIDE, "keys only at the posed frame: the frames around it are unchanged")
+    check(elsewhere == 0.0, "keys only at the posed frame: the frames around it unchanged bit for bit")
 
 
-def main():
-    ok = addon_utils.enable("croquis_blender", default_set=True, handle_error=lambda e: print(e))
-    check(ok is not None, "the add-on registers on Blender " + bpy.app.version_string)
-    from croquis_blender import operators
+def install():
+    """The extension zip through Blender's own installer, enabled."""
+    global ADDON
+    result = bpy.ops.extensions.package_install_files(filepath=str(ZIP), repo="user_default",
+                                                      enable_on_install=True)
+    check(result == {"FINISHED"}, f"the extension installs on Blender {bpy.app.version_string} ({result})")
+    ADDON = importlib.import_module("bl_ext.user_default.croquis")
+    for module in ("compat", "operators"):
+        setattr(ADDON, module, importlib.import_module(f"bl_ext.user_default.croquis.{module}"))
+    check(hasattr(bpy.ops.croquis, "redraw_trajectory") and hasattr(bpy.types.Scene, "croquis"),
+          "the extension registered its operators and settings")
 
-    operators.session("cpu")  # the host keeps its session resident
 
-    # CesiumMan through Blender's glTF importer.
-    clear_scene()
-    bpy.ops.import_scene.gltf(filepath=str(DATA / "gltf" / "CesiumMan.glb"))
-    cesium = next(o for o in bpy.data.objects if o.type == "ARMATURE")
-    bpy.context.scene.render.fps = 24
-    trajectory_case("CesiumMan (glTF importer)", cesium, "Skeleton_arm_joint_L__2_",
-                    ["Skeleton_arm_joint_L__3_", "Skeleton_arm_joint_L__4_"], 5, 44, (0.0, -40.0))
-
-    # A CMU walk through the add-on's importer; a 120-frame wrist edit.
-    clear_scene()
-    bvh = DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+def import_case(bvh):
+    """The add-on's importer: one bone per controller, each head on the
+    Croquis session's own joint at every 25th frame."""
     check(bpy.ops.croquis.import_file(filepath=str(bvh)) == {"FINISHED"}, "BVH imported through Croquis")
-    cmu = bpy.context.view_layer.objects.active
-    timing, _ = trajectory_case("CMU 131_01 (add-on importer)", cmu, "RightWrist",
-                                ["RightElbow", "RightShoulder"], 200, 319, (0.0, 40.0))
-    total = sum(timing.values())
-    check(total < 1000, f"CMU 120-frame edit took {total:.1f} ms in all")
-    runs = []
-    for _ in range(3):
-        bpy.ops.croquis.redraw_trajectory()
-        runs.append(dict(bpy.context.scene["croquis_last_timing"]))
-    print("CMU 120-frame edit, warm runs: " + json.dumps(runs))
+    obj = bpy.context.view_layer.objects.active
+    s = ADDON.operators.croquis.Session("cpu")
+    ch = s.load_path(str(bvh))
+    names = s.controllers(ch)
+    check(sorted(b.name for b in obj.data.bones) == sorted(names), f"one bone per controller ({len(names)})")
+    frames = list(range(0, int(s.frame_range(ch)[0][1]) + 1, 25))
+    ours = evaluated_heads(obj, names, frames)
+    theirs = np.stack([s.pose_at(ch, float(f))[:, :3, 3] for f in frames]) @ ADDON.mapping.Y_UP[:3, :3]
+    size = float(np.ptp(theirs.reshape(-1, 3), axis=0).max())
+    worst = float(np.abs(ours - theirs).max())
+    check(worst <= 1e-5 * size, f"imported heads on Croquis's joints over {len(frames)} frames "
+          f"({worst:.1e}, {worst / size:.1e} of the figure)")
+    return obj
 
-    line_of_action_case(cmu, 100)
 
-    # Bad input: an error report, the action as it was.
-    action = cmu.animation_data.action
-    gp = bpy.context.scene.grease_pencil
-    drawing = gp.layers.active.frames[0]
-    one = drawing.strokes[-1].points[0].co.copy()
-    single = drawing.strokes.new()
-    single.points.add(1)
-    single.points[0].co = one
+def other_rotation_modes(obj, modes):
+    """Re-keys bones in other rotation modes (``{bone: mode}``) at every
+    keyed frame of their quaternion curves, which stay but no longer
+    drive them, as an animator's Euler or axis-angle rig would."""
+    curves = ADDON.mapping.channel_curves(obj, obj.animation_data.action)
+    for bone, mode in modes.items():
+        quat = curves[(bone, "rotation_quaternion")]
+        frames = ADDON.mapping.key_array(quat[0].keyframe_points)[:, 0]
+        q = np.stack([ADDON.mapping.key_array(quat[i].keyframe_points)[:, 1] for i in range(4)], axis=1)
+        prop = "rotation_axis_angle" if mode == "AXIS_ANGLE" else "rotation_euler"
+        values, prev = [], None
+        for row in q:
+            rotation = Quaternion(row)
+            if mode == "AXIS_ANGLE":
+                axis, angle = rotation.to_axis_angle()
+                values.append([angle, *axis])
+            else:
+                prev = rotation.to_euler(mode, prev) if prev else rotation.to_euler(mode)
+                values.append(list(prev))
+        values = np.array(values)
+        for i in range(values.shape[1]):
+            fc = ADDON.compat.new_curve(obj, obj.animation_data.action, f'pose.bones["{bone}"].{prop}', i, bone)
+            fc.keyframe_points.add(len(frames))
+            co = np.empty(2 * len(frames))
+            co[0::2], co[1::2] = frames, values[:, i]
+            fc.keyframe_points.foreach_set("co", co)
+            fc.update()
+        obj.pose.bones[bone].rotation_mode = mode
+
+
+def bad_input(cmu):
+    """Each bad input: an error report, the action as it was."""
     select_bone(cmu, "RightWrist")
-    expect_error("a stroke of one point", "Croquis:", action)
-    drawing.strokes.remove(single)
+    STROKES.add([STROKES.first_point()])
+    expect_error("a stroke of one point", "Croquis:", cmu)
+    expect_error("Pose With Line of Action, a stroke of one point", "Croquis:", cmu,
+                 bpy.ops.croquis.pose_line_of_action)
+    STROKES.remove_last()
+
+    camera, bpy.context.scene.camera = bpy.context.scene.camera, None
+    expect_error("no scene camera", "no camera", cmu)
+    bpy.context.scene.camera = camera
 
     bpy.ops.object.mode_set(mode="EDIT")
     extra = cmu.data.edit_bones.new("Prop")
@@ -291,7 +433,7 @@ def main():
     extra.parent = cmu.data.edit_bones["RightWrist"]
     bpy.ops.object.mode_set(mode="POSE")
     select_bone(cmu, "Prop")
-    expect_error("a bone that is not in the clip", "is not in action", action)
+    expect_error("a bone that is not in the clip", "is not in action", cmu)
 
     bpy.ops.object.mode_set(mode="OBJECT")
     arm = bpy.data.objects.new("Still", bpy.data.armatures.new("Still"))
@@ -303,11 +445,45 @@ def main():
     bpy.ops.object.mode_set(mode="POSE")
     select_bone(arm, "Bone")
     expect_error("an armature with no animation", "has no animation")
+    arm.animation_data_create().action = bpy.data.actions.new("Empty")
+    expect_error("an action keying no bone", "keys no bone", arm)
+
+
+def main():
+    install()
+    ADDON.operators.session("cpu")  # the host keeps its session resident
+
+    # CesiumMan through Blender's glTF importer.
+    clear_scene()
+    bpy.ops.import_scene.gltf(filepath=str(DATA / "gltf" / "CesiumMan.glb"))
+    cesium = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    bpy.context.scene.render.fps = 24
+    trajectory_case("CesiumMan (glTF importer)", cesium, "Skeleton_arm_joint_L__2_",
+                    ["Skeleton_arm_joint_L__3_", "Skeleton_arm_joint_L__4_"], 5, 44, (0.0, -40.0))
+
+    # A CMU walk through the add-on's importer; a 120-frame wrist edit.
+    clear_scene()
+    cmu = import_case(DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh")
+    timing, _ = trajectory_case("CMU 131_01 (add-on importer)", cmu, "RightWrist",
+                                ["RightElbow", "RightShoulder"], 200, 319, (0.0, 40.0))
+    runs = []
+    for _ in range(5):
+        bpy.ops.croquis.redraw_trajectory()
+        runs.append(dict(bpy.context.scene["croquis_last_timing"]))
+    median = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+    print(f"CMU 120-frame edit, median of 5 warm runs on {bpy.app.version_string}: read "
+          f"{median['read_ms']:.1f} ms, solve {median['solve_ms']:.1f} ms, write {median['write_ms']:.1f} ms")
+
+    line_of_action_case(cmu, 100)
+    other_rotation_modes(cmu, {"RightShoulder": "XZY", "RightElbow": "ZYX", "RightWrist": "AXIS_ANGLE"})
+    trajectory_case("CMU 131_01, Euler and axis-angle arm", cmu, "RightWrist", ["RightElbow", "RightShoulder"],
+                    400, 459, (0.0, 40.0))
+    bad_input(cmu)
 
     if FAILURES:
-        print(f"{len(FAILURES)} failure(s)")
+        print(f"{len(FAILURES)} failure(s) on Blender {bpy.app.version_string}")
         sys.exit(1)
-    print("all Blender checks passed")
+    print(f"all Blender checks passed on {bpy.app.version_string}")
 
 
 start = time.perf_counter()

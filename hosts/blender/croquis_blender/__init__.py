@@ -2,19 +2,9 @@
 line of action, pick a bodyline, all from strokes drawn in the viewport
 (docs/blender.md)."""
 
-bl_info = {
-    "name": "Croquis",
-    "author": "Croquis developers",
-    "version": (0, 1, 0),
-    "blender": (3, 4, 0),
-    "location": "3D Viewport > Sidebar > Croquis",
-    "description": "Sketch-based character animation: trajectories, lines of action, bodylines",
-    "category": "Animation",
-}
+import bpy
 
-import bpy  # noqa: E402
-
-from . import operators, panel  # noqa: E402
+from . import operators, panel
 
 CLASSES = (panel.CroquisSettings, panel.CROQUIS_PT_panel, *operators.CLASSES)
 

@@ -1,12 +1,13 @@
 """A Blender armature and action from a Croquis character (files
-Blender's own importers cannot read, such as BVH on Blender 3.4)."""
+Blender's own importers read differently or not at all)."""
 
 import math
 
 import bpy
 import numpy as np
 
-from .mapping import Y_UP, matrix_to_quat
+from . import compat
+from .mapping import Y_UP, matrix_to_quat, quoted
 
 MIN_BONE = 1e-3
 
@@ -88,7 +89,7 @@ def build(context, session, character, name):
             channels.append(("scale", scale[:, i]))
         for prop, values in channels:
             for axis in range(values.shape[1]):
-                fc = action.fcurves.new(f'pose.bones["{n}"].{prop}', index=axis, action_group=n)
+                fc = compat.new_curve(obj, action, f'pose.bones["{quoted(n)}"].{prop}', axis, n)
                 fc.keyframe_points.add(len(frames))
                 co = np.empty(2 * len(frames))
                 co[0::2], co[1::2] = frames, values[:, axis]

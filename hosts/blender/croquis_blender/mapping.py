@@ -18,6 +18,8 @@ import re
 
 import numpy as np
 
+from . import compat
+
 # Blender (x, y, z) -> Croquis (x, z, -y).
 Y_UP = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
 
@@ -129,10 +131,16 @@ class Rest:
         return rows(self.t, self.q, np.ones_like(self.t))
 
 
-def channel_curves(action):
-    """``{(bone, property): {index: fcurve}}`` of an action's pose channels."""
+def quoted(name):
+    """A bone name as it is quoted inside an F-curve's data path."""
+    return name.replace("\\", "\\\\").replace('"', '\\"')
+
+
+def channel_curves(obj, action):
+    """``{(bone, property): {index: fcurve}}`` of the pose channels by
+    which ``action`` drives ``obj``."""
     out = {}
-    for fc in action.fcurves:
+    for fc in compat.pose_curves(obj, action):
         m = CHANNEL.match(fc.data_path)
         if m:
             bone = m.group(1).replace('\\"', '"')
@@ -159,15 +167,14 @@ def curve_values(fc, frames):
     return [evaluate(x) for x in frames]
 
 
-def sample(obj, action, first, last, bones=None):
-    """Local transforms ``(frames, bones, 10)`` of ``obj`` driven by
-    ``action`` at the whole frames ``first..last``, evaluated by Blender's
-    own F-curves (a channel without a curve keeps the pose bone's value).
+def sample(obj, curves, first, last, bones=None):
+    """Local transforms ``(frames, bones, 10)`` of ``obj`` driven by the
+    pose ``curves`` (``channel_curves``) at the whole frames
+    ``first..last``, evaluated by Blender's own F-curves (a channel without a curve keeps the pose bone's value).
     With ``bones`` (names), only those bones' curves are read; the others
     hold their current pose (what a tool that moves nothing else needs)."""
     rest = Rest(obj)
     frames = np.arange(first, last + 1, dtype=np.float64)
-    curves = channel_curves(action)
     n, f = len(rest.names), len(frames)
 
     def channel(pb, prop, size):

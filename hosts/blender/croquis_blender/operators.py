@@ -4,10 +4,10 @@ action, pick a bodyline, import a file through Croquis."""
 import time
 
 import bpy
+import croquis
 from bpy.props import StringProperty
 
-from . import build, keys, mapping, view
-from .vendor import croquis
+from . import build, compat, keys, mapping, view
 
 _session = {}
 
@@ -26,23 +26,28 @@ def frame_interval(scene):
 
 
 def animated_armature(context):
+    """The active armature, its action and the action's pose curves
+    (``mapping.channel_curves``: read once per operator)."""
     obj = context.object
     if obj is None or obj.type != "ARMATURE":
         raise mapping.MappingError("select an armature in pose mode")
     ad = obj.animation_data
     if ad is None or ad.action is None:
         raise mapping.MappingError(f"armature '{obj.name}' has no animation: key it or assign an action first")
-    return obj, ad.action
+    curves = mapping.channel_curves(obj, ad.action)
+    if not curves:
+        raise mapping.MappingError(f"action '{ad.action.name}' keys no bone of '{obj.name}' (in its assigned slot)")
+    return obj, ad.action, curves
 
 
-def load(context, obj, action, first, last, bones=None):
+def load(context, obj, action, curves, first, last, bones=None):
     """The armature sampled over ``first..last`` into the resident session
     (one character slot per armature, replaced on every call, since the
     user may have changed the action meanwhile); ``bones``: only these
     bones' curves are read (``mapping.sample``)."""
     props = context.scene.croquis
     state = session(props.backend)
-    rest, locals_ = mapping.sample(obj, action, first, last, bones)
+    rest, locals_ = mapping.sample(obj, curves, first, last, bones)
     s = state["session"]
     slot = state["characters"].get(obj.name_full)
     ch = s.add_sampled(rest.names, rest.parents, rest.rows(), locals_, float(first),
@@ -56,11 +61,11 @@ def at_current_frame(context):
     """What the line-of-action tools need: the armature and its action,
     the current frame, the scene camera, the stroke's pixels, and the
     armature loaded at that frame."""
-    obj, action = animated_armature(context)
+    obj, action, curves = animated_armature(context)
     frame = context.scene.frame_current
     camera = view.scene_camera(croquis, context.scene)
     stroke = view.pixels(camera, view.last_stroke(context))
-    return obj, action, frame, camera, stroke, load(context, obj, action, frame, frame)
+    return obj, action, curves, frame, camera, stroke, load(context, obj, action, curves, frame, frame)
 
 
 class CroquisOperator(bpy.types.Operator):
@@ -92,9 +97,9 @@ class CROQUIS_OT_redraw_trajectory(CroquisOperator):
     def run(self, context):
         t0 = time.perf_counter()
         scene, props = context.scene, context.scene.croquis
-        obj, action = animated_armature(context)
+        obj, action, curves = animated_armature(context)
         bone = context.active_pose_bone.name
-        if not any(k[0] == bone for k in mapping.channel_curves(action)):
+        if not any(k[0] == bone for k in curves):
             raise mapping.MappingError(f"bone '{bone}' is not in action '{action.name}': key it first")
         first, last = frame_interval(scene)
         current = min(max(scene.frame_current, first), last)
@@ -102,7 +107,7 @@ class CROQUIS_OT_redraw_trajectory(CroquisOperator):
         stroke = view.pixels(camera, view.last_stroke(context))
         # The bone's trail and its chain depend on its ancestors only.
         above = {bone, *(b.name for b in context.active_pose_bone.parent_recursive)}
-        s, ch, rest = load(context, obj, action, first, last, above)
+        s, ch, rest = load(context, obj, action, curves, first, last, above)
         t1 = time.perf_counter()
         spec = {
             "controllers": [bone],
@@ -123,16 +128,16 @@ class CROQUIS_OT_redraw_trajectory(CroquisOperator):
         info = s.preview(edit, stroke)
         s.commit()
         t2 = time.perf_counter()
-        written = keys.write_back(obj, action, rest, s, ch, first, last)
+        written = keys.write_back(obj, action, curves, rest, s, ch, first, last)
         t3 = time.perf_counter()
-        timing = {"transfer_ms": 1e3 * (t1 - t0), "solve_ms": 1e3 * (t2 - t1), "write_ms": 1e3 * (t3 - t2)}
+        timing = {"read_ms": 1e3 * (t1 - t0), "solve_ms": 1e3 * (t2 - t1), "write_ms": 1e3 * (t3 - t2)}
         scene["croquis_last_timing"] = timing
         scene["croquis_last_edit"] = {"frames": info["frames"], "keys": written,
                                       "max_end_error": info["max_end_error"]}
         reach = "" if info["max_end_error"] < 1e-3 else (
             f"; the stroke is out of reach by up to {info['max_end_error']:.3g} m")
         self.report({"INFO"}, (
-            f"Croquis: {info['frames']} frames, {written} keys; transfer {timing['transfer_ms']:.1f} ms, "
+            f"Croquis: {info['frames']} frames, {written} keys; read {timing['read_ms']:.1f} ms, "
             f"solve {timing['solve_ms']:.1f} ms, keys {timing['write_ms']:.1f} ms{reach}"))
         return {"FINISHED"}
 
@@ -159,10 +164,10 @@ class CROQUIS_OT_pose_line_of_action(CroquisOperator):
 
     def run(self, context):
         props = context.scene.croquis
-        obj, action, frame, camera, stroke, (s, ch, rest) = at_current_frame(context)
+        obj, action, curves, frame, camera, stroke, (s, ch, rest) = at_current_frame(context)
         written = s.pose_by_stroke(ch, float(frame), camera, stroke, fit=props.fit_stroke,
                                    stretch=props.stretch, in_place=props.in_place)
-        keys.write_back(obj, action, rest, s, ch, frame, frame)
+        keys.write_back(obj, action, curves, rest, s, ch, frame, frame)
         self.report({"INFO"}, f"Croquis: posed, {written} keys at frame {frame}")
         return {"FINISHED"}
 
@@ -178,12 +183,11 @@ class CROQUIS_OT_pick_bodyline(CroquisOperator):
         return context.object is not None and context.object.type == "ARMATURE"
 
     def run(self, context):
-        obj, _, frame, camera, stroke, (s, ch, _) = at_current_frame(context)
+        obj, _, _, frame, camera, stroke, (s, ch, _) = at_current_frame(context)
         pick = s.select(float(frame), camera, stroke)
         names = s.controllers(ch)
         chosen = {names[i] for i in pick["controllers"]}
-        for b in obj.data.bones:
-            b.select = b.name in chosen
+        compat.select_bones(obj, chosen)
         self.report({"INFO"}, f"Croquis: bodyline of {len(chosen)} bones, score {pick['score']:.1f} px")
         return {"FINISHED"}
 

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 
+from . import compat
 from .mapping import Y_UP, MappingError
 
 
@@ -47,33 +48,16 @@ def scene_camera(croquis, scene):
 def last_stroke(context):
     """World points ``(n, 3)`` of the stroke to read: the last stroke of
     the active annotation layer, else of the active layer of a selected
-    Grease Pencil object."""
+    Grease Pencil object, at the current frame."""
     now = context.scene.frame_current
-    gp = context.scene.grease_pencil
-    sources = [(gp, np.eye(4))] if gp is not None else []
-    sources += [(o.data, np.array(o.matrix_world)) for o in context.selected_objects if o.type == "GPENCIL"]
-    for data, matrix in sources:
-        frame = _shown_frame(data.layers.active, now)
-        if frame is not None and len(frame.strokes):
-            return _points(frame.strokes[-1], matrix)
-    raise MappingError("no stroke: draw an annotation (or a Grease Pencil stroke) first")
-
-
-def _shown_frame(layer, now):
-    """The layer's drawing shown at frame ``now``: the last one keyed at or
-    before it (the first one before any)."""
-    if layer is None or len(layer.frames) == 0:
-        return None
-    frames = sorted(layer.frames, key=lambda f: f.frame_number)
-    shown = [f for f in frames if f.frame_number <= now]
-    return shown[-1] if shown else frames[0]
-
-
-def _points(stroke, matrix):
-    co = np.empty(3 * len(stroke.points))
-    stroke.points.foreach_get("co", co)
-    p = co.reshape(-1, 3)
-    return p @ matrix[:3, :3].T + matrix[:3, 3]
+    notes = compat.annotation(context.scene)
+    points = compat.legacy_layer_stroke(notes.layers.active, now, np.eye(4)) if notes else None
+    for obj in context.selected_objects:
+        if points is None and obj.type in ("GPENCIL", "GREASEPENCIL"):
+            points = compat.object_stroke(obj, now)
+    if points is None:
+        raise MappingError("no stroke: draw an annotation (or a Grease Pencil stroke) first")
+    return points
 
 
 def pixels(camera, world_points):
