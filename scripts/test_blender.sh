@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The Blender add-on in each Blender of $CROQUIS_BLENDERS (set by
 # scripts/setup.sh; PyPI bpy builds in .venv-bpy-X.Y): packages the
-# extension zip with WHEEL, then runs tests/blender/test_addon.py in each,
+# extension zip with WHEEL, then runs tests/blender/run.py in each,
 # with a fresh user folder, so that the zip goes through Blender's own
 # installer every time. Any Blender that is missing or fails fails the run.
 # Usage: scripts/test_blender.sh WHEEL
@@ -22,7 +22,7 @@ for version in ${CROQUIS_BLENDERS:?source scripts/setup.sh first}; do
     continue
   fi
   mkdir -p "$stage/user-$line"
-  BLENDER_USER_RESOURCES="$stage/user-$line" "$python" tests/blender/test_addon.py "$stage/croquis_blender.zip" \
+  BLENDER_USER_RESOURCES="$stage/user-$line" "$python" tests/blender/run.py "$stage/croquis_blender.zip" \
     || failed+=("$version")
 done
 if [ ${#failed[@]} -gt 0 ]; then

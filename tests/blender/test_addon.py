@@ -1,225 +1,30 @@
-"""The Blender add-on inside Blender, as users install it (run by
-scripts/test_blender.sh in each PyPI ``bpy`` build, 4.2 LTS, 4.5 LTS, 5.0):
+"""The button tools inside Blender (tests/blender/run.py runs this in
+each PyPI ``bpy`` build after installing the extension zip).
 
-    BLENDER_USER_RESOURCES=DIR python tests/blender/test_addon.py ZIP
-
-The extension zip goes through Blender's own installer (the path of
-"Install from Disk"). CesiumMan.glb comes in through Blender's glTF
-importer, a CMU BVH through the add-on's importer (checked against the
-Croquis session's own pose). A test stroke is the wrist's projected trail
-40 px away (an annotation in 4.2; a Grease Pencil v3 drawing from 4.3 on,
-where annotation strokes cannot be made from Python); the trajectory
-operator runs, and Blender's own evaluation (depsgraph, every frame)
-checks that the wrist follows the stroke through the scene camera, the
-arm keeps its bone lengths and every frame outside the interval is
-unchanged bit for bit. Then a line-of-action pose, a bodyline pick, and
-bad input, which must give an error report and leave the action as it
-was. Exits non-zero on any failure.
+CesiumMan.glb comes in through Blender's glTF importer, a CMU BVH
+through the add-on's importer (checked against the Croquis session's own
+pose). A test stroke is the wrist's projected trail 40 px away (an
+annotation in 4.2; a Grease Pencil v3 drawing from 4.3 on, where
+annotation strokes cannot be made from Python); the trajectory operator
+runs, and Blender's own evaluation (depsgraph, every frame) checks that
+the wrist follows the stroke through the scene camera, the arm keeps its
+bone lengths and every frame outside the interval is unchanged bit for
+bit. Then a line-of-action pose, a bodyline pick, Euler and axis-angle
+bones, and bad input, which must give an error report and leave the
+action as it was.
 """
 
-import importlib
 import json
-import math
 import os
 import pathlib
-import sys
-import time
 
 import bpy
 import numpy as np
-from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Quaternion, Vector
+from mathutils import Quaternion
 
-ZIP = pathlib.Path(sys.argv[1]).resolve()
-DATA = pathlib.Path(os.environ["CROQUIS_TEST_DATA"])
-FAILURES = []
-MAX_PX, MAX_LENGTH_CHANGE = 0.5, 1e-4
-ADDON = None  # the installed extension's package: set by install()
-STROKES = None  # the test stroke's holder: one at a time
-
-
-def check(ok, message):
-    print(("ok   " if ok else "FAIL ") + message)
-    if not ok:
-        FAILURES.append(message)
-
-
-def clear_scene():
-    global STROKES
-    STROKES = None
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
-    for action in list(bpy.data.actions):
-        bpy.data.actions.remove(action)
-    if ADDON.compat.annotation(bpy.context.scene) is not None:
-        setattr(bpy.context.scene, ANNOTATION, None)
-
-
-ANNOTATION = "annotation" if "annotation" in bpy.types.Scene.bl_rna.properties else "grease_pencil"
-
-
-class TestStrokes:
-    """Strokes as an animator leaves them: annotation strokes in 4.2,
-    the drawing of a Grease Pencil v3 object from 4.3 on (what Blender
-    draws there; Python can no longer add annotation strokes)."""
-
-    def __init__(self, scene, points):
-        self.scene = scene
-        if hasattr(bpy.data, "grease_pencils_v3") or hasattr(bpy.data, "annotations"):
-            store = bpy.data.grease_pencils_v3 if hasattr(bpy.data, "grease_pencils_v3") else bpy.data.grease_pencils
-            data = store.new("Strokes")
-            self.obj = bpy.data.objects.new("Strokes", data)
-            scene.collection.objects.link(self.obj)
-            self.obj.select_set(True)
-            layer = data.layers.new("Lines", set_active=True)
-            # Off the origin, so that the object's and layer's transforms count.
-            self.obj.location, self.obj.rotation_euler = (0.3, -0.2, 0.1), (0.1, 0.0, 0.2)
-            layer.translation = (0.05, 0.02, -0.03)
-            bpy.context.view_layer.update()
-            self.to_local = np.linalg.inv(np.array(self.obj.matrix_world) @ np.array(layer.matrix_local))
-            self.frame = layer.frames.new(scene.frame_current)
-        else:
-            data = bpy.data.grease_pencils.new("Annotations")
-            setattr(scene, ANNOTATION, data)
-            self.obj = None
-            self.frame = data.layers.new("Note", set_active=True).frames.new(scene.frame_current)
-        self.add(points)
-
-    def add(self, points):
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        if self.obj is None:
-            stroke = self.frame.strokes.new()
-            stroke.points.add(len(points))
-            stroke.points.foreach_set("co", points.ravel())
-        else:
-            self.frame.drawing.add_strokes([len(points)])
-            local = points @ self.to_local[:3, :3].T + self.to_local[:3, 3]
-            for point, p in zip(self.frame.drawing.strokes[-1].points, local):
-                point.position = p
-
-    def first_point(self):
-        if self.obj is None:
-            return np.array(self.frame.strokes[-1].points[0].co)
-        world = np.linalg.inv(self.to_local)
-        return world[:3, :3] @ np.array(self.frame.drawing.strokes[-1].points[0].position) + world[:3, 3]
-
-    def remove_last(self):
-        if self.obj is None:
-            self.frame.strokes.remove(self.frame.strokes[-1])
-        else:
-            self.frame.drawing.remove_strokes(indices=[len(self.frame.drawing.strokes) - 1])
-
-
-def evaluated_heads(obj, names, frames):
-    """World heads ``(frames, bones, 3)`` by Blender's evaluation."""
-    scene = bpy.context.scene
-    out = np.zeros((len(frames), len(names), 3))
-    for i, f in enumerate(frames):
-        scene.frame_set(f)
-        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        world = ev.matrix_world
-        for j, n in enumerate(names):
-            out[i, j] = world @ ev.pose.bones[n].head
-    return out
-
-
-def pose_matrices(obj, frames):
-    scene = bpy.context.scene
-    out = []
-    for f in frames:
-        scene.frame_set(f)
-        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        out.append([np.array(ev.matrix_world @ pb.matrix) for pb in ev.pose.bones])
-    return np.array(out)
-
-
-def to_pixel(scene, cam, p):
-    w = scene.render.resolution_x * scene.render.resolution_percentage / 100
-    h = scene.render.resolution_y * scene.render.resolution_percentage / 100
-    c = world_to_camera_view(scene, cam, Vector(p))
-    return np.array([c.x * w, (1 - c.y) * h])
-
-
-def framing_camera(scene, points):
-    """A 1280×720 camera in front of the points (Blender -Y side)."""
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    centre, size = (lo + hi) / 2, np.maximum(hi - lo, 1e-3)
-    data = bpy.data.cameras.new("Camera")
-    cam = bpy.data.objects.new("Camera", data)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 1280, 720, 100
-    fov_x = data.angle
-    fov_y = 2 * math.atan(math.tan(fov_x / 2) * 720 / 1280)
-    distance = 1.4 * max(size[0] / (2 * math.tan(fov_x / 2)), size[2] / (2 * math.tan(fov_y / 2))) + size[1]
-    data.clip_start, data.clip_end = distance * 1e-3, distance * 100
-    cam.location = Vector((centre[0], centre[1] - distance, centre[2]))
-    cam.rotation_euler = (math.pi / 2, 0, 0)
-    bpy.context.view_layer.update()
-    return cam
-
-
-def stroke_at(scene, cam, pixels, depths):
-    """World points that the camera sees at ``pixels``, ``depths`` metres
-    in front of it; an annotation stroke through them."""
-    frame = cam.data.view_frame(scene=scene)  # tr, br, bl, tl at z = -d0
-    tr, br, bl, tl = (np.array(v) for v in frame)
-    d0 = -bl[2]
-    w, h = 1280, 720
-    pts = []
-    for (x, y), d in zip(pixels, depths):
-        u, v = x / w, 1 - y / h
-        local = (bl + u * (br - bl) + v * (tl - bl)) * (d / d0)
-        pts.append(np.array(cam.matrix_world @ Vector(local)))
-    pts = np.array(pts)
-    global STROKES
-    if STROKES is not None and STROKES.obj is not None:
-        bpy.data.objects.remove(STROKES.obj)
-    STROKES = TestStrokes(scene, pts)
-    return pts
-
-
-def distance_to_polyline(p, line):
-    a, b = line[:-1], line[1:]
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
-    return float(np.min(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
-
-
-def select_bone(obj, name):
-    bpy.context.view_layer.objects.active = obj
-    obj.select_set(True)
-    if obj.mode != "POSE":
-        bpy.ops.object.mode_set(mode="POSE")
-    obj.data.bones.active = obj.data.bones[name]
-
-
-def action_fingerprint(obj, action):
-    """Every key and handle of the curves driving ``obj``, as bytes."""
-    out = []
-    for fc in ADDON.compat.pose_curves(obj, action):
-        keys = []
-        for attribute in ("co", "handle_left", "handle_right"):
-            co = np.empty(2 * len(fc.keyframe_points))
-            fc.keyframe_points.foreach_get(attribute, co)
-            keys.append(co.tobytes())
-        out.append((fc.data_path, fc.array_index, *keys))
-    return out
-
-
-def expect_error(what, text, obj=None, operator=None):
-    """``operator`` (Redraw Trajectory by default) reports an error with
-    ``text`` and leaves ``obj``'s action bit for bit as it was."""
-    action = obj.animation_data.action if obj else None
-    before = action_fingerprint(obj, action) if action else None
-    try:
-        (operator or bpy.ops.croquis.redraw_trajectory)()
-    except RuntimeError as e:
-        check(text in str(e), f"{what}: error report ({str(e).strip()})")
-    else:
-        check(False, f"{what}: no error report")
-    if action:
-        check(action_fingerprint(obj, action) == before, f"{what}: the action is untouched")
+import helpers as h
+from helpers import (DATA, MAX_LENGTH_CHANGE, MAX_PX, action_fingerprint, check, clear_scene, distance_to_polyline,
+                     evaluated_heads, expect_error, framing_camera, pose_matrices, select_bone, stroke_at, to_pixel)
 
 
 def trajectory_case(label, obj, wrist, chain, first, last, offset):
@@ -272,7 +77,7 @@ def trajectory_case(label, obj, wrist, chain, first, last, offset):
     check(worst_px <= MAX_PX, f"{label}: wrist within {MAX_PX} px of the stroke ({worst_px:.3f})")
     check(worst_len / reach <= MAX_LENGTH_CHANGE, f"{label}: bone lengths kept ({worst_len:.2e})")
     check(worst_out == 0.0, f"{label}: frames outside the interval unchanged bit for bit ({worst_out:.1e})")
-    if os.environ.get("CROQUIS_BLENDER_PICTURE") and label.startswith("CesiumMan") and STROKES.obj:
+    if os.environ.get("CROQUIS_BLENDER_PICTURE") and label.startswith("CesiumMan") and h.STROKES.obj:
         picture(pathlib.Path(os.environ["CROQUIS_BLENDER_PICTURE"]), trail, after_heads[:, 0], (first + last) // 2)
     return timing, cam
 
@@ -287,7 +92,7 @@ def picture(path, before, after, frame):
         m.grease_pencil.color = rgba
         return m
 
-    STROKES.obj.data.materials.append(material("Stroke", (0.1, 0.35, 1.0, 1.0)))
+    h.STROKES.obj.data.materials.append(material("Stroke", (0.1, 0.35, 1.0, 1.0)))
     data = (bpy.data.grease_pencils_v3 if hasattr(bpy.data, "grease_pencils_v3") else bpy.data.grease_pencils).new("Trails")
     obj = bpy.data.objects.new("Trails", data)
     bpy.context.scene.collection.objects.link(obj)
@@ -300,7 +105,7 @@ def picture(path, before, after, frame):
         stroke.material_index = index
         for point, p in zip(stroke.points, trail):
             point.position, point.radius = p, 0.008
-    for point in STROKES.frame.drawing.strokes[-1].points:
+    for point in h.STROKES.frame.drawing.strokes[-1].points:
         point.radius = 0.008
     scene = bpy.context.scene
     camera = scene.camera
@@ -334,7 +139,7 @@ def line_of_action_case(obj, frame):
     stroke_at(scene, cam, pixels, [depth] * len(pixels))
     bpy.context.view_layer.objects.active = obj
     check(bpy.ops.croquis.pick_bodyline() == {"FINISHED"}, "Pick Bodyline finished")
-    picked = {b.name for b in obj.data.bones if ADDON.compat.bone_selected(obj, b.name)}
+    picked = {b.name for b in obj.data.bones if h.ADDON.compat.bone_selected(obj, b.name)}
     check({"Head", "Hips", "RightKnee"} <= picked and "LeftKnee" not in picked,
           f"Pick Bodyline selects the head-to-right-toe bodyline ({len(picked)} bones)")
     around = list(range(frame - 10, frame + 11))
@@ -352,31 +157,18 @@ def line_of_action_case(obj, frame):
     check(elsewhere == 0.0, "keys only at the posed frame: the frames around it unchanged bit for bit")
 
 
-def install():
-    """The extension zip through Blender's own installer, enabled."""
-    global ADDON
-    result = bpy.ops.extensions.package_install_files(filepath=str(ZIP), repo="user_default",
-                                                      enable_on_install=True)
-    check(result == {"FINISHED"}, f"the extension installs on Blender {bpy.app.version_string} ({result})")
-    ADDON = importlib.import_module("bl_ext.user_default.croquis")
-    for module in ("compat", "operators"):
-        setattr(ADDON, module, importlib.import_module(f"bl_ext.user_default.croquis.{module}"))
-    check(hasattr(bpy.ops.croquis, "redraw_trajectory") and hasattr(bpy.types.Scene, "croquis"),
-          "the extension registered its operators and settings")
-
-
 def import_case(bvh):
     """The add-on's importer: one bone per controller, each head on the
     Croquis session's own joint at every 25th frame."""
     check(bpy.ops.croquis.import_file(filepath=str(bvh)) == {"FINISHED"}, "BVH imported through Croquis")
     obj = bpy.context.view_layer.objects.active
-    s = ADDON.operators.croquis.Session("cpu")
+    s = h.ADDON.operators.croquis.Session("cpu")
     ch = s.load_path(str(bvh))
     names = s.controllers(ch)
     check(sorted(b.name for b in obj.data.bones) == sorted(names), f"one bone per controller ({len(names)})")
     frames = list(range(0, int(s.frame_range(ch)[0][1]) + 1, 25))
     ours = evaluated_heads(obj, names, frames)
-    theirs = np.stack([s.pose_at(ch, float(f))[:, :3, 3] for f in frames]) @ ADDON.mapping.Y_UP[:3, :3]
+    theirs = np.stack([s.pose_at(ch, float(f))[:, :3, 3] for f in frames]) @ h.ADDON.mapping.Y_UP[:3, :3]
     size = float(np.ptp(theirs.reshape(-1, 3), axis=0).max())
     worst = float(np.abs(ours - theirs).max())
     check(worst <= 1e-5 * size, f"imported heads on Croquis's joints over {len(frames)} frames "
@@ -388,11 +180,11 @@ def other_rotation_modes(obj, modes):
     """Re-keys bones in other rotation modes (``{bone: mode}``) at every
     keyed frame of their quaternion curves, which stay but no longer
     drive them, as an animator's Euler or axis-angle rig would."""
-    curves = ADDON.mapping.channel_curves(obj, obj.animation_data.action)
+    curves = h.ADDON.mapping.channel_curves(obj, obj.animation_data.action)
     for bone, mode in modes.items():
         quat = curves[(bone, "rotation_quaternion")]
-        frames = ADDON.mapping.key_array(quat[0].keyframe_points)[:, 0]
-        q = np.stack([ADDON.mapping.key_array(quat[i].keyframe_points)[:, 1] for i in range(4)], axis=1)
+        frames = h.ADDON.mapping.key_array(quat[0].keyframe_points)[:, 0]
+        q = np.stack([h.ADDON.mapping.key_array(quat[i].keyframe_points)[:, 1] for i in range(4)], axis=1)
         prop = "rotation_axis_angle" if mode == "AXIS_ANGLE" else "rotation_euler"
         values, prev = [], None
         for row in q:
@@ -405,7 +197,7 @@ def other_rotation_modes(obj, modes):
                 values.append(list(prev))
         values = np.array(values)
         for i in range(values.shape[1]):
-            fc = ADDON.compat.new_curve(obj, obj.animation_data.action, f'pose.bones["{bone}"].{prop}', i, bone)
+            fc = h.ADDON.compat.new_curve(obj, obj.animation_data.action, f'pose.bones["{bone}"].{prop}', i, bone)
             fc.keyframe_points.add(len(frames))
             co = np.empty(2 * len(frames))
             co[0::2], co[1::2] = frames, values[:, i]
@@ -417,11 +209,11 @@ def other_rotation_modes(obj, modes):
 def bad_input(cmu):
     """Each bad input: an error report, the action as it was."""
     select_bone(cmu, "RightWrist")
-    STROKES.add([STROKES.first_point()])
+    h.STROKES.add([h.STROKES.first_point()])
     expect_error("a stroke of one point", "Croquis:", cmu)
     expect_error("Pose With Line of Action, a stroke of one point", "Croquis:", cmu,
                  bpy.ops.croquis.pose_line_of_action)
-    STROKES.remove_last()
+    h.STROKES.remove_last()
 
     camera, bpy.context.scene.camera = bpy.context.scene.camera, None
     expect_error("no scene camera", "no camera", cmu)
@@ -449,9 +241,8 @@ def bad_input(cmu):
     expect_error("an action keying no bone", "keys no bone", arm)
 
 
-def main():
-    install()
-    ADDON.operators.session("cpu")  # the host keeps its session resident
+def run():
+    h.ADDON.edits.session("cpu")  # the host keeps its session resident
 
     # CesiumMan through Blender's glTF importer.
     clear_scene()
@@ -480,18 +271,4 @@ def main():
                     400, 459, (0.0, 40.0))
     bad_input(cmu)
 
-    if FAILURES:
-        print(f"{len(FAILURES)} failure(s) on Blender {bpy.app.version_string}")
-        sys.exit(1)
-    print(f"all Blender checks passed on {bpy.app.version_string}")
-
-
-start = time.perf_counter()
-try:
-    main()
-except Exception:
-    import traceback
-
-    traceback.print_exc()
-    sys.exit(1)
-print(f"Blender test: {time.perf_counter() - start:.1f} s")
+    return cmu

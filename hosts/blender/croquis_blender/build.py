@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 
 from . import compat
-from .mapping import Y_UP, matrix_to_quat, quoted
+from .mapping import TO_BLENDER, matrix_to_quat, quoted
 
 MIN_BONE = 1e-3
 
@@ -35,8 +35,7 @@ def build(context, session, character, name):
     names, parents = session.controllers(character), session.parents(character)
     (lo, hi), fps = session.frame_range(character)
     first, last = int(math.floor(lo)), int(math.ceil(hi))
-    to_blender = np.linalg.inv(Y_UP)
-    rest = to_blender @ _fk(session.rest(character), parents, session.root(character))
+    rest = TO_BLENDER @ _fk(session.rest(character), parents, session.root(character))
     heads = rest[:, :3, 3]
     children = [[c for c, p in enumerate(parents) if p == i] for i in range(len(names))]
 
@@ -64,7 +63,7 @@ def build(context, session, character, name):
     offset = np.linalg.inv(rest) @ bones  # controller frame -> bone frame
     frames = np.arange(first, last + 1)
     world = np.stack([session.pose_at(character, float(f)) for f in frames]).astype(np.float64)
-    pose = to_blender @ world @ offset
+    pose = TO_BLENDER @ world @ offset
     basis = np.empty_like(pose)
     for i, p in enumerate(parents):
         rel = bones[i] if p < 0 else np.linalg.inv(bones[p]) @ bones[i]

@@ -22,6 +22,7 @@ from . import compat
 
 # Blender (x, y, z) -> Croquis (x, z, -y).
 Y_UP = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
+TO_BLENDER = Y_UP.T  # its inverse (a rotation)
 
 CHANNEL = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.(location|rotation_quaternion|rotation_euler|rotation_axis_angle|scale)$')
 
@@ -74,6 +75,18 @@ def matrix_to_quat(m):
     return np.where(q[..., :1] < 0, -q, q)
 
 
+def rigid_inverse(m):
+    """Inverses of rigid 4x4 matrices (..., 4, 4), such as bone rests
+    (one vectorised transpose: ``np.linalg.inv`` per matrix costs
+    milliseconds when NumPy's BLAS threads compete for the cores)."""
+    out = np.zeros_like(m)
+    rt = np.swapaxes(m[..., :3, :3], -1, -2)
+    out[..., :3, :3] = rt
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, m[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
 def euler_to_quat(angles, order):
     """Quaternions of Blender Euler angles (..., 3) in ``order`` (e.g. 'XYZ':
     X is applied first)."""
@@ -120,9 +133,8 @@ class Rest:
         self.connected = np.array([pb.bone.use_connect for pb in obj.pose.bones])
         bones = np.array([np.array(pb.bone.matrix_local) for pb in obj.pose.bones])
         rel = bones.copy()
-        for i, p in enumerate(self.parents):
-            if p >= 0:
-                rel[i] = np.linalg.inv(bones[p]) @ bones[i]
+        child = np.array(self.parents) >= 0
+        rel[child] = rigid_inverse(bones[np.array(self.parents)[child]]) @ bones[child]
         self.t = rel[:, :3, 3]
         self.q = matrix_to_quat(rel[:, :3, :3])
         self.root = Y_UP @ np.array(obj.matrix_world)

@@ -1,5 +1,7 @@
-"""The add-on's operators: redraw a trajectory, pose with a line of
-action, pick a bodyline, import a file through Croquis."""
+"""The add-on's operators: the button tools read the last annotation or
+Grease Pencil stroke (redraw a trajectory, pose with a line of action,
+pick a bodyline), the live tools are drawn in the viewport (``live.py``),
+and an importer reads a file through Croquis."""
 
 import time
 
@@ -7,65 +9,9 @@ import bpy
 import croquis
 from bpy.props import StringProperty
 
-from . import build, compat, keys, mapping, view
+from . import build, edits, live, mapping, overlay, view
 
-_session = {}
-
-
-def session(backend):
-    """One resident session per backend: the runner stays warm."""
-    if backend not in _session:
-        _session[backend] = {"session": croquis.Session(backend), "characters": {}}
-    return _session[backend]
-
-
-def frame_interval(scene):
-    if scene.use_preview_range:
-        return scene.frame_preview_start, scene.frame_preview_end
-    return scene.frame_start, scene.frame_end
-
-
-def animated_armature(context):
-    """The active armature, its action and the action's pose curves
-    (``mapping.channel_curves``: read once per operator)."""
-    obj = context.object
-    if obj is None or obj.type != "ARMATURE":
-        raise mapping.MappingError("select an armature in pose mode")
-    ad = obj.animation_data
-    if ad is None or ad.action is None:
-        raise mapping.MappingError(f"armature '{obj.name}' has no animation: key it or assign an action first")
-    curves = mapping.channel_curves(obj, ad.action)
-    if not curves:
-        raise mapping.MappingError(f"action '{ad.action.name}' keys no bone of '{obj.name}' (in its assigned slot)")
-    return obj, ad.action, curves
-
-
-def load(context, obj, action, curves, first, last, bones=None):
-    """The armature sampled over ``first..last`` into the resident session
-    (one character slot per armature, replaced on every call, since the
-    user may have changed the action meanwhile); ``bones``: only these
-    bones' curves are read (``mapping.sample``)."""
-    props = context.scene.croquis
-    state = session(props.backend)
-    rest, locals_ = mapping.sample(obj, curves, first, last, bones)
-    s = state["session"]
-    slot = state["characters"].get(obj.name_full)
-    ch = s.add_sampled(rest.names, rest.parents, rest.rows(), locals_, float(first),
-                       context.scene.render.fps / context.scene.render.fps_base,
-                       rest.root, action.name, slot)
-    state["characters"][obj.name_full] = ch
-    return s, ch, rest
-
-
-def at_current_frame(context):
-    """What the line-of-action tools need: the armature and its action,
-    the current frame, the scene camera, the stroke's pixels, and the
-    armature loaded at that frame."""
-    obj, action, curves = animated_armature(context)
-    frame = context.scene.frame_current
-    camera = view.scene_camera(croquis, context.scene)
-    stroke = view.pixels(camera, view.last_stroke(context))
-    return obj, action, curves, frame, camera, stroke, load(context, obj, action, curves, frame, frame)
+ERRORS = (croquis.CroquisError, mapping.MappingError)
 
 
 class CroquisOperator(bpy.types.Operator):
@@ -78,9 +24,25 @@ class CroquisOperator(bpy.types.Operator):
     def execute(self, context):
         try:
             return self.run(context)
-        except (croquis.CroquisError, mapping.MappingError) as e:
+        except ERRORS as e:
             self.report({"ERROR"}, f"Croquis: {e}")
             return {"CANCELLED"}
+
+
+def scene_stroke(context):
+    """The scene camera and the last stroke's pixels through it."""
+    camera = view.scene_camera(croquis, context.scene)
+    return camera, view.pixels(camera, view.last_stroke(context))
+
+
+def report_trajectory(operator, scene, info, written, timing):
+    scene["croquis_last_timing"] = timing
+    scene["croquis_last_edit"] = {"frames": info["frames"], "keys": written, "max_end_error": info["max_end_error"]}
+    reach = "" if info["max_end_error"] < 1e-3 else (
+        f"; the stroke is out of reach by up to {info['max_end_error']:.3g} m")
+    operator.report({"INFO"}, (
+        f"Croquis: {info['frames']} frames, {written} keys; " + ", ".join(
+            f"{k[:-3]} {v:.1f} ms" for k, v in timing.items()) + reach))
 
 
 class CROQUIS_OT_redraw_trajectory(CroquisOperator):
@@ -96,59 +58,16 @@ class CROQUIS_OT_redraw_trajectory(CroquisOperator):
 
     def run(self, context):
         t0 = time.perf_counter()
-        scene, props = context.scene, context.scene.croquis
-        obj, action, curves = animated_armature(context)
-        bone = context.active_pose_bone.name
-        if not any(k[0] == bone for k in curves):
-            raise mapping.MappingError(f"bone '{bone}' is not in action '{action.name}': key it first")
-        first, last = frame_interval(scene)
-        current = min(max(scene.frame_current, first), last)
-        camera = view.scene_camera(croquis, scene)
-        stroke = view.pixels(camera, view.last_stroke(context))
-        # The bone's trail and its chain depend on its ancestors only.
-        above = {bone, *(b.name for b in context.active_pose_bone.parent_recursive)}
-        s, ch, rest = load(context, obj, action, curves, first, last, above)
+        camera, stroke = scene_stroke(context)
+        edit = edits.Trajectory(context, camera, context.active_pose_bone.name)
         t1 = time.perf_counter()
-        spec = {
-            "controllers": [bone],
-            "first": first,
-            "last": last,
-            "current": current,
-            "follow": props.follow,
-            "space": {"kind": "global"},
-            "options": {
-                "keep_drawing_rhythm": props.timing == "RHYTHM",
-                "rdp_tolerance": props.rdp_tolerance,
-                "keep_existing_keyframes": props.keep_keys,
-                "allow_keyframe_addition": props.allow_key_addition,
-                "lock": lock_axes(props),
-            },
-        }
-        edit = s.trajectory_edit(ch, spec, camera)
-        info = s.preview(edit, stroke)
-        s.commit()
+        info = edit.preview(stroke)
         t2 = time.perf_counter()
-        written = keys.write_back(obj, action, curves, rest, s, ch, first, last)
+        written = edit.commit()
         t3 = time.perf_counter()
         timing = {"read_ms": 1e3 * (t1 - t0), "solve_ms": 1e3 * (t2 - t1), "write_ms": 1e3 * (t3 - t2)}
-        scene["croquis_last_timing"] = timing
-        scene["croquis_last_edit"] = {"frames": info["frames"], "keys": written,
-                                      "max_end_error": info["max_end_error"]}
-        reach = "" if info["max_end_error"] < 1e-3 else (
-            f"; the stroke is out of reach by up to {info['max_end_error']:.3g} m")
-        self.report({"INFO"}, (
-            f"Croquis: {info['frames']} frames, {written} keys; read {timing['read_ms']:.1f} ms, "
-            f"solve {timing['solve_ms']:.1f} ms, keys {timing['write_ms']:.1f} ms{reach}"))
+        report_trajectory(self, context.scene, info, written, timing)
         return {"FINISHED"}
-
-
-def lock_axes(props):
-    """Croquis axis locks from Blender's axes: scene axes go through the
-    Y-up change (Blender Z is Croquis y); local axes are the bone's own,
-    which are the controller's."""
-    if props.lock_local:
-        return {"x": props.lock_x, "y": props.lock_y, "z": props.lock_z, "local": True}
-    return {"x": props.lock_x, "y": props.lock_z, "z": props.lock_y, "local": False}
 
 
 class CROQUIS_OT_pose_line_of_action(CroquisOperator):
@@ -163,12 +82,10 @@ class CROQUIS_OT_pose_line_of_action(CroquisOperator):
         return context.object is not None and context.object.type == "ARMATURE"
 
     def run(self, context):
-        props = context.scene.croquis
-        obj, action, curves, frame, camera, stroke, (s, ch, rest) = at_current_frame(context)
-        written = s.pose_by_stroke(ch, float(frame), camera, stroke, fit=props.fit_stroke,
-                                   stretch=props.stretch, in_place=props.in_place)
-        keys.write_back(obj, action, curves, rest, s, ch, frame, frame)
-        self.report({"INFO"}, f"Croquis: posed, {written} keys at frame {frame}")
+        camera, stroke = scene_stroke(context)
+        edit = edits.LineOfAction(context, camera)
+        written = edit.commit(stroke)
+        self.report({"INFO"}, f"Croquis: posed, {written} keys at frame {edit.frame}")
         return {"FINISHED"}
 
 
@@ -183,13 +100,113 @@ class CROQUIS_OT_pick_bodyline(CroquisOperator):
         return context.object is not None and context.object.type == "ARMATURE"
 
     def run(self, context):
-        obj, _, _, frame, camera, stroke, (s, ch, _) = at_current_frame(context)
-        pick = s.select(float(frame), camera, stroke)
-        names = s.controllers(ch)
-        chosen = {names[i] for i in pick["controllers"]}
-        compat.select_bones(obj, chosen)
-        self.report({"INFO"}, f"Croquis: bodyline of {len(chosen)} bones, score {pick['score']:.1f} px")
+        camera, stroke = scene_stroke(context)
+        chosen, score = edits.Pick(context, camera).commit(stroke)
+        self.report({"INFO"}, f"Croquis: bodyline of {len(chosen)} bones, score {score:.1f} px")
         return {"FINISHED"}
+
+
+class LiveOperator(bpy.types.Operator):
+    """A live tool: press in the 3D viewport and draw; every pen move
+    previews (the overlay shows it, the timeline scrubs it); release
+    commits as one undo step; Esc or right click cancels."""
+
+    bl_options = {"REGISTER", "UNDO", "BLOCKING"}
+    tool = None
+
+    @classmethod
+    def poll(cls, context):
+        return context.object is not None and context.object.type == "ARMATURE"
+
+    def invoke(self, context, event):
+        if context.area is None or context.area.type != "VIEW_3D" or context.region_data is None:
+            self.report({"ERROR"}, "Croquis: draw in a 3D viewport")
+            return {"CANCELLED"}
+        self.region = context.region
+        self.camera, self.to_pixels = view.viewport_camera(croquis, self.region, context.region_data)
+        self.live = live.LiveStroke(context, self.tool, self.camera)
+        self.points = []
+        overlay.show(self.live, self.points)
+        context.window_manager.modal_handler_add(self)
+        context.workspace.status_text_set(f"Croquis {self.bl_label}: press and draw; Esc or right click cancels")
+        if event.type == "LEFTMOUSE" and event.value == "PRESS":
+            return self.modal(context, event)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        try:
+            return self._step(context, event)
+        except ERRORS as e:
+            self.live.cancel()
+            self._end(context)
+            self.report({"ERROR"}, f"Croquis: {e}")
+            return {"CANCELLED"}
+
+    def _step(self, context, event):
+        if event.type in {"ESC", "RIGHTMOUSE"} and event.value == "PRESS":
+            self.live.cancel()
+            self._end(context)
+            return {"CANCELLED"}
+        pen = event.type == "LEFTMOUSE"  # a tablet's pen too, with its pressure
+        if event.type in {"MOUSEMOVE", "INBETWEEN_MOUSEMOVE"} and self.live.drawing:
+            self.live.move(*self._sample(event))
+        elif pen and event.value == "PRESS" and not self.live.drawing:
+            self.live.press(*self._sample(event))
+        elif pen and event.value == "RELEASE" and self.live.drawing:
+            out = self.live.release()
+            self._end(context)
+            self.report({"INFO"}, f"Croquis {self.bl_label}: {self.done(out)}")
+            return {"FINISHED"}
+        elif not self.live.drawing:
+            return {"PASS_THROUGH"}
+        context.area.tag_redraw()
+        return {"RUNNING_MODAL"}
+
+    def _sample(self, event):
+        x, y = event.mouse_x - self.region.x, event.mouse_y - self.region.y
+        self.points.append((x, y))
+        return (*self.to_pixels(x, y), time.perf_counter(), event.pressure)
+
+    def _end(self, context):
+        overlay.hide()
+        context.workspace.status_text_set(None)
+
+
+class CROQUIS_OT_draw_trajectory(LiveOperator):
+    """Draw the trail of the bone the stroke starts on over the preview
+    range; the chain follows by FABRIK while you draw"""
+
+    bl_idname = "croquis.draw_trajectory"
+    bl_label = "Draw Trajectory"
+    tool = "trajectory"
+
+    def done(self, written):
+        return f"{written} keys"
+
+
+class CROQUIS_OT_draw_line_of_action(LiveOperator):
+    """Draw a line of action: the bodyline its ends choose is posed while
+    you draw, keyed at the current frame"""
+
+    bl_idname = "croquis.draw_line_of_action"
+    bl_label = "Draw Line of Action"
+    tool = "line_of_action"
+
+    def done(self, written):
+        return f"posed, {written} keys"
+
+
+class CROQUIS_OT_draw_bodyline_pick(LiveOperator):
+    """Draw along a bodyline to select it: the overlay shows the pick
+    while you draw"""
+
+    bl_idname = "croquis.draw_bodyline_pick"
+    bl_label = "Draw Bodyline Pick"
+    tool = "pick"
+
+    def done(self, out):
+        chosen, score = out
+        return f"bodyline of {len(chosen)} bones, score {score:.1f} px"
 
 
 class CROQUIS_OT_import(CroquisOperator):
@@ -218,6 +235,11 @@ CLASSES = (
     CROQUIS_OT_redraw_trajectory,
     CROQUIS_OT_pose_line_of_action,
     CROQUIS_OT_pick_bodyline,
+    CROQUIS_OT_draw_trajectory,
+    CROQUIS_OT_draw_line_of_action,
+    CROQUIS_OT_draw_bodyline_pick,
     CROQUIS_OT_import,
 )
 
+# Keymap entries (3D View, pose mode): Shift+Alt+T / L / P start the live tools.
+KEYS = (("croquis.draw_trajectory", "T"), ("croquis.draw_line_of_action", "L"), ("croquis.draw_bodyline_pick", "P"))

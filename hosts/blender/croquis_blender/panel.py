@@ -26,6 +26,8 @@ class CroquisSettings(bpy.types.PropertyGroup):
     fit_stroke: BoolProperty(name="Fit stroke", description="Fit the line of action with a cubic Bézier")
     stretch: BoolProperty(name="Squash and stretch")
     in_place: BoolProperty(name="In place", description="Keep the root where it is")
+    reach: FloatProperty(name="Reach (px)", default=60.0, min=1.0, max=1000.0,
+                         description="A live stroke starts on the active bone (else the nearest joint) within this distance")
 
 
 class CROQUIS_PT_panel(bpy.types.Panel):
@@ -49,13 +51,20 @@ class CROQUIS_PT_panel(bpy.types.Panel):
         row.label(text="Lock")
         for axis in ("lock_x", "lock_y", "lock_z", "lock_local"):
             row.prop(props, axis, toggle=True)
-        box.operator("croquis.redraw_trajectory")
+        row = box.row()
+        row.operator("croquis.draw_trajectory", icon="GREASEPENCIL")
+        row.operator("croquis.redraw_trajectory")
         box = layout.box()
         box.label(text="Line of action")
         row = box.row()
         row.prop(props, "fit_stroke")
         row.prop(props, "stretch")
         box.prop(props, "in_place")
-        box.operator("croquis.pose_line_of_action")
-        box.operator("croquis.pick_bodyline")
+        row = box.row()
+        row.operator("croquis.draw_line_of_action", icon="GREASEPENCIL")
+        row.operator("croquis.pose_line_of_action")
+        row = box.row()
+        row.operator("croquis.draw_bodyline_pick", icon="GREASEPENCIL")
+        row.operator("croquis.pick_bodyline")
+        layout.prop(props, "reach")
         layout.operator("croquis.import_file")

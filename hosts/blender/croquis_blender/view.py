@@ -45,6 +45,33 @@ def scene_camera(croquis, scene):
     return croquis.Camera.perspective(view, fov_y, w, h, near, far)
 
 
+def viewport_camera(croquis, region, rv3d):
+    """``(croquis.Camera, to_pixels)`` of a 3D viewport region as it is
+    drawn (a user view or a camera view with its zoom and offset):
+    ``to_pixels(x, y)`` maps region coordinates (x right, y up) to the
+    camera's pixels. The camera is the region's projection without its
+    off-centre shift; ``to_pixels`` takes the shift out of the points
+    instead, which leaves the rays they stand for unchanged."""
+    w, h = float(region.width), float(region.height)
+    p = np.array(rv3d.window_matrix, dtype=np.float64)
+    view = np.array(rv3d.view_matrix, dtype=np.float64) @ Y_UP.T
+    if rv3d.is_perspective:
+        near, far = p[2, 3] / (p[2, 2] - 1.0), p[2, 3] / (p[2, 2] + 1.0)
+        camera = croquis.Camera.perspective(view, 2.0 * math.atan(1.0 / p[1, 1]), w, h, near, far)
+        shift = p[0, 2], p[1, 2]
+    else:
+        near, far = (p[2, 3] + 1.0) / p[2, 2], (p[2, 3] - 1.0) / p[2, 2]
+        camera = croquis.Camera.orthographic(view, 2.0 / p[1, 1], w, h, near, far)
+        shift = -p[0, 3], -p[1, 3]
+
+    def to_pixels(x, y):
+        nx = (2.0 * x / w - 1.0 + shift[0]) * p[1, 1] * h / (p[0, 0] * w)
+        ny = 2.0 * y / h - 1.0 + shift[1]
+        return (nx + 1.0) * w / 2.0, (1.0 - ny) * h / 2.0
+
+    return camera, to_pixels
+
+
 def last_stroke(context):
     """World points ``(n, 3)`` of the stroke to read: the last stroke of
     the active annotation layer, else of the active layer of a selected
