@@ -12,6 +12,7 @@ The pen moves' latency is printed beside the button operator's, for
 120- and 240-frame wrist edits with the arm following.
 """
 
+import os
 from types import SimpleNamespace
 
 import bpy
@@ -46,6 +47,55 @@ def drive(tool, samples, during=None):
         return live, live.release()
     finally:
         h.ADDON.overlay.hide()
+
+
+def overlay_picture(path, obj, live, samples):
+    """docs/blender.md's picture of the overlay: what the draw handler
+    draws (``overlay.draw_world`` and ``draw_pixels``) into an offscreen
+    buffer through the scene camera, over the armature as Blender poses
+    it now (grey), mid-stroke."""
+    import gpu
+    from mathutils import Matrix
+
+    scene, (width, height) = bpy.context.scene, (960, 540)
+    # A headless Blender starts its GPU with the first render (EGL, Mesa's
+    # software rasteriser here): a 4 x 4 Workbench render brings it up.
+    engine, size = scene.render.engine, (scene.render.resolution_x, scene.render.resolution_y)
+    scene.render.engine, (scene.render.resolution_x, scene.render.resolution_y) = "BLENDER_WORKBENCH", (4, 4)
+    bpy.ops.render.render()
+    scene.render.engine, (scene.render.resolution_x, scene.render.resolution_y) = engine, size
+    offscreen = gpu.types.GPUOffScreen(width, height)
+    view = scene.camera.matrix_world.inverted()
+    projection = scene.camera.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=width, y=height)
+    shown = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    heads = np.array([shown.matrix_world @ pb.head for pb in shown.pose.bones])
+    tails = np.array([shown.matrix_world @ pb.tail for pb in shown.pose.bones])
+    scale = width / 1280
+    with offscreen.bind():
+        framebuffer = gpu.state.active_framebuffer_get()
+        framebuffer.clear(color=(0.16, 0.16, 0.16, 1.0))
+        with gpu.matrix.push_pop():
+            gpu.matrix.load_matrix(view)
+            gpu.matrix.load_projection_matrix(projection)
+            shader = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")
+            shader.uniform_float("viewportSize", (width, height))
+            shader.uniform_float("lineWidth", 2.0)
+            shader.uniform_float("color", (0.55, 0.55, 0.55, 1.0))
+            from gpu_extras.batch import batch_for_shader
+
+            lines = np.stack([heads, tails], axis=1).reshape(-1, 3).astype(np.float32)
+            batch_for_shader(shader, "LINES", {"pos": lines}).draw(shader)
+            h.ADDON.overlay.draw_world(live, (width, height))
+            gpu.matrix.load_matrix(Matrix.Identity(4))
+            gpu.matrix.load_projection_matrix(Matrix(((2 / width, 0, 0, -1), (0, 2 / height, 0, -1), (0, 0, 1, 0), (0, 0, 0, 1))))
+            h.ADDON.overlay.draw_pixels([(x * scale, height - y * scale) for x, y, _, _ in samples], (width, height))
+        pixels = np.array(framebuffer.read_color(0, 0, width, height, 4, 0, "FLOAT").to_list(), dtype=np.float32)
+    offscreen.free()
+    image = bpy.data.images.new("Croquis overlay", width, height)
+    image.pixels.foreach_set(pixels.ravel())
+    image.filepath_raw, image.file_format = str(path), "PNG"
+    image.save()
+    print(f"overlay picture: {path}")
 
 
 def restore(obj, action):
@@ -115,6 +165,8 @@ def live_trajectory(obj, first, last):
     def scrub(i, live):
         # Halfway: the timeline moves; the preview is shown there, the
         # action is untouched.
+        if i == 3 * len(samples) // 4 and os.environ.get("CROQUIS_BLENDER_OVERLAY_PICTURE") and first + 119 == last:
+            overlay_picture(os.environ["CROQUIS_BLENDER_OVERLAY_PICTURE"], obj, live, samples[:i])
         if i == len(samples) // 2:
             untouched = action_fingerprint(obj, copy) == by_copy
             scene.frame_set(first + 30)
@@ -122,6 +174,7 @@ def live_trajectory(obj, first, last):
                 live.pose[live.edit.controller, :3, 3], live.trail[30]))
 
     by_copy = action_fingerprint(obj, copy)
+    scene.frame_set(first)
     live, written = drive("trajectory", samples, scrub)
     scene.frame_set(first)
     check(checked["scrub"][0], f"{label}: a frame change mid-stroke leaves the action untouched")
@@ -286,10 +339,12 @@ def operator_events(obj, samples):
     scene.frame_set(200)
     camera = h.ADDON.view.scene_camera(h.ADDON.operators.croquis, scene)
     reports = []
-    fake = SimpleNamespace(region=SimpleNamespace(x=0, y=0), to_pixels=lambda x, y: (x, 720 - y), points=[],
+    fake = SimpleNamespace(region=SimpleNamespace(x=0, y=0, width=1280, height=720), to_pixels=lambda x, y: (x, 720 - y), points=[],
                            bl_label="Draw Trajectory", report=lambda kind, text: reports.append(text),
-                           done=lambda out: f"{out} keys", _end=lambda context: None)
+                           tool="trajectory", _end=lambda context: None)
+    fake.done = lambda out: operator.done(fake, out)
     fake._sample = lambda event: operator._sample(fake, event)
+    fake._inside = lambda event: operator._inside(fake, event)
     area = SimpleNamespace(tag_redraw=lambda: None)
     context = SimpleNamespace(area=area)
 
@@ -299,14 +354,16 @@ def operator_events(obj, samples):
     action = obj.animation_data.action
     before = action_fingerprint(obj, action)
     fake.live = h.ADDON.live.LiveStroke(bpy.context, "trajectory", camera)
-    steps = [operator._step(fake, context, event("WHEELUPMOUSE", "PRESS", samples[0][:2]))]
+    steps = [operator._step(fake, context, event("WHEELUPMOUSE", "PRESS", samples[0][:2])),
+             operator._step(fake, context, event("LEFTMOUSE", "PRESS", (-20.0, 300.0)))]
+    outside = steps[-1] == {"PASS_THROUGH"} and not fake.live.drawing
     steps.append(operator._step(fake, context, event("LEFTMOUSE", "PRESS", samples[0][:2])))
     steps += [operator._step(fake, context, event("MOUSEMOVE", "NOTHING", s[:2])) for s in samples[1:30]]
     steps.append(operator._step(fake, context, event("ESC", "PRESS", samples[30][:2])))
-    check(steps[0] == {"PASS_THROUGH"} and steps[-1] == {"CANCELLED"} and fake.live.timings["move_ms"]
+    check(steps[0] == {"PASS_THROUGH"} and outside and steps[-1] == {"CANCELLED"} and fake.live.timings["move_ms"]
           and action_fingerprint(obj, action) == before,
-          f"the live operator: a wheel event passes through, {len(fake.live.timings['move_ms'])} moves preview, "
-          "Esc cancels with the action untouched")
+          f"the live operator: a wheel event and a press outside the viewport pass through, "
+          f"{len(fake.live.timings['move_ms'])} moves preview, Esc cancels with the action untouched")
     fake.live = h.ADDON.live.LiveStroke(bpy.context, "trajectory", camera)
     operator._step(fake, context, event("LEFTMOUSE", "PRESS", samples[0][:2]))
     for s in samples[1:]:

@@ -76,6 +76,8 @@ class Edit:
             state["characters"].get(self.obj.name_full))
         state["characters"][self.obj.name_full] = self.ch
         self.names = self.s.controllers(self.ch)
+        # The bones a preview poses rightly (the others hold their pose).
+        self.drawn = set(self.names) if bones is None else set(bones)
         self._world = np.empty((len(self.names), 4, 4), dtype=np.float32)
 
     def pose(self, frame):

@@ -148,6 +148,10 @@ def _neighbours(keyed, inside):
     return (keyed[lo - 1] if lo > 0 else None), (keyed[hi + 1] if hi + 1 < len(keyed) else None)
 
 
+# Writing one key's attributes one by one costs about as much as moving
+# this many keys' through the whole-curve arrays: fewer new keys than the
+# curve's keys / KEY_BY_KEY are written key by key.
+KEY_BY_KEY = 40
 # At most this many keys are added in place, between ``last`` and
 # ``last + 0.5``, spaced wider than SAME_FRAME.
 MAX_ADDED_IN_PLACE = 16
@@ -171,16 +175,26 @@ def _replace_in_place(points, keyed, new, inside, last):
     other keys' attributes through Python: surplus keys are removed, and
     missing ones inserted right after the interval's run (Blender moves
     the keys after them whole); then only the attributes a LINEAR or
-    BEZIER key reads are rewritten."""
+    BEZIER key reads are rewritten, key by key or as whole arrays,
+    whichever moves less."""
     a, old = int(np.flatnonzero(inside)[0]), int(inside.sum())
     for _ in range(old - len(new)):
         points.remove(points[a], fast=True)
     added = len(new) - old
     for j in range(added):
         points.insert(last + 0.5 * (j + 1) / (added + 1), 0.0, options={"FAST"})
+    co, left, right = _handles(new, *_neighbours(keyed, inside))
+    if len(new) * KEY_BY_KEY < len(points):
+        for j, n in enumerate(new):
+            k = points[a + j]
+            k.co, k.handle_left, k.handle_right = co[j], left[j], right[j]
+            k.interpolation = "LINEAR" if n[2] == LINEAR else "BEZIER"
+            k.handle_left_type = k.handle_right_type = "FREE"
+            k.type = "KEYFRAME"
+        return
     at = slice(a, a + len(new))
     out = {name: _array(points, name) for name in WRITTEN}
-    out["co"][at], out["handle_left"][at], out["handle_right"][at] = _handles(new, *_neighbours(keyed, inside))
+    out["co"][at], out["handle_left"][at], out["handle_right"][at] = co, left, right
     out["interpolation"][at, 0] = [n[2] for n in new]
     out["handle_left_type"][at] = out["handle_right_type"][at] = FREE
     out["type"][at] = DEFAULTS["type"]

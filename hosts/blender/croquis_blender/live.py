@@ -46,13 +46,14 @@ class LiveStroke:
         within reach, else the nearest joint within reach) and the edit,
         set up once. Raises ``MappingError`` where it cannot start."""
         self.samples = [(x, y, t, pressure)]
+        self.edit, self.timings["setup_ms"] = edits.timed(self._set_up, x, y)
+
+    def _set_up(self, x, y):
         bone = self._bone_at(x, y)
         if self.tool == "trajectory":
-            self.edit, ms = edits.timed(edits.Trajectory, self.context, self.camera, bone)
-        else:
-            kind = edits.LineOfAction if self.tool == "line_of_action" else edits.Pick
-            self.edit, ms = edits.timed(kind, self.context, self.camera)
-        self.timings["setup_ms"] = ms
+            return edits.Trajectory(self.context, self.camera, bone)
+        kind = edits.LineOfAction if self.tool == "line_of_action" else edits.Pick
+        return kind(self.context, self.camera)
 
     def move(self, x, y, t, pressure=1.0):
         """A pen move: previews the stroke so far. A stroke Croquis cannot

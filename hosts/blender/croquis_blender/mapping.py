@@ -168,14 +168,22 @@ def key_array(points, attribute="co"):
     return out.reshape(-1, 2)
 
 
+# One evaluation costs about as much as reading this many keys.
+EVALUATED = 20
+
+
 def curve_values(fc, frames):
     """An F-curve at whole ``frames``: its keys' values where it has a key
-    at every one of them (baked curves), else Blender's evaluation."""
+    at every one of them (baked curves), else Blender's evaluation (also
+    for a few frames of a long curve, where reading every key would cost
+    more)."""
+    evaluate = fc.evaluate
+    if len(frames) * EVALUATED < len(fc.keyframe_points):
+        return [evaluate(x) for x in frames]
     co = key_array(fc.keyframe_points)
     at = np.searchsorted(co[:, 0], frames)
     if len(co) and (at < len(co)).all() and np.array_equal(co[np.minimum(at, len(co) - 1), 0], frames):
         return co[at, 1]
-    evaluate = fc.evaluate
     return [evaluate(x) for x in frames]
 
 

@@ -119,14 +119,18 @@ class LiveOperator(bpy.types.Operator):
         return context.object is not None and context.object.type == "ARMATURE"
 
     def invoke(self, context, event):
-        if context.area is None or context.area.type != "VIEW_3D" or context.region_data is None:
+        # Started from the sidebar or a key: the stroke is drawn in the
+        # area's main region, through its view.
+        area = context.area
+        region = area and next((r for r in area.regions if r.type == "WINDOW"), None)
+        if area is None or area.type != "VIEW_3D" or region is None:
             self.report({"ERROR"}, "Croquis: draw in a 3D viewport")
             return {"CANCELLED"}
-        self.region = context.region
-        self.camera, self.to_pixels = view.viewport_camera(croquis, self.region, context.region_data)
+        self.region = region
+        self.camera, self.to_pixels = view.viewport_camera(croquis, region, area.spaces.active.region_3d)
         self.live = live.LiveStroke(context, self.tool, self.camera)
         self.points = []
-        overlay.show(self.live, self.points)
+        overlay.show(self.live, self.points, region)
         context.window_manager.modal_handler_add(self)
         context.workspace.status_text_set(f"Croquis {self.bl_label}: press and draw; Esc or right click cancels")
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
@@ -150,7 +154,7 @@ class LiveOperator(bpy.types.Operator):
         pen = event.type == "LEFTMOUSE"  # a tablet's pen too, with its pressure
         if event.type in {"MOUSEMOVE", "INBETWEEN_MOUSEMOVE"} and self.live.drawing:
             self.live.move(*self._sample(event))
-        elif pen and event.value == "PRESS" and not self.live.drawing:
+        elif pen and event.value == "PRESS" and not self.live.drawing and self._inside(event):
             self.live.press(*self._sample(event))
         elif pen and event.value == "RELEASE" and self.live.drawing:
             out = self.live.release()
@@ -162,6 +166,10 @@ class LiveOperator(bpy.types.Operator):
         context.area.tag_redraw()
         return {"RUNNING_MODAL"}
 
+    def _inside(self, event):
+        x, y = event.mouse_x - self.region.x, event.mouse_y - self.region.y
+        return 0 <= x < self.region.width and 0 <= y < self.region.height
+
     def _sample(self, event):
         x, y = event.mouse_x - self.region.x, event.mouse_y - self.region.y
         self.points.append((x, y))
@@ -170,6 +178,13 @@ class LiveOperator(bpy.types.Operator):
     def _end(self, context):
         overlay.hide()
         context.workspace.status_text_set(None)
+
+    def done(self, out):
+        """The report of what ``LiveStroke.release`` returned."""
+        if self.tool == "pick":
+            chosen, score = out
+            return f"bodyline of {len(chosen)} bones, score {score:.1f} px"
+        return f"{'posed, ' if self.tool == 'line_of_action' else ''}{out} keys"
 
 
 class CROQUIS_OT_draw_trajectory(LiveOperator):
@@ -180,9 +195,6 @@ class CROQUIS_OT_draw_trajectory(LiveOperator):
     bl_label = "Draw Trajectory"
     tool = "trajectory"
 
-    def done(self, written):
-        return f"{written} keys"
-
 
 class CROQUIS_OT_draw_line_of_action(LiveOperator):
     """Draw a line of action: the bodyline its ends choose is posed while
@@ -192,9 +204,6 @@ class CROQUIS_OT_draw_line_of_action(LiveOperator):
     bl_label = "Draw Line of Action"
     tool = "line_of_action"
 
-    def done(self, written):
-        return f"posed, {written} keys"
-
 
 class CROQUIS_OT_draw_bodyline_pick(LiveOperator):
     """Draw along a bodyline to select it: the overlay shows the pick
@@ -203,10 +212,6 @@ class CROQUIS_OT_draw_bodyline_pick(LiveOperator):
     bl_idname = "croquis.draw_bodyline_pick"
     bl_label = "Draw Bodyline Pick"
     tool = "pick"
-
-    def done(self, out):
-        chosen, score = out
-        return f"bodyline of {len(chosen)} bones, score {score:.1f} px"
 
 
 class CROQUIS_OT_import(CroquisOperator):
