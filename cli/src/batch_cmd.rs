@@ -112,6 +112,13 @@ pub(crate) fn run(
             if let (Some(b), Status::Failed(why)) = (&bar, &outcome.status) {
                 b.println(format!("job {}: {why}", outcome.id));
             }
+            for warning in &outcome.warnings {
+                match &bar {
+                    Some(b) => b.println(format!("job {}: warning: {warning}", outcome.id)),
+                    None if !jsonl => eprintln!("job {}: warning: {warning}", outcome.id),
+                    None => {}
+                }
+            }
             if jsonl {
                 let (status, error) = match &outcome.status {
                     Status::Done => ("done", None),
@@ -121,6 +128,7 @@ pub(crate) fn run(
                 let line = serde_json::json!({
                     "job": outcome.id, "status": status, "error": error,
                     "files": outcome.files, "frames": outcome.frames, "seconds": outcome.seconds,
+                    "warnings": outcome.warnings,
                 });
                 out!("{line}");
             }

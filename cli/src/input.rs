@@ -5,7 +5,7 @@
 use crate::CliError;
 use clap::Args;
 use croquis_engine::batch::spec::VIEWPORT;
-use croquis_engine::import::{self, ImportOptions, ImportedScene};
+use croquis_engine::import::{self, ImportOptions, ImportedScene, Up};
 use croquis_engine::model::camera::{framing_camera, Camera};
 use croquis_engine::model::rig::Rig;
 use std::path::{Path, PathBuf};
@@ -21,13 +21,26 @@ pub(crate) struct InputArgs {
     /// to edit).
     #[arg(long)]
     pub rig: Option<PathBuf>,
+    /// The file's up axis, `y` or `z` (a Z-up BVH): turned onto Croquis's
+    /// Y up on reading, the file's own axes kept on writing.
+    #[arg(long, default_value = "y")]
+    pub up: Up,
 }
 
 /// Loads `file` with `args.rig` laid over it, and checks `args.clip`.
 pub(crate) fn open(file: &Path, args: &InputArgs) -> Result<ImportedScene, CliError> {
     let mut scene = crate::progress::step(&format!("reading {}", file.display()), || {
-        import::load(file, &ImportOptions::default())
+        import::load(
+            file,
+            &ImportOptions {
+                up: args.up,
+                ..ImportOptions::default()
+            },
+        )
     })?;
+    for warning in &scene.warnings {
+        eprintln!("warning: {}: {warning}", file.display());
+    }
     if let Some(path) = &args.rig {
         let metadata = Rig::from_json_file(path)
             .map_err(|e| CliError::Usage(format!("--rig {}: {e}", path.display())))?;

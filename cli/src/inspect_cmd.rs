@@ -6,7 +6,7 @@
 use crate::input::{self, InputArgs};
 use crate::CliError;
 use clap::Args;
-use croquis_engine::import::ImportedScene;
+use croquis_engine::import::{ImportedScene, Up};
 use croquis_engine::kernels::project::project_point;
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::clip::{Clip, ControllerTrack};
@@ -140,6 +140,9 @@ fn print_text(scene: &ImportedScene, clip: &Clip, description: &Value, args: &In
         rig.len(),
         scene.clips.len()
     );
+    if Up::guess(rig) != Up::Y {
+        out!("looks Z-up: pass --up z");
+    }
     for (i, c) in scene.clips.iter().enumerate() {
         let range = c.frame_range().map_or("no keys".into(), |(a, b)| {
             format!("frames {a}..{b} ({} frames)", (b - a).round() as i64 + 1)

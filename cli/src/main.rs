@@ -426,7 +426,10 @@ fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Rig {
             command: RigCommand::Limits { file, rig, out },
         } => {
-            let input = input::InputArgs { clip: 0, rig };
+            let input = input::InputArgs {
+                rig,
+                ..Default::default()
+            };
             let mut scene = input::open(&file, &input)?;
             let limits = croquis_engine::tools::limits::propose(&scene.rig);
             if limits.is_empty() {

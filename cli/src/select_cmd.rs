@@ -143,6 +143,9 @@ struct CharacterJson {
     clip: usize,
     /// A rig JSON laid over the source's skeleton (relative to the scene file).
     rig: Option<String>,
+    /// The source's up axis (`y` or `z`), as `--up`.
+    #[serde(default)]
+    up: croquis_engine::import::Up,
     #[serde(default)]
     translation: [f32; 3],
     #[serde(default = "one")]
@@ -221,6 +224,7 @@ pub(crate) fn load_scene(path: &Path) -> Result<(Scene, SceneJson, Vec<SourceFil
             let input = InputArgs {
                 clip: c.clip,
                 rig: c.rig.as_ref().map(|r| base.join(r)),
+                up: c.up,
             };
             let file = base.join(&c.source);
             let imported = input::open(&file, &input)

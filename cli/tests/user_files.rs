@@ -394,3 +394,163 @@ fn a_line_drawn_on_a_ghost_poses_its_frame() {
     let err = String::from_utf8_lossy(&past.stderr);
     assert!(err.contains("ghost 3: there are 2 ghost(s)"), "{err}");
 }
+
+/// A rigged character with no animation is a character at rest: `inspect`
+/// says so, `select` and `pose` work at frame 0, and the posed file gains
+/// an animation that reads back with the pose and no warning.
+#[test]
+fn an_unanimated_rig_is_posed_from_its_rest_pose() {
+    let Some(data) = croquis_tests::data_dir() else {
+        return;
+    };
+    let dir = scratch("rest");
+    let rest = croquis_tests::unanimated_cesium(&data, &dir);
+    let out = croquis(&["inspect", s(&rest)]);
+    let text = ok(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no animation: rest pose"), "{err}");
+    assert!(text.contains("animation 0 `rest`: frames 0..0"), "{text}");
+    let px = pixels(&rest, 0.0);
+    let (foot, neck) = ("leg_joint_L_5", "Skeleton_neck_joint_2");
+    let loa = dir.join("loa.json");
+    std::fs::write(&loa, stroke(&px[foot], &px[neck], 60.0, 24)).unwrap();
+    let line = dir.join("line.json");
+    ok(&croquis(&[
+        "select",
+        s(&rest),
+        "--frame",
+        "0",
+        "--stroke-file",
+        s(&loa),
+        "--svg",
+        s(&dir.join("select.svg")),
+        "--save-bodyline",
+        s(&line),
+    ]));
+    ok(&croquis(&[
+        "pose",
+        s(&rest),
+        "--frame",
+        "0",
+        "--bodyline",
+        s(&line),
+        "--stroke-file",
+        s(&loa),
+        "--svg",
+        s(&dir.join("posed.svg")),
+    ]));
+    let posed = dir.join("posed.glb");
+    let out = croquis(&["inspect", s(&posed)]);
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("warning"),
+        "the posed file has its animation"
+    );
+    assert!(ok(&out).contains("1 animation(s)"));
+    assert!(moved(&rest, &posed, 0.0) > 0.01, "posed at frame 0");
+}
+
+/// A Z-up BVH (`tests/data/zup_figure.bvh`): `inspect` says it looks Z up;
+/// with `--up z` the default camera sees it standing, a trajectory edit
+/// works, and the written BVH keeps the file's own axes: the same
+/// hierarchy and, on every frame outside the edit, the same motion line.
+#[test]
+fn a_z_up_bvh_is_read_standing_and_written_in_its_own_axes() {
+    let input = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/zup_figure.bvh");
+    let dir = scratch("zup");
+    let text = ok(&croquis(&["inspect", s(&input)]));
+    assert!(text.contains("looks Z-up: pass --up z"), "{text}");
+    let upright = ok(&croquis(&["inspect", s(&input), "--up", "z"]));
+    assert!(!upright.contains("looks Z-up"), "{upright}");
+    let extent = |up: &str| {
+        let text = ok(&croquis(&[
+            "inspect",
+            s(&input),
+            "--json",
+            "--frame",
+            "0",
+            "--up",
+            up,
+        ]));
+        let description: Value = serde_json::from_str(&text).unwrap();
+        let pixel = |name: &str| {
+            let c = description["controllers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|c| c["name"] == name)
+                .unwrap();
+            [
+                c["pixel"][0].as_f64().unwrap(),
+                c["pixel"][1].as_f64().unwrap(),
+            ]
+        };
+        let (head, foot) = (pixel("Head"), pixel("LeftFoot"));
+        (foot[1] - head[1], (foot[0] - head[0]).abs())
+    };
+    let (down, across) = extent("z");
+    assert!(
+        down > 3.0 * across,
+        "standing with --up z: head {down:.0} px above the foot, {across:.0} across"
+    );
+    let (down, _) = extent("y");
+    assert!(down < 10.0, "lying down without it ({down:.0} px)");
+
+    let out = dir.join("out");
+    ok(&croquis(&[
+        "trajectory",
+        s(&input),
+        "--up",
+        "z",
+        "--controller",
+        "LeftHand",
+        "--offset",
+        "25,0",
+        "--first",
+        "20",
+        "--last",
+        "39",
+        "--out",
+        s(&out),
+    ]));
+    let written = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "bvh"))
+        .expect("a BVH written");
+    let (a, b) = (
+        std::fs::read_to_string(&input).unwrap(),
+        std::fs::read_to_string(&written).unwrap(),
+    );
+    let split = |t: &str| {
+        let (head, motion) = t.split_once("MOTION").unwrap();
+        (
+            head.to_owned(),
+            motion
+                .lines()
+                .skip(3)
+                .map(str::to_owned)
+                .collect::<Vec<_>>(),
+        )
+    };
+    let ((head_a, lines_a), (head_b, lines_b)) = (split(&a), split(&b));
+    let tokens = |t: &str| -> Vec<String> {
+        t.split_whitespace()
+            .map(|w| w.parse::<f64>().map_or(w.to_owned(), |v| format!("{v}")))
+            .collect()
+    };
+    assert_eq!(
+        tokens(&head_a),
+        tokens(&head_b),
+        "the same hierarchy, offsets (the same numbers) and channels"
+    );
+    assert_eq!(lines_a.len(), lines_b.len());
+    for (f, (x, y)) in lines_a.iter().zip(&lines_b).enumerate() {
+        if !(20..=39).contains(&f) {
+            assert_eq!(x, y, "frame {f} unchanged bit for bit");
+        }
+    }
+    assert!(
+        (20..=39).any(|f| lines_a[f] != lines_b[f]),
+        "the edit changed its frames"
+    );
+}

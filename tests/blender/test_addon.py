@@ -206,6 +206,57 @@ def other_rotation_modes(obj, modes):
         obj.pose.bones[bone].rotation_mode = mode
 
 
+def unanimated_cesium(folder):
+    """CesiumMan.glb without its animations (a rigged character never
+    animated), as a GLB in ``folder``."""
+    import struct
+
+    glb = (DATA / "gltf" / "CesiumMan.glb").read_bytes()
+    (json_len,) = struct.unpack_from("<I", glb, 12)
+    doc = json.loads(glb[20:20 + json_len])
+    del doc["animations"]
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = glb[20 + json_len:]
+    out = glb[:8] + struct.pack("<II", 20 + len(text) + len(rest), len(text)) + b"JSON" + text + rest
+    path = pathlib.Path(folder) / "cesium-rest.glb"
+    path.write_bytes(out)
+    return path
+
+
+def rest_character_read_back():
+    """A character with no animation, posed at rest (frame 0) by a line of
+    action in the Croquis session and exported, is read by Blender's glTF
+    importer with every joint where Croquis put it, within 1e-4 of the
+    figure's size."""
+    import tempfile
+
+    clear_scene()
+    folder = tempfile.mkdtemp()
+    s = h.ADDON.operators.croquis.Session("cpu")
+    ch = s.load_path(str(unanimated_cesium(folder)))
+    names = s.controllers(ch)
+    camera = s.framing_camera(ch, 0, 0)
+    rest = s.pose_at(ch, 0.0).copy()
+    ends = camera.project(rest[[names.index("leg_joint_L_5"), names.index("Skeleton_neck_joint_2")], :3, 3])
+    bow = np.sin(np.linspace(0, np.pi, 24))[:, None] * [60.0, 0.0]
+    keyed = s.pose_by_stroke(ch, 0.0, camera, (np.linspace(ends[0], ends[1], 24) + bow).astype(np.float32))
+    posed = s.pose_at(ch, 0.0)[:, :3, 3] @ h.ADDON.mapping.Y_UP[:3, :3]
+    out = pathlib.Path(folder) / "posed.glb"
+    s.export(ch, str(out))
+    bpy.ops.import_scene.gltf(filepath=str(out))
+    obj = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    bpy.context.scene.frame_set(0)
+    ours = evaluated_heads(obj, names, [0])[0]
+    size = float(np.ptp(posed, axis=0).max())
+    worst = float(np.abs(ours - posed).max())
+    moved = float(np.abs(posed - rest[:, :3, 3] @ h.ADDON.mapping.Y_UP[:3, :3]).max())
+    print(f"posed rest character: {keyed} keys, the pose moved a joint {moved:.3f} m; Blender's glTF importer "
+          f"puts every joint within {worst:.1e} m ({worst / size:.1e} of the figure)")
+    check(moved > 0.05 * size, "the line of action posed the rest character")
+    check(worst <= 1e-4 * size, f"Blender reads the posed rest character back ({worst / size:.1e} of its size)")
+
+
 def bad_input(cmu):
     """Each bad input: an error report, the action as it was."""
     select_bone(cmu, "RightWrist")
@@ -243,6 +294,7 @@ def bad_input(cmu):
 
 def run():
     h.ADDON.edits.session("cpu")  # the host keeps its session resident
+    rest_character_read_back()
 
     # CesiumMan through Blender's glTF importer.
     clear_scene()

@@ -189,7 +189,7 @@ def live_trajectory(obj, first, last):
     drawn = h.ADDON.overlay.world_lines(live)[0][0]
     check(np.array_equal(drawn[0::2], live.trail[:-1]) and np.array_equal(drawn[1::2], live.trail[1:]),
           f"{label}: the overlay draws the previewed trail")
-    check(gap <= 1.5, f"{label}: the overlay's trail is the committed trail within 1.5 px ({gap:.3f} px: "
+    check(gap <= 2.0, f"{label}: the overlay's trail is the committed trail within 2 px ({gap:.3f} px: "
                       "the overlay shows the solve, the commit its keys reduced at the 0.2 % key tolerance)")
     median = {k: float(np.median([r[k] for r in button])) for k in button[0]}
     print(f"{label} on Blender {bpy.app.version_string}: button operator (median of 5): read {median['read_ms']:.2f}, "

@@ -340,3 +340,27 @@ pub fn clip_diagonal(
     }
     (hi - lo).length()
 }
+
+/// `CesiumMan.glb` without its animations, as `cesium-rest.glb` in `dir`:
+/// a rigged character as users find one, never animated.
+pub fn unanimated_cesium(data: &std::path::Path, dir: &std::path::Path) -> std::path::PathBuf {
+    let glb = std::fs::read(data.join("gltf/CesiumMan.glb")).expect("CesiumMan.glb");
+    let json_len = u32::from_le_bytes(glb[12..16].try_into().expect("4 bytes")) as usize;
+    let mut doc: serde_json::Value =
+        serde_json::from_slice(&glb[20..20 + json_len]).expect("GLB JSON");
+    if let Some(fields) = doc.as_object_mut() {
+        fields.remove("animations");
+    }
+    let mut json = serde_json::to_vec(&doc).expect("JSON");
+    json.resize(json.len().next_multiple_of(4), b' ');
+    let bin = &glb[20 + json_len..];
+    let mut out = glb[..8].to_vec();
+    out.extend_from_slice(&((12 + 8 + json.len() + bin.len()) as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(bin);
+    let path = dir.join("cesium-rest.glb");
+    std::fs::write(&path, out).expect("written");
+    path
+}

@@ -237,3 +237,77 @@ fn three_js_plays_the_edit_as_croquis_does() {
     eprintln!("three.js vs Croquis, {file} as glTF: max joint error {err:.2e} x diagonal over frames {first}..={last}");
     assert!(err <= TOLERANCE, "{file}: {err}");
 }
+
+/// A character with no animation is read at rest (frame 0 of a clip named
+/// `rest`, with a warning); posed there and written, it gains an animation
+/// that the Khronos validator accepts and three.js plays as Croquis does,
+/// within 1e-4 of its size.
+#[test]
+fn a_posed_rest_character_is_read_back_by_the_validator_and_three_js() {
+    let (Some(data), Some(js)) = (data_dir(), js_dir()) else {
+        return;
+    };
+    let dir = scratch_dir("viewers-rest");
+    let input = croquis_tests::unanimated_cesium(&data, &dir);
+    let scene = import::load(&input, &ImportOptions::default()).unwrap();
+    assert_eq!(scene.clips.len(), 1);
+    assert_eq!(scene.clips[0].name, import::gltf::REST_CLIP);
+    assert_eq!(scene.clips[0].frame_range(), Some((0.0, 0.0)));
+    assert!(
+        scene.warnings[0].starts_with("no animation: rest pose"),
+        "{:?}",
+        scene.warnings
+    );
+    let at_rest = scene.clips[0]
+        .sample(&scene.rig, 0.0)
+        .world_positions(&scene.rig);
+    let rest = croquis_engine::model::pose::Pose::rest(&scene.rig).world_positions(&scene.rig);
+    let off = at_rest
+        .iter()
+        .zip(&rest)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    assert!(off < 1e-6, "frame 0 is the rest pose ({off:e})");
+
+    // The left arm raised 50 degrees at frame 0.
+    let arm = scene.rig.require("Skeleton_arm_joint_L__4_").unwrap();
+    let mut posed = scene.clips[0].clone();
+    let value = scene.rig.rest(arm).rotation * Quat::from_rotation_z(50f32.to_radians());
+    posed.track_mut(arm).rotation = Some(
+        croquis_engine::model::clip::RotationTrack::new(vec![
+            croquis_engine::model::clip::RotationKey { frame: 0.0, value },
+        ])
+        .unwrap(),
+    );
+    let path = dir.join("cesium-posed.glb");
+    write(&scene, &posed, 0, Format::Glb, &path);
+    let back = import::load(&path, &ImportOptions::default()).unwrap();
+    assert!(back.warnings.is_empty(), "{:?}", back.warnings);
+    assert_eq!(back.clips[0].name, import::gltf::REST_CLIP);
+
+    let report = &node_json(&js, &["validate.mjs".into(), path.display().to_string()])[0];
+    assert_eq!(
+        (report["errors"].as_u64(), report["warnings"].as_u64()),
+        (Some(0), Some(0)),
+        "{:#}",
+        report["messages"]
+    );
+    let Source::Gltf(source) = &scene.source else {
+        panic!("glTF source")
+    };
+    let nodes = source.controller_nodes().to_vec();
+    let ours = world_positions(&scene.rig, &posed, 0..=0);
+    let moved = ours[0]
+        .iter()
+        .zip(&rest)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f32::max);
+    let three = three_positions(&js, &path, 0, posed.frame_rate(), (0, 0), &nodes);
+    let size = clip_diagonal(&scene.rig, &posed);
+    let err = player_error(&three, &ours, size);
+    eprintln!(
+        "posed rest character: the pose moved a joint {moved:.3} (size {size:.3}); three.js vs Croquis at frame 0: {err:.2e} x size"
+    );
+    assert!(moved > 0.05 * size, "the pose moved the arm");
+    assert!(err <= 1e-4, "{err}");
+}

@@ -3,6 +3,7 @@
 //! work: every problem is reported at once, with its line and job id.
 
 use super::spec::EditSpec;
+use crate::import::Up;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use std::collections::HashSet;
@@ -53,6 +54,8 @@ struct JobFile {
     clip: usize,
     #[serde(default)]
     rig: Option<PathBuf>,
+    #[serde(default)]
+    up: Up,
     edits: Vec<EditSpec>,
     #[serde(default)]
     output: Option<PathBuf>,
@@ -72,6 +75,9 @@ pub struct Job {
     /// A rig JSON laid over the input's skeleton ([`crate::model::rig::Rig::overlay`]),
     /// resolved against the manifest's folder.
     pub rig: Option<PathBuf>,
+    /// The input's up axis (`"y"`, the default, or `"z"`).
+    #[serde(skip_serializing_if = "Up::is_y")]
+    pub up: Up,
     /// Edits, applied in order.
     pub edits: Vec<EditSpec>,
     /// Output path relative to the output folder.
@@ -190,12 +196,12 @@ impl Manifest {
         }
         if let Some(key) = defaults
             .keys()
-            .find(|k| !["clip", "format", "rig", "trajectory", "pose"].contains(&k.as_str()))
+            .find(|k| !["clip", "format", "rig", "up", "trajectory", "pose"].contains(&k.as_str()))
         {
             return Err(one(
                 None,
                 format!(
-                    "unknown key `defaults.{key}` (expected clip, format, rig, trajectory, pose)"
+                    "unknown key `defaults.{key}` (expected clip, format, rig, up, trajectory, pose)"
                 ),
             ));
         }
@@ -388,6 +394,7 @@ fn check_job(job: JobFile, folder: &Path, line: usize) -> Result<Job, Vec<String
         input: folder.join(job.input),
         clip: job.clip,
         rig: job.rig.map(|r| folder.join(r)),
+        up: job.up,
         edits: job.edits,
         output,
         format,

@@ -15,7 +15,7 @@ pub mod pool;
 pub mod spec;
 
 use crate::export::{self, AnimationSlot, ExportOptions, Format};
-use crate::import::{self, ImportOptions, ImportedScene};
+use crate::import::{self, ImportOptions, ImportedScene, Up};
 use crate::model::camera::framing_camera;
 use crate::model::clip::Clip;
 use crate::tools::sketch_pose::pose_by_stroke;
@@ -69,6 +69,8 @@ pub struct JobOutcome {
     pub frames: usize,
     /// Seconds from the start of the run until the job ended.
     pub seconds: f64,
+    /// What the reader let pass in the job's input (lenient reading).
+    pub warnings: Vec<String>,
 }
 
 /// What a run reports as it goes.
@@ -209,6 +211,7 @@ pub fn run<R: Runner>(
                   status: Status,
                   files: Vec<PathBuf>,
                   frames: usize,
+                  warnings: Vec<String>,
                   on_event: &mut dyn FnMut(Event<'_>)| {
         let outcome = JobOutcome {
             id: id.to_owned(),
@@ -216,6 +219,7 @@ pub fn run<R: Runner>(
             files,
             frames,
             seconds: started.elapsed().as_secs_f64(),
+            warnings,
         };
         on_event(Event::Finished(&outcome));
         outcomes.insert(id.to_owned(), outcome);
@@ -224,7 +228,15 @@ pub fn run<R: Runner>(
                 id: &str,
                 why: String,
                 on_event: &mut dyn FnMut(Event<'_>)| {
-        finish(outcomes, id, Status::Failed(why), Vec::new(), 0, on_event)
+        finish(
+            outcomes,
+            id,
+            Status::Failed(why),
+            Vec::new(),
+            0,
+            Vec::new(),
+            on_event,
+        )
     };
 
     // Read and digest every input on all cores.
@@ -262,7 +274,15 @@ pub fn run<R: Runner>(
             Err(e) => fail(&mut outcomes, &job.id, e, on_event),
             Ok((_, _, true)) => {
                 let files = output_files(job);
-                finish(&mut outcomes, &job.id, Status::Skipped, files, 0, on_event);
+                finish(
+                    &mut outcomes,
+                    &job.id,
+                    Status::Skipped,
+                    files,
+                    0,
+                    Vec::new(),
+                    on_event,
+                );
             }
             Ok((files, digest, false)) => ready.push((*job, files, digest)),
         }
@@ -272,18 +292,18 @@ pub fn run<R: Runner>(
     on_event(Event::Stage("load"));
     let mut inputs: Vec<InputKey<'_>> = ready
         .iter()
-        .map(|(j, ..)| (j.input.as_path(), j.rig.as_deref()))
+        .map(|(j, ..)| (j.input.as_path(), j.rig.as_deref(), j.up))
         .collect();
     inputs.sort();
     inputs.dedup();
     let loaded: HashMap<InputKey<'_>, Result<Arc<ImportedScene>, String>> = inputs
         .par_iter()
-        .map(|&(p, rig)| ((p, rig), load_input(p, rig).map(Arc::new)))
+        .map(|&(p, rig, up)| ((p, rig, up), load_input(p, rig, up).map(Arc::new)))
         .collect();
     let mut work: Vec<Work<'_>> = Vec::new();
     for (job, files, digest) in ready {
         let scene = loaded
-            .get(&(job.input.as_path(), job.rig.as_deref()))
+            .get(&(job.input.as_path(), job.rig.as_deref(), job.up))
             .cloned()
             .unwrap_or_else(|| Err("not loaded".into()));
         let checked = scene.and_then(|scene| {
@@ -386,6 +406,7 @@ pub fn run<R: Runner>(
                     Status::Done,
                     files,
                     w.frames,
+                    w.scene.warnings.clone(),
                     on_event,
                 ),
                 Err(e) => fail(&mut outcomes, &w.job.id, e, on_event),
@@ -739,21 +760,26 @@ fn encode(w: &Work<'_>) -> Result<Files, String> {
 fn save(out: &Path, files: &[(PathBuf, Vec<u8>)]) -> Result<Vec<PathBuf>, String> {
     for (path, bytes) in files.iter().rev() {
         let full = out.join(path);
-        if let Some(parent) = full.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        if let Some(parent) = path.parent() {
+            export::create_folders_inside(out, parent)
+                .map_err(|e| format!("{}: {e}", full.display()))?;
         }
         export::write_new(&full, bytes).map_err(|e| format!("{}: {e}", full.display()))?;
     }
     Ok(files.iter().map(|(p, _)| p.clone()).collect())
 }
 
-/// An input file and the rig JSON laid over it: jobs sharing both share
-/// one load.
-type InputKey<'a> = (&'a Path, Option<&'a Path>);
+/// An input file, the rig JSON laid over it and its up axis: jobs sharing
+/// all three share one load.
+type InputKey<'a> = (&'a Path, Option<&'a Path>, Up);
 
 /// A job's input with its rig JSON (if any) laid over the skeleton.
-fn load_input(path: &Path, rig: Option<&Path>) -> Result<ImportedScene, String> {
-    let mut scene = import::load(path, &ImportOptions::default()).map_err(|e| e.to_string())?;
+fn load_input(path: &Path, rig: Option<&Path>, up: Up) -> Result<ImportedScene, String> {
+    let options = ImportOptions {
+        up,
+        ..ImportOptions::default()
+    };
+    let mut scene = import::load(path, &options).map_err(|e| e.to_string())?;
     if let Some(rig) = rig {
         let at = |e: crate::model::error::ModelError| format!("rig {}: {e}", rig.display());
         let metadata = crate::model::rig::Rig::from_json_file(rig).map_err(at)?;

@@ -36,7 +36,8 @@
 //!   which is what glTF `LINEAR` means for rotations.
 
 use crate::export::{AnimationSlot, Encoded, ExportError, ExportOptions, Format};
-use crate::import::gltf::{uri_unescape, GltfSource, FRAME_RATE_KEY};
+use crate::import::gltf::{GltfSource, FRAME_RATE_KEY};
+use crate::import::uri;
 use crate::import::{ImportedScene, Source};
 use crate::model::clip::Clip;
 use crate::model::curve::Curve;
@@ -48,6 +49,7 @@ use json::animation::{Interpolation, Property};
 use json::validation::{Checked, USize64};
 use json::Index;
 use std::borrow::Cow;
+use std::collections::HashSet;
 
 /// Byte alignment of each source buffer in the merged buffer.
 const BUFFER_ALIGN: usize = 16;
@@ -205,12 +207,18 @@ fn pad_to(bin: &mut Vec<u8>, align: usize) {
 }
 
 /// Concatenates the source buffers into one and points every view at it.
+/// A buffer no view refers to is left out: nothing in the document can
+/// reach its bytes, which are not the output's to carry.
 fn merged_buffer(root: &mut json::Root, source: &GltfSource) -> Result<Vec<u8>, ExportError> {
+    let used: HashSet<usize> = root.buffer_views.iter().map(|v| v.buffer.value()).collect();
     let mut bin = Vec::new();
     let mut base = Vec::with_capacity(source.buffers.len());
     for (i, data) in source.buffers.iter().enumerate() {
         pad_to(&mut bin, BUFFER_ALIGN);
         base.push(bin.len() as u64);
+        if !used.contains(&i) {
+            continue;
+        }
         // A buffer's data may run a few padding bytes past byteLength.
         let declared = root
             .buffers
@@ -241,7 +249,7 @@ fn embed_images(
         let Some(uri) = root.images[i].uri.clone() else {
             continue;
         };
-        if uri.starts_with("data:") {
+        if uri::is_data(&uri) {
             continue;
         }
         let Some(folder) = &source.folder else {
@@ -249,7 +257,8 @@ fn embed_images(
                 "image `{uri}` is a file, and the document was not read from a folder"
             )));
         };
-        let path = folder.join(uri_unescape(&uri));
+        let path = uri::contained_file(folder, &uri)
+            .map_err(|why| ExportError::Unsupported(format!("image `{uri}` {why}")))?;
         let bytes = std::fs::read(&path).map_err(|source| ExportError::Io {
             path: path.clone(),
             source,

@@ -20,7 +20,7 @@ pub mod bvh;
 mod file;
 pub mod gltf;
 
-pub use file::write_new;
+pub use file::{create_folders_inside, write_new};
 
 use crate::import::ImportedScene;
 use crate::model::clip::{Clip, Layer};

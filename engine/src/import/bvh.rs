@@ -151,6 +151,10 @@ impl<'a> Tokens<'a> {
         self.items.get(self.pos).map_or(self.last_line, |t| t.1)
     }
 
+    fn peek(&self) -> Option<&'a str> {
+        self.items.get(self.pos).map(|t| t.0)
+    }
+
     fn next(&mut self, what: &str) -> Result<(&'a str, usize), ModelError> {
         let t = self.items.get(self.pos).copied().ok_or_else(|| {
             bvh_err(
@@ -236,6 +240,7 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
                     return Err(bvh_err(line, format!("duplicate joint name `{jname}`")));
                 }
                 tok.expect("{")?;
+                check_joint_count(joints.len(), line)?;
                 joints.push(Joint {
                     name: jname.to_owned(),
                     parent: open.last().copied(),
@@ -247,6 +252,11 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
             }
             w if w.eq_ignore_ascii_case("End") => {
                 tok.expect("Site")?;
+                // Some writers name the site (`End Site HeadEnd`): the name
+                // is read and the site named as every other one.
+                if tok.peek() != Some("{") {
+                    tok.next("an End Site's `{`")?;
+                }
                 tok.expect("{")?;
                 tok.expect("OFFSET")?;
                 let offset = tok.vec3()?;
@@ -262,6 +272,7 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
                     k += 1;
                 }
                 names.insert(site.clone());
+                check_joint_count(joints.len(), line)?;
                 joints.push(Joint {
                     name: site,
                     parent: Some(parent),
@@ -348,18 +359,66 @@ pub fn parse(text: &str, name: &str) -> Result<ImportedScene, ModelError> {
     for _ in 0..total {
         values.push(tok.float("a channel value")?);
     }
-    if let Some(&(extra, line)) = tok.items.get(tok.pos) {
-        return Err(bvh_err(
-            line,
-            format!("unexpected `{extra}` after {frames} frames"),
-        ));
-    }
-    let lines = frame_lines(text, &tok.items[first_value..], frames, per_frame);
+    let warnings = extra_frames(&tok.items[tok.pos..], frames, per_frame)?;
+    let lines = frame_lines(
+        text,
+        &tok.items[first_value..total + first_value],
+        frames,
+        per_frame,
+    );
     let mut scene = build(joints, values, frames, frame_time, name)?;
     if let Source::Bvh(layout) = &mut scene.source {
         layout.lines = lines;
     }
+    scene.warnings = warnings;
     Ok(scene)
+}
+
+/// Joints and End Sites a BVH may hold: a rig's set-up walks its
+/// hierarchy per joint, so a deeper one would take minutes, and no
+/// skeleton we know of comes near (docs/errors.md).
+pub const MAX_JOINTS: usize = 10_000;
+
+fn check_joint_count(count: usize, line: usize) -> Result<(), ModelError> {
+    if count >= MAX_JOINTS {
+        return Err(bvh_err(
+            line,
+            format!(
+                "more than {MAX_JOINTS} joints and End Sites: Croquis reads at most {MAX_JOINTS}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Motion values past the frames `Frames:` declares: whole frames of
+/// numbers are ignored with a warning naming their first line (files with
+/// one line too many circulate, and other readers take them); anything
+/// else there is an error.
+fn extra_frames(
+    rest: &[(&str, usize)],
+    frames: usize,
+    per_frame: usize,
+) -> Result<Vec<String>, ModelError> {
+    let Some(&(first, line)) = rest.first() else {
+        return Ok(Vec::new());
+    };
+    if let Some(&(word, at)) = rest.iter().find(|(w, _)| w.parse::<f32>().is_err()) {
+        return Err(bvh_err(
+            at,
+            format!("unexpected `{word}` after {frames} frames"),
+        ));
+    }
+    if per_frame == 0 || !rest.len().is_multiple_of(per_frame) {
+        return Err(bvh_err(
+            line,
+            format!("unexpected `{first}` after {frames} frames: {} values, not whole frames of {per_frame}", rest.len()),
+        ));
+    }
+    Ok(vec![format!(
+        "BVH line {line}: {} motion frame(s) past the {frames} that `Frames:` declares, ignored",
+        rest.len() / per_frame.max(1)
+    )])
 }
 
 /// The text of each motion line, when every frame is one line of its own
@@ -472,6 +531,7 @@ fn build(
         rig,
         clips: vec![clip],
         source: Source::Bvh(Box::new(layout)),
+        warnings: Vec::new(),
     })
 }
 
@@ -502,6 +562,69 @@ mod tests {
         );
         let rest = Pose::rest(&scene.rig).world_positions(&scene.rig);
         assert!(rest[2].abs_diff_eq(Vec3::new(0.0, -2.0, 0.0), 1e-6), "rest");
+    }
+
+    #[test]
+    fn lenient_reading_warns_and_ambiguity_stays_an_error() {
+        // One motion line past `Frames:`: read as declared, one warning.
+        let extra = format!("{SMALL}2 1 0 0 0 0 0 45\n");
+        let scene = parse(&extra, "t").expect("read as declared");
+        assert_eq!(scene.clips[0].frame_range(), Some((0.0, 1.0)));
+        assert_eq!(scene.warnings.len(), 1, "{:?}", scene.warnings);
+        assert!(
+            scene.warnings[0].starts_with("BVH line 21:"),
+            "{:?}",
+            scene.warnings
+        );
+        // Part of a frame, or a word, past the frames: still errors.
+        for bad in [format!("{SMALL}2 1 0\n"), format!("{SMALL}Frames: 3\n")] {
+            let err = parse(&bad, "t").expect_err("ambiguous").to_string();
+            assert!(
+                err.contains("BVH line 21") && err.contains("after 2 frames"),
+                "{err}"
+            );
+        }
+        // Tabs, no final newline, a long frame time and a named End Site.
+        let relaxed = SMALL
+            .replace("  ", "\t")
+            .replace("Frame Time: 0.5", "Frame Time: 0.50000000000000000001")
+            .replace("End Site\n", "End Site knee_tip\n")
+            .trim_end()
+            .to_owned();
+        let scene = parse(&relaxed, "t").expect("relaxed");
+        assert_eq!(scene.rig.names(), ["hips", "knee", "knee_end"]);
+        assert_eq!(scene.clips[0].frame_rate(), 2.0);
+        assert!(scene.warnings.is_empty());
+    }
+
+    #[test]
+    fn a_deep_chain_is_refused_at_once() {
+        let depth = 200_000;
+        let mut text = String::from("HIERARCHY\n");
+        for i in 0..depth {
+            text.push_str(if i == 0 { "ROOT" } else { "JOINT" });
+            text.push_str(&format!(" j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 1 Zrotation\n"));
+        }
+        text.push_str(&"}\n".repeat(depth));
+        text.push_str("MOTION\nFrames: 1\nFrame Time: 1\n0\n");
+        let start = std::time::Instant::now();
+        let err = parse(&text, "deep").expect_err("too deep").to_string();
+        assert!(err.contains("at most 10000"), "{err}");
+        assert!(start.elapsed().as_secs_f32() < 5.0, "{:?}", start.elapsed());
+        // At the cap's edge the file is read.
+        let mut text = String::from("HIERARCHY\n");
+        let depth = MAX_JOINTS - 1;
+        for i in 0..depth {
+            text.push_str(if i == 0 { "ROOT" } else { "JOINT" });
+            text.push_str(&format!(" j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 1 Zrotation\n"));
+        }
+        text.push_str(&"}\n".repeat(depth));
+        text.push_str(&format!(
+            "MOTION\nFrames: 1\nFrame Time: 1\n{}\n",
+            "0 ".repeat(depth)
+        ));
+        let scene = parse(&text, "edge").expect("within the cap");
+        assert_eq!(scene.rig.len(), depth);
     }
 
     #[test]

@@ -29,7 +29,7 @@
 //! - **Source**: the document and its buffers are kept ([`GltfSource`]) so
 //!   that `crate::export` writes an edited clip back into the same file.
 
-use crate::import::{ImportOptions, ImportedScene, Source};
+use crate::import::{uri, ImportOptions, ImportedScene, Source};
 use crate::model::clip::{Clip, RotationKey, RotationTrack};
 use crate::model::curve::{Curve, Key};
 use crate::model::error::ModelError;
@@ -125,19 +125,7 @@ fn decode(
     check_animation_json(&root).map_err(content)?;
     let document = gltf::Document::from_json(root).map_err(gltf_err)?;
     if let Some(folder) = base {
-        for buffer in document.buffers() {
-            if let gltf::buffer::Source::Uri(uri) = buffer.source() {
-                if !uri.starts_with("data:") && !folder.join(uri_unescape(uri)).is_file() {
-                    return Err(ModelError::GltfContent {
-                        path: path.to_path_buf(),
-                        message: format!(
-                            "buffer {} is the file `{uri}`, which is missing next to it",
-                            buffer.index()
-                        ),
-                    });
-                }
-            }
-        }
+        check_uris(&document, folder, path)?;
     }
     // Images are not needed: load buffers only.
     let buffers = gltf::import_buffers(&document, base, blob).map_err(gltf_err)?;
@@ -164,6 +152,14 @@ fn decode(
         moving.dedup();
         moving_ancestors.push(moving);
     }
+    let mut warnings = Vec::new();
+    if clips.is_empty() {
+        clips.push(rest_clip(&rig, options.frame_rate)?);
+        moving_ancestors.push(Vec::new());
+        warnings.push(format!(
+            "no animation: rest pose (frame 0 of a clip named `{REST_CLIP}`; edits write it as a new animation)"
+        ));
+    }
     let mut nodes = vec![0; rig.len()];
     for (node, c) in map.controller_of_node.iter().enumerate() {
         if let Some(c) = *c {
@@ -183,7 +179,56 @@ fn decode(
         rig,
         clips,
         source: Source::Gltf(Box::new(source)),
+        warnings,
     })
+}
+
+/// The name of the clip a glTF without animations is read with.
+pub const REST_CLIP: &str = "rest";
+
+/// A character with no animation is a character at rest (report §2: how
+/// posing starts): one frame, 0, keyed at each root's rest rotation, so
+/// that every tool has a frame to pose and the written file gains an
+/// animation.
+fn rest_clip(rig: &Rig, frame_rate: f32) -> Result<Clip, ModelError> {
+    let mut clip = Clip::new(REST_CLIP, frame_rate, rig.len())?;
+    for root in rig.roots() {
+        let value = rig.rest(root).rotation;
+        clip.track_mut(root).rotation =
+            Some(RotationTrack::new(vec![RotationKey { frame: 0.0, value }])?);
+    }
+    Ok(clip)
+}
+
+/// Every buffer and image URI names a file inside `folder`'s tree
+/// ([`uri::contained_file`]), and every buffer file is there.
+fn check_uris(document: &gltf::Document, folder: &Path, path: &Path) -> Result<(), ModelError> {
+    let buffers = document.buffers().filter_map(|b| match b.source() {
+        gltf::buffer::Source::Uri(uri) => Some((format!("buffer {}", b.index()), uri, true)),
+        gltf::buffer::Source::Bin => None,
+    });
+    let images = document.images().filter_map(|i| match i.source() {
+        gltf::image::Source::Uri { uri, .. } => Some((format!("image {}", i.index()), uri, false)),
+        gltf::image::Source::View { .. } => None,
+    });
+    for (what, uri, needed) in buffers.chain(images) {
+        if uri::is_data(uri) {
+            continue;
+        }
+        let file = uri::contained_file(folder, uri).map_err(|why| ModelError::OutsideFolder {
+            path: path.to_path_buf(),
+            what: what.clone(),
+            uri: uri.to_owned(),
+            why,
+        })?;
+        if needed && !file.is_file() {
+            return Err(ModelError::GltfContent {
+                path: path.to_path_buf(),
+                message: format!("{what} is the file `{uri}`, which is missing next to it"),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A GLB header the `gltf` crate can split without overflowing: a length
@@ -751,28 +796,4 @@ fn rotation_track(
         }
     };
     RotationTrack::new(keys)
-}
-
-/// Decodes `%XX` escapes of a relative URI.
-pub(crate) fn uri_unescape(uri: &str) -> String {
-    let bytes = uri.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        let hex = bytes
-            .get(i + 1..i + 3)
-            .and_then(|h| std::str::from_utf8(h).ok())
-            .and_then(|h| u8::from_str_radix(h, 16).ok());
-        match (bytes[i], hex) {
-            (b'%', Some(v)) => {
-                out.push(v);
-                i += 3;
-            }
-            (b, _) => {
-                out.push(b);
-                i += 1;
-            }
-        }
-    }
-    String::from_utf8_lossy(&out).into_owned()
 }

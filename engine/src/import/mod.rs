@@ -8,6 +8,7 @@ pub mod bvh;
 pub mod croquis_json;
 pub mod gltf;
 pub mod samples;
+pub mod uri;
 
 use crate::model::clip::Clip;
 use crate::model::error::ModelError;
@@ -23,6 +24,9 @@ pub struct ImportedScene {
     pub clips: Vec<Clip>,
     /// What the exporters need to write the file back (`crate::export`).
     pub source: Source,
+    /// What the reader let pass in the file (docs/errors.md's lenient
+    /// rules), one line each naming where: hosts print them.
+    pub warnings: Vec<String>,
 }
 
 /// The parts of the source file that the rig and clips do not hold, kept
@@ -44,6 +48,7 @@ impl ImportedScene {
             rig,
             clips,
             source: Source::Generated,
+            warnings: Vec::new(),
         }
     }
 
@@ -58,11 +63,86 @@ impl ImportedScene {
     }
 }
 
-/// Settings for importers whose files carry time in seconds.
+/// Settings for reading a file.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ImportOptions {
-    /// Frames per second used to turn key times (seconds) into frames.
+    /// Frames per second used to turn key times (seconds) into frames
+    /// (files that carry time in seconds).
     pub frame_rate: f32,
+    /// The up axis the file was written with.
+    pub up: Up,
+}
+
+/// A file's up axis. Croquis works Y up; a Z-up file is turned onto it by
+/// [`Rig::root_parent`] (above its skeleton), so its joints, keys and
+/// channels keep the file's own axes and are written back in them.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Up {
+    /// Y up (glTF, most BVH).
+    #[default]
+    Y,
+    /// Z up (Blender's and several exporters' BVH): read as Blender's
+    /// importers read it with forward −Y, `(x, y, z)` → `(x, z, −y)`.
+    Z,
+}
+
+impl Up {
+    /// Whether this is Croquis's own Y up.
+    pub fn is_y(&self) -> bool {
+        *self == Self::Y
+    }
+
+    /// The turn from the file's axes to Croquis's.
+    pub fn to_y_up(self) -> glam::Mat4 {
+        match self {
+            Self::Y => glam::Mat4::IDENTITY,
+            Self::Z => glam::Mat4::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+        }
+    }
+
+    /// The up axis a rest pose looks like it has: Z when the figure is
+    /// tallest along Z and flat along Y (a Y-up file stands along Y).
+    pub fn guess(rig: &Rig) -> Self {
+        let pose = crate::model::pose::Pose::rest(rig).world_positions(rig);
+        let (lo, hi) = pose.iter().fold(
+            (
+                glam::Vec3::splat(f32::INFINITY),
+                glam::Vec3::splat(f32::NEG_INFINITY),
+            ),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let size = hi - lo;
+        if size.z > 1.5 * size.y && size.z >= size.x {
+            Self::Z
+        } else {
+            Self::Y
+        }
+    }
+}
+
+impl std::str::FromStr for Up {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "y" | "Y" => Ok(Self::Y),
+            "z" | "Z" => Ok(Self::Z),
+            other => Err(format!("up axis `{other}` is not y or z")),
+        }
+    }
 }
 
 /// 24 fps: the rate of the glTF samples we test with and of film, so their
@@ -73,13 +153,24 @@ impl Default for ImportOptions {
     fn default() -> Self {
         Self {
             frame_rate: DEFAULT_FRAME_RATE,
+            up: Up::Y,
         }
     }
 }
 
 /// Loads a `.glb`, `.gltf`, `.bvh` or `.json` (rig or Croquis clip,
-/// [`croquis_json`]) file, chosen by extension.
+/// [`croquis_json`]) file, chosen by extension, turned onto Y up from
+/// `options.up`.
 pub fn load(path: &Path, options: &ImportOptions) -> Result<ImportedScene, ModelError> {
+    let mut scene = load_as_written(path, options)?;
+    if options.up != Up::Y {
+        let turned = options.up.to_y_up() * scene.rig.root_parent();
+        scene.rig.set_root_parent(turned);
+    }
+    Ok(scene)
+}
+
+fn load_as_written(path: &Path, options: &ImportOptions) -> Result<ImportedScene, ModelError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())

@@ -128,6 +128,19 @@ pub enum ModelError {
         /// What is missing or inconsistent.
         message: String,
     },
+    /// A glTF buffer or image URI names a file outside the glTF's folder
+    /// tree (docs/errors.md): nothing is read from it.
+    #[error("glTF file {path}: {what} has the URI `{uri}`, which {why}: a glTF may only name files inside its own folder")]
+    OutsideFolder {
+        /// The glTF file.
+        path: PathBuf,
+        /// `buffer N` or `image N`.
+        what: String,
+        /// The URI as written.
+        uri: String,
+        /// Why it is refused.
+        why: crate::import::uri::UriRefusal,
+    },
     /// The BVH text is malformed; `line` is 1-based.
     #[error("BVH line {line}: {message}")]
     Bvh {

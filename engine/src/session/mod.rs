@@ -176,7 +176,17 @@ impl<R: Runner> Session<R> {
     /// Adds the character of a `.glb`, `.gltf` or `.bvh` file, editing its
     /// animation `clip`; returns its handle.
     pub fn load_path(&mut self, path: &Path, clip: usize) -> Result<usize, SessionError> {
-        let scene = import::load(path, &ImportOptions::default())?;
+        self.load_path_with(path, clip, &ImportOptions::default())
+    }
+
+    /// [`Self::load_path`] with import options (a Z-up file's `up`).
+    pub fn load_path_with(
+        &mut self,
+        path: &Path,
+        clip: usize,
+        options: &ImportOptions,
+    ) -> Result<usize, SessionError> {
+        let scene = import::load(path, options)?;
         self.add(scene, clip)
     }
 

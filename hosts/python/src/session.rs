@@ -10,7 +10,7 @@ use crate::errors::{argument, session as session_error, CroquisError};
 use croquis_engine::batch::spec::{PoseSpec, TrajectorySpec, VIEWPORT};
 use croquis_engine::export::{AnimationSlot, ExportOptions, Format};
 use croquis_engine::import::samples::SampledSkeleton;
-use croquis_engine::import::ImportedScene;
+use croquis_engine::import::{ImportOptions, ImportedScene};
 use croquis_engine::model::camera::framing_camera;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::session::{self, Channel, SceneFormat, TrajectoryEdit};
@@ -133,12 +133,23 @@ impl Session {
         Ok(self.inner()?.session.len())
     }
 
-    /// Loads a glTF (`.glb`, `.gltf`) or BVH file's animation `clip`;
-    /// returns the character's handle.
-    #[pyo3(signature = (path, clip = 0))]
-    fn load_path(&mut self, py: Python<'_>, path: PathBuf, clip: usize) -> PyResult<usize> {
+    /// Loads a glTF (`.glb`, `.gltf`) or BVH file's animation `clip`
+    /// (`up`: the file's up axis, `"y"` or `"z"`); returns the
+    /// character's handle.
+    #[pyo3(signature = (path, clip = 0, up = "y"))]
+    fn load_path(
+        &mut self,
+        py: Python<'_>,
+        path: PathBuf,
+        clip: usize,
+        up: &str,
+    ) -> PyResult<usize> {
+        let options = ImportOptions {
+            up: up.parse().map_err(argument)?,
+            ..ImportOptions::default()
+        };
         let inner = self.inner()?;
-        py.detach(|| inner.session.load_path(&path, clip))
+        py.detach(|| inner.session.load_path_with(&path, clip, &options))
             .map_err(session_error)
     }
 

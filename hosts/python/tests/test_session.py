@@ -323,3 +323,47 @@ def test_a_pose_drags_the_hand_held_to_it(session):
     off = session.pose_with_contacts(a, 100.0, camera, stroke, [{**held[0], "frames": [0, 10]}])
     assert off["moved"] == [a] and off["contact_error"] == [None], off
     assert session.undo(b) and not session.undo(b), "B's one edit undone alone"
+
+
+def split_glb(folder):
+    """CesiumMan.glb as a ``.gltf`` document with its buffer in ``skin.bin``."""
+    import json
+    import struct
+
+    glb = GLB.read_bytes()
+    (json_len,) = struct.unpack_from("<I", glb, 12)
+    (bin_len,) = struct.unpack_from("<I", glb, 20 + json_len)
+    (folder / "skin.bin").write_bytes(glb[28 + json_len:28 + json_len + bin_len])
+    doc = json.loads(glb[20:20 + json_len])
+    doc["buffers"][0]["uri"] = "skin.bin"
+    return doc
+
+
+def test_a_gltf_naming_a_file_outside_its_folder_is_refused(session, tmp_path):
+    """docs/errors.md: buffer URIs resolve only inside the glTF's folder;
+    an absolute path, a `../` escape, a `file:` URI and a symbolic link are
+    refused, naming the URI."""
+    import json
+
+    inside, outside = tmp_path / "in", tmp_path / "outside"
+    inside.mkdir()
+    outside.mkdir()
+    doc = split_glb(inside)
+    (inside / "skin.gltf").write_text(json.dumps(doc))
+    assert session.load_path(inside / "skin.gltf") == 0
+    (outside / "skin.bin").write_bytes((inside / "skin.bin").read_bytes())
+    (inside / "link.bin").symlink_to(outside / "skin.bin")
+    cases = {
+        "abs": (str(outside / "skin.bin"), "is an absolute path"),
+        "up": ("../outside/skin.bin", "climbs out"),
+        "file": ((outside / "skin.bin").as_uri(), "has a scheme"),
+        "link": ("link.bin", "symbolic link"),
+    }
+    for name, (uri, words) in cases.items():
+        doc["buffers"][0]["uri"] = uri
+        path = inside / f"{name}.gltf"
+        path.write_text(json.dumps(doc))
+        with pytest.raises(croquis.SceneError, match=words) as refused:
+            session.load_path(path)
+        assert uri in str(refused.value)
+    assert len(session) == 1, "nothing loaded from the refused files"
