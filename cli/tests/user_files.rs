@@ -554,3 +554,37 @@ fn a_z_up_bvh_is_read_standing_and_written_in_its_own_axes() {
         "the edit changed its frames"
     );
 }
+
+/// Imperfect files kept in `tests/data`: a BVH with one motion line past
+/// its `Frames:` header (CRLF, tabs, no final newline, a named End Site)
+/// is read as declared with one warning naming the extra line; a glTF
+/// never animated is read at rest.
+#[test]
+fn imperfect_files_are_read_with_a_warning() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data");
+    let bvh = data.join("extra_frame.bvh");
+    let motion = std::fs::read_to_string(&bvh)
+        .unwrap()
+        .lines()
+        .position(|l| l.trim() == "MOTION")
+        .unwrap()
+        + 1;
+    let out = croquis(&["inspect", s(&bvh), "--up", "z"]);
+    let text = ok(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let warning = format!(
+        "BVH line {}: 1 motion frame(s) past the 59 that `Frames:` declares, ignored",
+        motion + 62
+    );
+    assert!(err.contains(&warning), "{err}");
+    assert!(text.contains("frames 0..58 (59 frames)"), "{text}");
+    assert!(text.contains("Head_end"), "the named End Site: {text}");
+
+    let out = croquis(&["inspect", s(&data.join("simple_skin_rest.gltf"))]);
+    let text = ok(&out);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no animation: rest pose"),
+        "a warning, not a failure"
+    );
+    assert!(text.contains("animation 0 `rest`: frames 0..0"), "{text}");
+}
