@@ -16,6 +16,13 @@
 // Scene bytes are BVH text.
 #define CROQUIS_FORMAT_BVH 1
 
+// A file written Y up (glTF, most BVH): read as it is.
+#define CROQUIS_UP_Y 0
+
+// A file written Z up (several exporters' BVH): turned onto Y up on
+// reading; exports keep the file's own axes.
+#define CROQUIS_UP_Z 1
+
 // What a call returns; anything but `CROQUIS_OK` leaves a message for
 // `croquis_last_error` on the calling thread.
 enum CroquisStatus
@@ -114,6 +121,18 @@ CroquisStatus croquis_load_path(struct CroquisSession *session,
                                 const char *path,
                                 uint32_t clip,
                                 uint32_t *character);
+
+// [`croquis_load_path`] for a file whose up axis is `up`
+// (`CROQUIS_UP_Y` or `CROQUIS_UP_Z`).
+//
+// # Safety
+// `session` is a live handle; `path` a NUL-terminated string;
+// `character` points to writable storage.
+CroquisStatus croquis_load_path_up(struct CroquisSession *session,
+                                   const char *path,
+                                   uint32_t clip,
+                                   int32_t up,
+                                   uint32_t *character);
 
 // Loads a character from `len` bytes in memory (`format`:
 // `CROQUIS_FORMAT_GLTF` or `CROQUIS_FORMAT_BVH`); writes its handle.

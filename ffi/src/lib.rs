@@ -26,6 +26,7 @@ pub use status::{croquis_last_error, CroquisStatus};
 use args::{by_mut, by_ref, optional_mut, optional_out, slice, slice_mut, text};
 use croquis_engine::batch::spec::{TrajectorySpec, VIEWPORT};
 use croquis_engine::export::{AnimationSlot, ExportOptions, Format};
+use croquis_engine::import::{ImportOptions, Up};
 use croquis_engine::model::camera::framing_camera;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::session::{SceneFormat, Session, TrajectoryEdit};
@@ -44,6 +45,12 @@ pub const CROQUIS_NO_FRAME: i32 = i32::MIN;
 pub const CROQUIS_FORMAT_GLTF: i32 = 0;
 /// Scene bytes are BVH text.
 pub const CROQUIS_FORMAT_BVH: i32 = 1;
+
+/// A file written Y up (glTF, most BVH): read as it is.
+pub const CROQUIS_UP_Y: i32 = 0;
+/// A file written Z up (several exporters' BVH): turned onto Y up on
+/// reading; exports keep the file's own axes.
+pub const CROQUIS_UP_Z: i32 = 1;
 
 /// One pen sample: pixels (origin top-left, y down) of the edit's camera,
 /// capture time in seconds, and the frame playing (record mode) or
@@ -156,6 +163,46 @@ pub unsafe extern "C" fn croquis_load_path(
             )
         };
         let c = s.session.load_path(Path::new(path), clip as usize)?;
+        *out = handle(c)?;
+        Ok(())
+    })
+}
+
+/// [`croquis_load_path`] for a file whose up axis is `up`
+/// (`CROQUIS_UP_Y` or `CROQUIS_UP_Z`).
+///
+/// # Safety
+/// `session` is a live handle; `path` a NUL-terminated string;
+/// `character` points to writable storage.
+#[no_mangle]
+pub unsafe extern "C" fn croquis_load_path_up(
+    session: *mut CroquisSession,
+    path: *const c_char,
+    clip: u32,
+    up: i32,
+    character: *mut u32,
+) -> CroquisStatus {
+    guard(|| {
+        // SAFETY: per this function's contract.
+        let (s, path, out) = unsafe {
+            (
+                by_mut(session, "session")?,
+                text(path, "path")?,
+                by_mut(character, "character")?,
+            )
+        };
+        let up = match up {
+            CROQUIS_UP_Y => Up::Y,
+            CROQUIS_UP_Z => Up::Z,
+            other => return Err(Failure::invalid(format!("unknown up axis {other}"))),
+        };
+        let options = ImportOptions {
+            up,
+            ..ImportOptions::default()
+        };
+        let c = s
+            .session
+            .load_path_with(Path::new(path), clip as usize, &options)?;
         *out = handle(c)?;
         Ok(())
     })

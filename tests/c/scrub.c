@@ -138,6 +138,8 @@ int main(int argc, char **argv) {
   EXPECT(croquis_load_memory(s, (const uint8_t *)"HIERARCHY", 9, CROQUIS_FORMAT_BVH, 0, &other),
          CROQUIS_IMPORT);
   EXPECT(croquis_load_memory(s, (const uint8_t *)"x", 1, 7, 0, &other), CROQUIS_INVALID_ARGUMENT);
+  EXPECT(croquis_load_path_up(s, argv[1], 0, 7, &other), CROQUIS_INVALID_ARGUMENT);
+  EXPECT(croquis_load_path_up(s, "/nonexistent/clip.bvh", 0, CROQUIS_UP_Z, &other), CROQUIS_IMPORT);
   CroquisSession *bad = NULL;
   EXPECT(croquis_session_new("warp-drive", &bad), CROQUIS_INVALID_ARGUMENT);
   EXPECT(croquis_session_new(NULL, NULL), CROQUIS_NULL_ARGUMENT);
