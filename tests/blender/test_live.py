@@ -359,11 +359,15 @@ def operator_events(obj, samples):
     outside = steps[-1] == {"PASS_THROUGH"} and not fake.live.drawing
     steps.append(operator._step(fake, context, event("LEFTMOUSE", "PRESS", samples[0][:2])))
     steps += [operator._step(fake, context, event("MOUSEMOVE", "NOTHING", s[:2])) for s in samples[1:30]]
+    scrub = operator._step(fake, context, event("RIGHT_ARROW", "PRESS", samples[30][:2]))
+    held = operator._step(fake, context, event("G", "PRESS", samples[30][:2]))
     steps.append(operator._step(fake, context, event("ESC", "PRESS", samples[30][:2])))
     check(steps[0] == {"PASS_THROUGH"} and outside and steps[-1] == {"CANCELLED"} and fake.live.timings["move_ms"]
           and action_fingerprint(obj, action) == before,
           f"the live operator: a wheel event and a press outside the viewport pass through, "
           f"{len(fake.live.timings['move_ms'])} moves preview, Esc cancels with the action untouched")
+    check(scrub == {"PASS_THROUGH"} and held == {"RUNNING_MODAL"},
+          "the live operator: while drawing, the arrow keys scrub the timeline; other keys are held")
     fake.live = h.ADDON.live.LiveStroke(bpy.context, "trajectory", camera)
     operator._step(fake, context, event("LEFTMOUSE", "PRESS", samples[0][:2]))
     for s in samples[1:]:

@@ -12,6 +12,9 @@ from bpy.props import StringProperty
 from . import build, edits, live, mapping, overlay, view
 
 ERRORS = (croquis.CroquisError, mapping.MappingError)
+# Keys that move the timeline while a live stroke is drawn (the other hand
+# scrubs; the overlay shows the preview at the new frame).
+SCRUB = {"LEFT_ARROW", "RIGHT_ARROW", "UP_ARROW", "DOWN_ARROW"}
 
 
 class CroquisOperator(bpy.types.Operator):
@@ -161,7 +164,7 @@ class LiveOperator(bpy.types.Operator):
             self._end(context)
             self.report({"INFO"}, f"Croquis {self.bl_label}: {self.done(out)}")
             return {"FINISHED"}
-        elif not self.live.drawing:
+        elif not self.live.drawing or event.type in SCRUB or event.type.startswith("TIMER"):
             return {"PASS_THROUGH"}
         context.area.tag_redraw()
         return {"RUNNING_MODAL"}
