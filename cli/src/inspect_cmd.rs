@@ -6,7 +6,7 @@
 use crate::input::{self, InputArgs};
 use crate::CliError;
 use clap::Args;
-use croquis_engine::import::{ImportedScene, Up};
+use croquis_engine::import::{ImportedScene, Source, Up};
 use croquis_engine::kernels::project::project_point;
 use croquis_engine::model::camera::Camera;
 use croquis_engine::model::clip::{Clip, ControllerTrack};
@@ -140,7 +140,9 @@ fn print_text(scene: &ImportedScene, clip: &Clip, description: &Value, args: &In
         rig.len(),
         scene.clips.len()
     );
-    if Up::guess(rig) != Up::Y {
+    // A hint for BVH only: glTF is Y up by its spec (and a quadruped's
+    // extents, Fox's, would read as lying down).
+    if matches!(scene.source, Source::Bvh(_)) && Up::guess(rig) != Up::Y {
         out!("looks Z-up: pass --up z");
     }
     for (i, c) in scene.clips.iter().enumerate() {

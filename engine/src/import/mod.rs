@@ -114,7 +114,9 @@ impl Up {
     }
 
     /// The up axis a rest pose looks like it has: Z when the figure is
-    /// tallest along Z and flat along Y (a Y-up file stands along Y).
+    /// tallest along Z and flat along Y (a Y-up file stands along Y). A
+    /// hint for standing figures: a quadruped, longer than it is tall,
+    /// reads as Z up whatever its axes.
     pub fn guess(rig: &Rig) -> Self {
         let pose = crate::model::pose::Pose::rest(rig).world_positions(rig);
         let (lo, hi) = pose.iter().fold(
