@@ -1,4 +1,4 @@
-//! Kernel 1, per-frame trajectory unprojection (report §5.3, DESIGN §7):
+//! Kernel 1, per-frame trajectory unprojection (report §5.3):
 //! the twin of `shaders/unproject.comp`.
 //!
 //! One work item = one edited controller at one frame of the edit interval:

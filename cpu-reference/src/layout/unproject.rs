@@ -1,5 +1,5 @@
 //! Mirrors `shaders/common/unproject.glsl`: the rows of kernel 1, the
-//! per-frame trajectory unprojection (report §5.3, DESIGN §7).
+//! per-frame trajectory unprojection (report §5.3).
 
 use super::CameraGpu;
 use bytemuck::{Pod, Zeroable};

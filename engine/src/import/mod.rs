@@ -1,7 +1,7 @@
 //! Importers: rigs and clips from glTF 2.0 and BVH files.
 //!
 //! Both produce an [`ImportedScene`]: a [`Rig`] generated from the file's
-//! skeleton (controllers = joints, DESIGN §3) and one [`Clip`] per
+//! skeleton (controllers = joints) and one [`Clip`] per
 //! animation, indexed by that rig's controller indices.
 
 pub mod bvh;

@@ -1,6 +1,6 @@
 //! Cameras: view, projection and viewport; world → pixel, pixel → ray.
 //!
-//! Conventions (DESIGN §2): right-handed, Y up, Vulkan clip depth 0..1,
+//! Conventions: right-handed, Y up, Vulkan clip depth 0..1,
 //! pixels with the origin top-left and y down.
 
 use crate::model::clip::Clip;

@@ -301,7 +301,7 @@ impl Clip {
     }
 
     /// The pose at `frame` with `layers` applied in order on top; the clip
-    /// itself is never changed (DESIGN §2: edits go to layers).
+    /// itself is never changed (edits go to layers).
     pub fn sample_layered(&self, rig: &Rig, layers: &[Layer], frame: f32) -> Pose {
         let mut pose = Pose {
             local: Vec::with_capacity(rig.len()),

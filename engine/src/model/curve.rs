@@ -1,5 +1,5 @@
 //! Animation curves: keys `(frame, value, in/out tangent)` with cubic
-//! Hermite interpolation (DESIGN §2).
+//! Hermite interpolation.
 //!
 //! Tangents are slopes in value per frame. On a span `[k0, k1]` of length
 //! `h` frames the curve is the cubic Bézier with control points

@@ -1,4 +1,4 @@
-//! The controller hierarchy (report §2.1, annex B; DESIGN §3).
+//! The controller hierarchy (report §2.1, annex B).
 //!
 //! A [`Rig`] stores its controllers in flat arrays in an order where every
 //! parent comes before its children (`parent index < child index`), so
@@ -235,7 +235,7 @@ impl Rig {
     }
 
     /// The rig generated from a plain skeleton: one controller per bone, no
-    /// limbs, separators or effectors, default flags (DESIGN §3).
+    /// limbs, separators or effectors, default flags.
     pub fn from_skeleton(
         names: &[String],
         parents: &[Option<usize>],

@@ -1,4 +1,4 @@
-//! Strokes: screen-space polylines drawn by the user (DESIGN §2).
+//! Strokes: screen-space polylines drawn by the user.
 //!
 //! Every tool parameterises strokes by normalised arc length, so a stroke
 //! is validated once (finite samples, non-zero length) and keeps its

@@ -1,6 +1,6 @@
 //! Local transforms as translation, rotation and scale.
 //!
-//! Controllers are animated per channel (DESIGN §2), so poses and rest
+//! Controllers are animated per channel, so poses and rest
 //! transforms keep the three parts apart rather than storing matrices.
 
 use glam::{Mat4, Quat, Vec3};

@@ -1,4 +1,4 @@
-//! Bodyline selection (report §2.2, §2.3.2, §7.1; DESIGN §4).
+//! Bodyline selection (report §2.2, §2.3.2, §7.1).
 //!
 //! A bodyline is a chain of controllers *directed* from the controller the
 //! stroke starts on to the one it ends on: the same controllers selected

@@ -1,4 +1,4 @@
-//! FABRIK chains read from a rig (report §5.5, annex B; DESIGN §7).
+//! FABRIK chains read from a rig (report §5.5, annex B).
 //!
 //! A chain runs from an FK end controller up to where it stops: the nearest
 //! separator (the chain's base is the controller just below it), the root,

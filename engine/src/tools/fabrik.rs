@@ -1,4 +1,4 @@
-//! FABRIK at every frame of an edit interval (report §5.5, DESIGN §7).
+//! FABRIK at every frame of an edit interval (report §5.5).
 //!
 //! When a trajectory moves an FK end controller, its chain follows: at each
 //! frame the chain's joints are placed by the batched kernel

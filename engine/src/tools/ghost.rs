@@ -1,4 +1,4 @@
-//! Ghosts (report §6, DESIGN §8): the character at other keyframes, drawn
+//! Ghosts (report §6): the character at other keyframes, drawn
 //! in the same viewport with a *screen-space offset*.
 //!
 //! The offset is how a host spreads ghosts so in-place motion can be read

@@ -1,4 +1,4 @@
-//! Posing a bodyline with a line of action (report §2.3–2.6, DESIGN §4).
+//! Posing a bodyline with a line of action (report §2.3–2.6).
 //!
 //! Every controller of the bodyline is mapped to the point of the line of
 //! action (LOA) at the same normalised arc length; those points are

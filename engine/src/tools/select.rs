@@ -1,5 +1,5 @@
-//! Several characters, ghosts and stroke pieces (report §3.1, §3.2.1, §6;
-//! DESIGN §5, §8).
+//! Several characters, ghosts and stroke pieces (report §3.1, §3.2.1,
+//! §6).
 //!
 //! - [`pick`] (§3.1, §6): one stroke; every character at every ghost is a
 //!   candidate; the scoring kernel (kernel 3) simulates a bodyline

@@ -1,5 +1,5 @@
 //! Animating controllers by drawing their trajectories (report §5, annex
-//! A.2, DESIGN §7).
+//! A.2).
 //!
 //! An [`EditRequest`] names the controller(s), the edit interval, the
 //! stroke, the camera and the options of annex A.2. [`EditPlan::new`]
