@@ -82,52 +82,6 @@ impl From<BackendFlag> for BackendChoice {
     }
 }
 
-/// `--format` of the editing subcommands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub(crate) enum FormatArg {
-    /// Binary glTF.
-    Glb,
-    /// glTF JSON + .bin.
-    Gltf,
-    /// Biovision hierarchy.
-    Bvh,
-    /// Croquis JSON: the clip, its layers and the edit records, lossless.
-    Json,
-}
-
-impl FormatArg {
-    /// `--format`, else the format of `input`.
-    pub(crate) fn resolve(format: Option<Self>, input: &std::path::Path) -> Result<Self, CliError> {
-        use croquis_engine::export::Format;
-        match (format, Format::from_path(input)) {
-            (Some(f), _) => Ok(f),
-            (None, Some(Format::Glb)) => Ok(Self::Glb),
-            (None, Some(Format::Gltf)) => Ok(Self::Gltf),
-            (None, Some(Format::Bvh)) => Ok(Self::Bvh),
-            (None, None) => Ok(Self::Json),
-        }
-    }
-
-    /// The file extension.
-    pub(crate) fn extension(self) -> &'static str {
-        match self.export() {
-            Some(f) => f.extension(),
-            None => "json",
-        }
-    }
-
-    /// The exporter's format (`None` for Croquis JSON).
-    pub(crate) fn export(self) -> Option<croquis_engine::export::Format> {
-        use croquis_engine::export::Format;
-        match self {
-            Self::Glb => Some(Format::Glb),
-            Self::Gltf => Some(Format::Gltf),
-            Self::Bvh => Some(Format::Bvh),
-            Self::Json => None,
-        }
-    }
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// Backend, device name and limits.

@@ -10,9 +10,10 @@ use crate::ghosts_cmd::GhostLayout;
 use crate::input::{self, InputArgs};
 use crate::pictures::{project, Paint, Picture};
 use crate::strokes::{parse_points, stroke_file};
-use crate::{check_new, write_new, CliError, FormatArg};
+use crate::{check_new, write_new, CliError};
 use clap::Args;
 use croquis_engine::demo;
+use croquis_engine::export::OutputFormat;
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
 use croquis_engine::import::{croquis_json, ImportedScene};
 use croquis_engine::kernels::project::project_point;
@@ -138,9 +139,9 @@ pub(crate) struct PoseArgs {
     png: bool,
     /// Also write the clip with the pose keyed at --frame, next to the
     /// picture (same name, this format's extension); for FILE, always
-    /// written, by default in FILE's format.
-    #[arg(long, value_enum)]
-    format: Option<FormatArg>,
+    /// written, by default in FILE's format: glb, gltf, bvh or json.
+    #[arg(long)]
+    format: Option<OutputFormat>,
 }
 
 /// `--mode` of `pose --scene`.
@@ -180,7 +181,7 @@ struct Subject {
     scene: ImportedScene,
     clip: usize,
     camera: Camera,
-    format: Option<FormatArg>,
+    format: Option<OutputFormat>,
 }
 
 fn subject(args: &PoseArgs) -> Result<Subject, CliError> {
@@ -202,7 +203,7 @@ fn subject(args: &PoseArgs) -> Result<Subject, CliError> {
     Ok(Subject {
         clip: args.input.clip,
         camera,
-        format: Some(FormatArg::resolve(args.format, file)?),
+        format: Some(OutputFormat::resolve(args.format, file)),
         scene,
     })
 }
@@ -463,7 +464,7 @@ pub(crate) fn write_clip(
     scene: &ImportedScene,
     clip: &Clip,
     source_clip: usize,
-    format: FormatArg,
+    format: OutputFormat,
     path: &Path,
 ) -> Result<(), CliError> {
     match format.export() {
@@ -684,7 +685,7 @@ fn ghost_run(
     view: &GhostView<'_>,
     points: &[Vec2],
     options: &SketchOptions,
-    format: Option<FormatArg>,
+    format: Option<OutputFormat>,
 ) -> Result<String, CliError> {
     if let Some(f) = args.ghosts.iter().find(|f| !f.is_finite()) {
         return Err(CliError::Usage(format!("--ghosts: {f} is not a frame")));

@@ -11,8 +11,9 @@
 use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
 use crate::pictures::{lines_picture, Paint};
-use crate::{check_new, write_new, CliError, FormatArg};
+use crate::{check_new, write_new, CliError};
 use croquis_engine::batch::spec::VIEWPORT;
+use croquis_engine::export::OutputFormat;
 use croquis_engine::tools::angle_length::{AngleLength, AngleLengthOptions, AngleMode};
 use croquis_engine::tools::loa::{FrameLoa, KeyLoa, KeyLoaFile, LoaError, DEFAULT_ALPHA};
 use croquis_engine::tools::posing::{LoaPoseOptions, RootTranslation};
@@ -86,9 +87,10 @@ pub(crate) struct SurfaceArgs {
     /// Keep the root in place while posing each frame.
     #[arg(long, requires = "bodyline")]
     in_place: bool,
-    /// Format of the re-animated clip (default: INPUT's).
-    #[arg(long, value_enum, requires = "bodyline")]
-    format: Option<FormatArg>,
+    /// Format of the re-animated clip: glb, gltf, bvh or json (default:
+    /// INPUT's).
+    #[arg(long, requires = "bodyline")]
+    format: Option<OutputFormat>,
     /// Output folder for the re-animated clip (with --bodyline).
     #[arg(long, requires = "bodyline")]
     out: Option<PathBuf>,
@@ -307,7 +309,7 @@ fn on_clip(engine: &mut Engine, args: &SurfaceArgs, spec: &str) -> Result<bool, 
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("clip");
-    let format = FormatArg::resolve(args.format, &args.input)?;
+    let format = OutputFormat::resolve(args.format, &args.input);
     let clip_path = out.join(format!("{stem}_surface.{}", format.extension()));
     let svg_path = out.join(format!("{stem}_surface.svg"));
     let camera_path = input::camera_path(&svg_path);
@@ -315,7 +317,7 @@ fn on_clip(engine: &mut Engine, args: &SurfaceArgs, spec: &str) -> Result<bool, 
     if args.png {
         outputs.push(svg_path.with_extension("png"));
     }
-    if format == FormatArg::Gltf {
+    if format == OutputFormat::Gltf {
         outputs.push(clip_path.with_extension("bin"));
     }
     check_new(&outputs)?;

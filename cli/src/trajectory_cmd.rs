@@ -13,9 +13,9 @@
 use crate::bodyline_arg;
 use crate::input::{self, InputArgs};
 use crate::pictures::EditPicture;
-use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::batch::spec::{read_files, ChainStopSpec, EditSpec, TrajectorySpec};
+use croquis_engine::export::OutputFormat;
 use croquis_engine::export::{self, AnimationSlot, ExportOptions};
 use croquis_engine::model::clip::{Clip, Layer};
 use croquis_engine::model::rig::Rig;
@@ -183,10 +183,11 @@ pub(crate) struct TrajectoryArgs {
     /// every output); default: a camera framing the clip over the interval.
     #[arg(long)]
     camera: Option<PathBuf>,
-    /// Format of the edited file (default: the input's). glTF and BVH
-    /// have no layers: a --layer edit is baked onto its clip for them.
-    #[arg(long, value_enum)]
-    format: Option<FormatArg>,
+    /// Format of the edited file: glb, gltf, bvh or json (default: the
+    /// input's). glTF and BVH have no layers: a --layer edit is baked onto
+    /// its clip for them.
+    #[arg(long)]
+    format: Option<OutputFormat>,
     /// glTF: add the edited animation under this name beside the original
     /// instead of replacing it.
     #[arg(long)]
@@ -356,14 +357,14 @@ pub(crate) fn run(engine: &mut Engine, args: &TrajectoryArgs) -> Result<bool, Cl
     }
 
     let stem = input.file_stem().and_then(|s| s.to_str()).unwrap_or("clip");
-    let format = FormatArg::resolve(args.format, input)?;
+    let format = OutputFormat::resolve(args.format, input);
     let clip_path = args
         .out
         .join(format!("{stem}_trajectory.{}", format.extension()));
     let camera_path = args.out.join(format!("{stem}_trajectory_camera.json"));
     let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
     let mut outputs = vec![clip_path.clone(), camera_path.clone(), svg_path.clone()];
-    if format == FormatArg::Gltf {
+    if format == OutputFormat::Gltf {
         outputs.push(clip_path.with_extension("bin"));
     }
     if args.png {

@@ -8,7 +8,8 @@ use super::{claim_outputs, given_strokes, mapping, write_clip, PoseArgs, SceneMo
 use crate::pictures::{project, Paint, Picture};
 use crate::scene_contacts::{characters, contacts_of, describe};
 use crate::select_cmd::load_scene;
-use crate::{CliError, FormatArg};
+use crate::CliError;
+use croquis_engine::export::OutputFormat;
 use croquis_engine::model::pose::Pose;
 use croquis_engine::tools::bodyline::EndSet;
 use croquis_engine::tools::contact_pose::hold_contacts_in_pose;
@@ -100,13 +101,13 @@ pub(super) fn run(engine: &mut Engine, args: &PoseArgs, path: &Path) -> Result<S
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("pose");
-    let outputs: Vec<(usize, FormatArg, PathBuf)> = written
+    let outputs: Vec<(usize, OutputFormat, PathBuf)> = written
         .iter()
         .map(|&c| {
             let source = &sources[c];
             let format = match &source.path {
-                Some(file) => FormatArg::resolve(args.format, file)?,
-                None => args.format.unwrap_or(FormatArg::Json),
+                Some(file) => OutputFormat::resolve(args.format, file),
+                None => args.format.unwrap_or(OutputFormat::Json),
             };
             let name = &scene.characters[c].name;
             let file = args

@@ -9,9 +9,9 @@ use crate::pictures::{project, EditPicture, Paint};
 use crate::pose_cmd::write_clip;
 use crate::scene_contacts::{character_index, characters, contacts_of, describe};
 use crate::select_cmd::load_scene;
-use crate::FormatArg;
 use crate::{check_new, print_steps, write_new, CliError};
 use croquis_engine::batch::spec::{read_files, EditSpec};
+use croquis_engine::export::OutputFormat;
 use croquis_engine::model::stroke::StrokeSample;
 use croquis_engine::tools::contact::edit_with_contacts;
 use croquis_engine::Engine;
@@ -58,8 +58,8 @@ pub(super) fn run(
         let source = &sources[c];
         source.imported.check_editable(source.clip)?;
         let format = match &source.path {
-            Some(file) => FormatArg::resolve(args.format, file)?,
-            None => args.format.unwrap_or(FormatArg::Json),
+            Some(file) => OutputFormat::resolve(args.format, file),
+            None => args.format.unwrap_or(OutputFormat::Json),
         };
         let name = &scene.characters[c].name;
         let file = args
@@ -72,7 +72,7 @@ pub(super) fn run(
     let svg_path = args.out.join(format!("{stem}_trajectory.svg"));
     let mut outputs: Vec<PathBuf> = clip_paths.iter().map(|(_, _, f)| f.clone()).collect();
     for (_, format, file) in &clip_paths {
-        if *format == FormatArg::Gltf {
+        if *format == OutputFormat::Gltf {
             outputs.push(file.with_extension("bin"));
         }
     }

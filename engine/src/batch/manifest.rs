@@ -9,41 +9,7 @@ use serde_json::{Map, Value};
 use std::collections::HashSet;
 use std::path::{Component, Path, PathBuf};
 
-/// Output formats of a job.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum OutputFormat {
-    /// Binary glTF.
-    Glb,
-    /// glTF + .bin.
-    Gltf,
-    /// BVH.
-    Bvh,
-    /// The edited clip as Croquis JSON (`Clip`).
-    Json,
-}
-
-impl OutputFormat {
-    /// The file extension.
-    pub fn extension(self) -> &'static str {
-        match self {
-            Self::Glb => "glb",
-            Self::Gltf => "gltf",
-            Self::Bvh => "bvh",
-            Self::Json => "json",
-        }
-    }
-
-    fn of_path(path: &Path) -> Option<Self> {
-        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-            "glb" => Some(Self::Glb),
-            "gltf" => Some(Self::Gltf),
-            "bvh" => Some(Self::Bvh),
-            "json" => Some(Self::Json),
-            _ => None,
-        }
-    }
-}
+pub use crate::export::OutputFormat;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]

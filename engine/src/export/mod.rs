@@ -41,22 +41,92 @@ pub enum Format {
 impl Format {
     /// The format a path's extension names (`.glb`, `.gltf`, `.bvh`).
     pub fn from_path(path: &Path) -> Option<Self> {
-        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
-        match ext.as_str() {
-            "glb" => Some(Self::Glb),
-            "gltf" => Some(Self::Gltf),
-            "bvh" => Some(Self::Bvh),
-            _ => None,
-        }
+        OutputFormat::of_path(path)?.export()
     }
 
     /// The file extension, without the dot.
     pub fn extension(self) -> &'static str {
+        OutputFormat::from(self).extension()
+    }
+}
+
+/// What an edit writes: a file the exporters write, or the edited clip
+/// as Croquis JSON. The CLI's `--format`, a manifest's `format` and the
+/// hosts' exports all read it through [`EXTENSIONS`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputFormat {
+    /// Binary glTF: one file.
+    Glb,
+    /// glTF JSON with its buffer in a `.bin` beside it.
+    Gltf,
+    /// Biovision hierarchy.
+    Bvh,
+    /// Croquis JSON: the clip, its layers and the edit records, lossless.
+    Json,
+}
+
+/// The one table from file extensions (lower case, no dot) to formats.
+pub const EXTENSIONS: [(&str, OutputFormat); 4] = [
+    ("glb", OutputFormat::Glb),
+    ("gltf", OutputFormat::Gltf),
+    ("bvh", OutputFormat::Bvh),
+    ("json", OutputFormat::Json),
+];
+
+impl OutputFormat {
+    /// The format a path's extension names (any case).
+    pub fn of_path(path: &Path) -> Option<Self> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        EXTENSIONS.iter().find(|(e, _)| *e == ext).map(|&(_, f)| f)
+    }
+
+    /// The file extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        EXTENSIONS
+            .iter()
+            .find(|(_, f)| *f == self)
+            .map_or("json", |(e, _)| e)
+    }
+
+    /// The exporter's format (`None` for Croquis JSON).
+    pub fn export(self) -> Option<Format> {
         match self {
-            Self::Glb => "glb",
-            Self::Gltf => "gltf",
-            Self::Bvh => "bvh",
+            Self::Glb => Some(Format::Glb),
+            Self::Gltf => Some(Format::Gltf),
+            Self::Bvh => Some(Format::Bvh),
+            Self::Json => None,
         }
+    }
+
+    /// `format`, else the format of `input`'s own file (Croquis JSON for
+    /// an input the exporters do not write, such as a rig JSON).
+    pub fn resolve(format: Option<Self>, input: &Path) -> Self {
+        format
+            .or_else(|| Format::from_path(input).map(Self::from))
+            .unwrap_or(Self::Json)
+    }
+}
+
+impl From<Format> for OutputFormat {
+    fn from(format: Format) -> Self {
+        match format {
+            Format::Glb => Self::Glb,
+            Format::Gltf => Self::Gltf,
+            Format::Bvh => Self::Bvh,
+        }
+    }
+}
+
+impl std::str::FromStr for OutputFormat {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        EXTENSIONS
+            .iter()
+            .find(|(e, _)| *e == text)
+            .map(|&(_, f)| f)
+            .ok_or_else(|| format!("format `{text}` is not one of glb, gltf, bvh, json"))
     }
 }
 
