@@ -153,19 +153,8 @@ pub unsafe extern "C" fn croquis_load_path(
     clip: u32,
     character: *mut u32,
 ) -> CroquisStatus {
-    guard(|| {
-        // SAFETY: per this function's contract.
-        let (s, path, out) = unsafe {
-            (
-                by_mut(session, "session")?,
-                text(path, "path")?,
-                by_mut(character, "character")?,
-            )
-        };
-        let c = s.session.load_path(Path::new(path), clip as usize)?;
-        *out = handle(c)?;
-        Ok(())
-    })
+    // SAFETY: the same contract.
+    unsafe { croquis_load_path_up(session, path, clip, CROQUIS_UP_Y, character) }
 }
 
 /// [`croquis_load_path`] for a file whose up axis is `up`

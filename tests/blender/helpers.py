@@ -47,10 +47,7 @@ def clear_scene():
     for action in list(bpy.data.actions):
         bpy.data.actions.remove(action)
     if ADDON.compat.annotation(bpy.context.scene) is not None:
-        setattr(bpy.context.scene, ANNOTATION, None)
-
-
-ANNOTATION = "annotation" if "annotation" in bpy.types.Scene.bl_rna.properties else "grease_pencil"
+        setattr(bpy.context.scene, ADDON.compat.ANNOTATION, None)
 
 
 class TestStrokes:
@@ -75,7 +72,7 @@ class TestStrokes:
             self.frame = layer.frames.new(scene.frame_current)
         else:
             data = bpy.data.grease_pencils.new("Annotations")
-            setattr(scene, ANNOTATION, data)
+            setattr(scene, ADDON.compat.ANNOTATION, data)
             self.obj = None
             self.frame = data.layers.new("Note", set_active=True).frames.new(scene.frame_current)
         self.add(points)

@@ -430,6 +430,19 @@ fn bad_gltf_input_is_a_typed_error() {
         "{err}"
     );
     eprintln!("bad glTF input: {err}");
+    // %-escapes that are not UTF-8 (the gltf crate's decoder panics on
+    // them), from a file and from memory; a file URI from memory.
+    let path = changed_simple_skin(&data, &dir, "not-utf8.gltf", |j| {
+        j["buffers"][0] = serde_json::json!({"uri": "%FF%FE.bin", "byteLength": 168});
+    });
+    let err = load_error(&path);
+    assert!(err.contains("not UTF-8"), "{err}");
+    let bytes = std::fs::read(&path).unwrap();
+    let err = import::gltf::from_slice(&bytes, &ImportOptions::default())
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("read from memory"), "{err}");
 }
 
 /// An export never writes over an existing file, never leaves a partial

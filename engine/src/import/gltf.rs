@@ -32,7 +32,7 @@
 use crate::import::{uri, ImportOptions, ImportedScene, Source};
 use crate::model::clip::{Clip, RotationKey, RotationTrack};
 use crate::model::curve::{Curve, Key};
-use crate::model::error::ModelError;
+use crate::model::error::{ModelError, UriRefusal};
 use crate::model::rig::{ControllerSpec, Rig};
 use crate::model::transform::Transform;
 use glam::{Mat4, Quat, Vec3};
@@ -124,9 +124,7 @@ fn decode(
     check_position_accessors(&root).map_err(content)?;
     check_animation_json(&root).map_err(content)?;
     let document = gltf::Document::from_json(root).map_err(gltf_err)?;
-    if let Some(folder) = base {
-        check_uris(&document, folder, path)?;
-    }
+    check_uris(&document, base, path)?;
     // Images are not needed: load buffers only.
     let buffers = gltf::import_buffers(&document, base, blob).map_err(gltf_err)?;
     let cx = Context {
@@ -201,8 +199,13 @@ fn rest_clip(rig: &Rig, frame_rate: f32) -> Result<Clip, ModelError> {
 }
 
 /// Every buffer and image URI names a file inside `folder`'s tree
-/// ([`uri::contained_file`]), and every buffer file is there.
-fn check_uris(document: &gltf::Document, folder: &Path, path: &Path) -> Result<(), ModelError> {
+/// ([`uri::contained_file`]), and every buffer file is there; a glTF read
+/// from memory (no folder) may only hold `data:` buffers.
+fn check_uris(
+    document: &gltf::Document,
+    folder: Option<&Path>,
+    path: &Path,
+) -> Result<(), ModelError> {
     let buffers = document.buffers().filter_map(|b| match b.source() {
         gltf::buffer::Source::Uri(uri) => Some((format!("buffer {}", b.index()), uri, true)),
         gltf::buffer::Source::Bin => None,
@@ -215,12 +218,17 @@ fn check_uris(document: &gltf::Document, folder: &Path, path: &Path) -> Result<(
         if uri::is_data(uri) {
             continue;
         }
-        let file = uri::contained_file(folder, uri).map_err(|why| ModelError::OutsideFolder {
+        let refused = |why| ModelError::OutsideFolder {
             path: path.to_path_buf(),
             what: what.clone(),
             uri: uri.to_owned(),
             why,
-        })?;
+        };
+        let file = match folder {
+            Some(folder) => uri::contained_file(folder, uri).map_err(refused)?,
+            None if needed => return Err(refused(UriRefusal::NoFolder)),
+            None => continue,
+        };
         if needed && !file.is_file() {
             return Err(ModelError::GltfContent {
                 path: path.to_path_buf(),

@@ -5,36 +5,8 @@
 //! scheme (`file:`, `http:`), a `..` segment and a symbolic link on the way
 //! are refused; `data:` URIs carry their bytes and are read as before.
 
+pub use crate::model::error::UriRefusal;
 use std::path::{Component, Path, PathBuf};
-
-/// Why a URI names no file Croquis will read.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum UriRefusal {
-    /// `/…`, `\…` or a drive letter: a file anywhere on the machine.
-    Absolute,
-    /// `file:`, `http:`…: Croquis reads only relative paths and `data:`.
-    Scheme,
-    /// A `..` segment: the path climbs out of (or back into) the folder.
-    ClimbsOut,
-    /// The file, or a folder on its way, is a symbolic link, which could
-    /// point anywhere.
-    SymbolicLink,
-    /// A backslash: URIs separate folders with `/`, and a Windows reader
-    /// would take it as a separator the checks here did not see.
-    Backslash,
-}
-
-impl std::fmt::Display for UriRefusal {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Self::Absolute => "is an absolute path",
-            Self::Scheme => "has a scheme (only data: URIs and relative paths are read)",
-            Self::ClimbsOut => "climbs out of the glTF's folder (a `..` segment)",
-            Self::SymbolicLink => "goes through a symbolic link",
-            Self::Backslash => "has a backslash (URIs separate folders with /)",
-        })
-    }
-}
 
 /// Whether `uri` carries its bytes (`data:`) rather than naming a file.
 pub fn is_data(uri: &str) -> bool {
@@ -47,7 +19,7 @@ pub fn contained_file(folder: &Path, uri: &str) -> Result<PathBuf, UriRefusal> {
     if has_scheme(uri) {
         return Err(UriRefusal::Scheme);
     }
-    let name = uri_unescape(uri);
+    let name = uri_unescape(uri).ok_or(UriRefusal::NotUtf8)?;
     let bytes = name.as_bytes();
     let drive = bytes.len() >= 2 && bytes[0].is_ascii_alphabetic() && bytes[1] == b':';
     if name.starts_with('/') || name.starts_with('\\') || drive {
@@ -90,8 +62,8 @@ fn has_scheme(uri: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '+' | '-' | '.'))
 }
 
-/// Decodes `%XX` escapes of a relative URI.
-pub(crate) fn uri_unescape(uri: &str) -> String {
+/// Decodes `%XX` escapes of a relative URI (None unless UTF-8).
+fn uri_unescape(uri: &str) -> Option<String> {
     let bytes = uri.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
@@ -111,7 +83,7 @@ pub(crate) fn uri_unescape(uri: &str) -> String {
             }
         }
     }
-    String::from_utf8_lossy(&out).into_owned()
+    String::from_utf8(out).ok()
 }
 
 #[cfg(test)]
@@ -137,6 +109,7 @@ mod tests {
             ("sub/../../a.bin", Err(UriRefusal::ClimbsOut)),
             ("sub/%2E%2E/a.bin", Err(UriRefusal::ClimbsOut)),
             ("sub\\..\\a.bin", Err(UriRefusal::Backslash)),
+            ("%FF.bin", Err(UriRefusal::NotUtf8)),
         ];
         for (uri, want) in cases {
             assert_eq!(contained_file(&folder, uri), want, "{uri}");

@@ -139,7 +139,7 @@ pub enum ModelError {
         /// The URI as written.
         uri: String,
         /// Why it is refused.
-        why: crate::import::uri::UriRefusal,
+        why: UriRefusal,
     },
     /// The BVH text is malformed; `line` is 1-based.
     #[error("BVH line {line}: {message}")]
@@ -175,5 +175,41 @@ impl ModelError {
             column: err.column(),
             message,
         }
+    }
+}
+
+/// Why a URI names no file Croquis will read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UriRefusal {
+    /// `/…`, `\…` or a drive letter: a file anywhere on the machine.
+    Absolute,
+    /// `file:`, `http:`…: Croquis reads only relative paths and `data:`.
+    Scheme,
+    /// A `..` segment: the path climbs out of (or back into) the folder.
+    ClimbsOut,
+    /// The file, or a folder on its way, is a symbolic link, which could
+    /// point anywhere.
+    SymbolicLink,
+    /// A backslash: URIs separate folders with `/`, and a Windows reader
+    /// would take it as a separator the checks here did not see.
+    Backslash,
+    /// `%` escapes that do not decode to UTF-8 (the `gltf` crate's own
+    /// decoder would panic on them).
+    NotUtf8,
+    /// A file URI in a glTF read from memory, which has no folder.
+    NoFolder,
+}
+
+impl std::fmt::Display for UriRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Absolute => "is an absolute path",
+            Self::Scheme => "has a scheme (only data: URIs and relative paths are read)",
+            Self::ClimbsOut => "climbs out of the glTF's folder (a `..` segment)",
+            Self::SymbolicLink => "goes through a symbolic link",
+            Self::Backslash => "has a backslash (URIs separate folders with /)",
+            Self::NotUtf8 => "has %-escapes that are not UTF-8",
+            Self::NoFolder => "names a file, and the glTF was read from memory (only data: URIs)",
+        })
     }
 }

@@ -15,8 +15,11 @@ never test a version.
 import bpy
 import numpy as np
 
+from .errors import MappingError
+
 LAYERED_ACTIONS = hasattr(bpy.types, "ActionSlot")
-_ANNOTATION = "annotation" if "annotation" in bpy.types.Scene.bl_rna.properties else "grease_pencil"
+# The scene's annotation property.
+ANNOTATION = "annotation" if "annotation" in bpy.types.Scene.bl_rna.properties else "grease_pencil"
 
 
 def pose_curves(obj, action):
@@ -69,22 +72,21 @@ def select_bones(obj, names):
 
 def annotation(scene):
     """The scene's annotation data (legacy Grease Pencil), or None."""
-    return getattr(scene, _ANNOTATION)
+    return getattr(scene, ANNOTATION)
 
 
 def object_stroke(obj, now):
     """World points ``(n, 3)`` of the last stroke of the active layer's
-    drawing shown at frame ``now`` of a Grease Pencil object, or None."""
+    drawing shown at frame ``now`` of a Grease Pencil object; None for
+    any other object, or a Grease Pencil object with no stroke there."""
+    if obj.type not in ("GPENCIL", "GREASEPENCIL"):
+        return None
     layer = obj.data.layers.active
     if layer is None:
         return None
     if obj.type == "GPENCIL":
         return legacy_layer_stroke(layer, now, np.array(obj.matrix_world))
-    if obj.type != "GREASEPENCIL":
-        return None
     if layer.parent is not None:
-        from .mapping import MappingError
-
         raise MappingError(f"Grease Pencil layer '{layer.name}' has a parent: unparent it to draw with it")
     frame = layer.current_frame()
     if frame is None or frame.drawing is None or len(frame.drawing.strokes) == 0:

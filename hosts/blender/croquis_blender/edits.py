@@ -14,6 +14,7 @@ import croquis
 import numpy as np
 
 from . import compat, keys, mapping
+from .errors import MappingError
 
 _sessions = {}
 
@@ -37,13 +38,13 @@ def animated_armature(context):
     (``mapping.channel_curves``: read once per edit)."""
     obj = context.object
     if obj is None or obj.type != "ARMATURE":
-        raise mapping.MappingError("select an armature in pose mode")
+        raise MappingError("select an armature in pose mode")
     ad = obj.animation_data
     if ad is None or ad.action is None:
-        raise mapping.MappingError(f"armature '{obj.name}' has no animation: key it or assign an action first")
+        raise MappingError(f"armature '{obj.name}' has no animation: key it or assign an action first")
     curves = mapping.channel_curves(obj, ad.action)
     if not curves:
-        raise mapping.MappingError(f"action '{ad.action.name}' keys no bone of '{obj.name}' (in its assigned slot)")
+        raise MappingError(f"action '{ad.action.name}' keys no bone of '{obj.name}' (in its assigned slot)")
     return obj, ad.action, curves
 
 
@@ -100,11 +101,11 @@ class Trajectory(Edit):
         first, last = frame_interval(scene)
         pb = context.object.pose.bones.get(bone) if context.object and context.object.pose else None
         if pb is None:
-            raise mapping.MappingError(f"no bone '{bone}' in the active armature")
+            raise MappingError(f"no bone '{bone}' in the active armature")
         # The bone's trail and its chain depend on its ancestors only.
         super().__init__(context, camera, first, last, {bone, *(b.name for b in pb.parent_recursive)})
         if not any(k[0] == bone for k in self.curves):
-            raise mapping.MappingError(f"bone '{bone}' is not in action '{self.action.name}': key it first")
+            raise MappingError(f"bone '{bone}' is not in action '{self.action.name}': key it first")
         self.bone, self.controller = bone, self.names.index(bone)
         props = self.props
         spec = {
@@ -185,7 +186,7 @@ class Pick(Edit):
         """``(bone names, score in px)`` of the bodyline ``stroke`` means."""
         pick = self.s.select(float(self.frame), self.camera, np.asarray(stroke)[:, :2])
         if pick["character"] != self.ch:
-            raise mapping.MappingError("the stroke means another armature's bodyline: select that armature")
+            raise MappingError("the stroke means another armature's bodyline: select that armature")
         return {self.names[i] for i in pick["controllers"]}, pick["score"]
 
     def commit(self, stroke):

@@ -15,6 +15,7 @@ import croquis
 import numpy as np
 
 from . import edits, mapping
+from .errors import MappingError
 
 TOOLS = ("trajectory", "line_of_action", "pick")
 
@@ -83,10 +84,10 @@ class LiveStroke:
         Croquis cannot solve, is an error: the preview is dropped and
         nothing is written."""
         if not self.drawing:
-            raise mapping.MappingError("no stroke: press to draw")
+            raise MappingError("no stroke: press to draw")
         if len(self.samples) < 2:
             self.cancel()
-            raise mapping.MappingError("a stroke of one point: draw a line")
+            raise MappingError("a stroke of one point: draw a line")
         stroke = self.stroke()
         try:
             if self.tool == "trajectory":
@@ -132,7 +133,7 @@ class LiveStroke:
         head is nearest, within the reach."""
         obj = self.context.object
         if obj is None or obj.type != "ARMATURE":
-            raise mapping.MappingError("select an armature in pose mode")
+            raise MappingError("select an armature in pose mode")
         shown = obj.evaluated_get(self.context.evaluated_depsgraph_get())
         world = np.array(shown.matrix_world)
         names = [pb.name for pb in shown.pose.bones]
@@ -146,6 +147,6 @@ class LiveStroke:
             return active.name
         nearest = int(np.argmin(distance))
         if distance[nearest] > reach:
-            raise mapping.MappingError(
+            raise MappingError(
                 f"the stroke starts off every bone: start within {reach:g} px of a joint")
         return names[nearest]

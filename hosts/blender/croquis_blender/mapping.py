@@ -19,16 +19,13 @@ import re
 import numpy as np
 
 from . import compat
+from .errors import MappingError
 
 # Blender (x, y, z) -> Croquis (x, z, -y).
 Y_UP = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
 TO_BLENDER = Y_UP.T  # its inverse (a rotation)
 
 CHANNEL = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.(location|rotation_quaternion|rotation_euler|rotation_axis_angle|scale)$')
-
-
-class MappingError(Exception):
-    """The armature or action cannot be mapped (the message says why)."""
 
 
 # Quaternions, w x y z, vectorised over leading axes.

@@ -9,9 +9,10 @@ import bpy
 import croquis
 from bpy.props import StringProperty
 
-from . import build, edits, live, mapping, overlay, view
+from . import build, edits, live, overlay, view
+from .errors import MappingError
 
-ERRORS = (croquis.CroquisError, mapping.MappingError)
+ERRORS = (croquis.CroquisError, MappingError)
 # Keys that move the timeline while a live stroke is drawn (the other hand
 # scrubs; the overlay shows the preview at the new frame).
 SCRUB = {"LEFT_ARROW", "RIGHT_ARROW", "UP_ARROW", "DOWN_ARROW"}

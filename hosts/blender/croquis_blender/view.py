@@ -5,7 +5,8 @@ import math
 import numpy as np
 
 from . import compat
-from .mapping import Y_UP, MappingError
+from .errors import MappingError
+from .mapping import Y_UP
 
 
 def render_size(scene):
@@ -80,7 +81,7 @@ def last_stroke(context):
     notes = compat.annotation(context.scene)
     points = compat.legacy_layer_stroke(notes.layers.active, now, np.eye(4)) if notes else None
     for obj in context.selected_objects:
-        if points is None and obj.type in ("GPENCIL", "GREASEPENCIL"):
+        if points is None:
             points = compat.object_stroke(obj, now)
     if points is None:
         raise MappingError("no stroke: draw an annotation (or a Grease Pencil stroke) first")
